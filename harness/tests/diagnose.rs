@@ -48,6 +48,38 @@ fmu = "DIST/power_electronics.fmu"
 parameters = { topology = "resistive", r_load = 122e3 }
 "#;
 
+/// The beam on the same shaker into a full-bridge rectifier (SEH) charging
+/// 1 uF through 122 kOhm.
+const BEAM_SEH: &str = r#"
+description = "test: the beam on a 100 Hz harmonic shaker, full-bridge rectifier"
+connections = [
+    "road.y_ddot -> piezo_beam.a_base",
+    "piezo_beam.i_p -> power_electronics.i_p",
+    "power_electronics.v_p -> piezo_beam.v_p",
+]
+parameter_connections = ["piezo_beam.c_p -> power_electronics.c_p"]
+[experiment]
+start = 0.0
+stop = 0.3
+step = 5e-5
+algorithm = "gauss-seidel"
+[instances.road]
+fmu = "DIST/road.fmu"
+parameters = { profile = "harmonic", amplitude = 10.0, frequency = 100.0 }
+[instances.piezo_beam]
+fmu = "DIST/piezo_beam.fmu"
+parameters = { load = "external" }
+[instances.power_electronics]
+fmu = "DIST/power_electronics.fmu"
+parameters = { topology = "seh", r_load = 122e3, c_rect = 1e-6 }
+"#;
+
+/// A short seat_regenerative (3 s; the seed's seat friction declared).
+fn seat_regenerative(dist: &Path) -> String {
+    let text = std::fs::read_to_string(dist.join("..").join("scenarios").join("seat_regenerative.toml")).expect("scenarios/seat_regenerative.toml");
+    text.replace("../dist", dist.to_str().expect("utf-8 path")).replace("stop = 60.0", "stop = 3.0")
+}
+
 /// A short speed_bump (1.0 s as in scenarios/speed_bump.toml's first part).
 fn speed_bump(dist: &Path, uncertain: bool) -> String {
     let text = std::fs::read_to_string(dist.join("..").join("scenarios").join("speed_bump.toml")).expect("scenarios/speed_bump.toml");
@@ -98,23 +130,64 @@ struct Gen<'a> {
     delay: Option<(&'a str, f64)>,
 }
 
-fn generate(scenario: &Path, g: &Gen, out: &Path) {
-    let o = Overrides { set: g.set.iter().map(|s| s.to_string()).collect(), record: Some(g.driving.iter().chain(g.measured).map(|s| s.to_string()).collect()), ..Overrides::default() };
+fn simulate(scenario: &Path, g: &Gen, extra: &[String]) -> harness::master::RunResult {
+    let set = g.set.iter().map(|s| s.to_string()).chain(extra.iter().cloned()).collect();
+    let o = Overrides { set, record: Some(g.driving.iter().chain(g.measured).map(|s| s.to_string()).collect()), ..Overrides::default() };
     let s = Scenario::load(scenario, &o).expect("scenario");
-    let r = Master::new(&s).expect("master").run(|_| {}).expect("run");
+    Master::new(&s).expect("master").run(|_| {}).expect("run")
+}
+
+fn generate(scenario: &Path, g: &Gen, out: &Path) {
+    let r = simulate(scenario, g, &[]);
     let times: Vec<f64> = r.times.iter().step_by(g.every).copied().collect();
+    let measured: Vec<(Vec<f64>, Vec<f64>)> = g.measured.iter().map(|m| (r.times.clone(), r.column(m).expect("measured column"))).collect();
+    write_record(&r, &times, &measured, g, out);
+}
+
+/// A record whose `param` drifts linearly in time from `from` to `to`, an
+/// effect outside the vocabulary. A unit's parameters are fixed during a run,
+/// so the record is composed quasi-statically: runs at 9 values of the
+/// parameter, and at each time the run at the parameter's value then
+/// (linear interpolation between the two nearest runs).
+fn generate_drifting(scenario: &Path, g: &Gen, param: &str, from: f64, to: f64, out: &Path) {
+    let n = 9;
+    let values: Vec<f64> = (0..n).map(|k| from + (to - from) * k as f64 / (n - 1) as f64).collect();
+    let runs: Vec<harness::master::RunResult> = values.iter().map(|v| simulate(scenario, g, &[format!("{param}={v}")])).collect();
+    let r = &runs[0];
+    let times: Vec<f64> = r.times.iter().step_by(g.every).copied().collect();
+    let (t0, t1) = (times[0], times[times.len() - 1]);
+    let mut measured = Vec::new();
+    for m in g.measured {
+        let sampled: Vec<Vec<f64>> = runs.iter().map(|run| error::sample(&run.times, &run.column(m).expect("measured column"), &times)).collect();
+        let y: Vec<f64> = times
+            .iter()
+            .enumerate()
+            .map(|(k, t)| {
+                let u = (n - 1) as f64 * (t - t0) / (t1 - t0);
+                let i = (u.floor() as usize).min(n - 2);
+                let w = u - i as f64;
+                (1.0 - w) * sampled[i][k] + w * sampled[i + 1][k]
+            })
+            .collect();
+        measured.push((times.clone(), y));
+    }
+    write_record(r, &times, &measured, g, out);
+}
+
+/// Samples the driving columns of `r` and the measured signals at `times`,
+/// adds the sensor delay and the noise, and writes the CSV.
+fn write_record(r: &harness::master::RunResult, times: &[f64], measured: &[(Vec<f64>, Vec<f64>)], g: &Gen, out: &Path) {
     let mut rng = Rng(0x9E3779B97F4A7C15);
     let mut cols: Vec<Vec<f64>> = Vec::new();
     for d in g.driving {
-        cols.push(error::sample(&r.times, &r.column(d).expect("driving column"), &times));
+        cols.push(error::sample(&r.times, &r.column(d).expect("driving column"), times));
     }
-    for m in g.measured {
-        let v = r.column(m).expect("measured column");
+    for (m, (mt, v)) in g.measured.iter().zip(measured) {
         let at: Vec<f64> = match g.delay {
             Some((c, tau)) if c == *m => times.iter().map(|t| t - tau).collect(),
-            _ => times.clone(),
+            _ => times.to_vec(),
         };
-        let mut y = error::sample(&r.times, &v, &at);
+        let mut y = error::sample(mt, v, &at);
         let sd = error::spread(&y);
         for x in &mut y {
             *x += g.noise * sd * rng.gauss();
@@ -169,6 +242,21 @@ fn assert_effect(r: &Report, effect: &str, param: &str, truth: f64) {
 /// `harness run DIR/calibrated.toml` reproduces error_after (model effects).
 fn assert_calibrated_reproduces(r: &Report, record: &Path) {
     let s = Scenario::load(Path::new(&r.calibrated_scenario), &Overrides::default()).expect("calibrated scenario loads");
+    // Each instance the selection sets runs its re-packaged FMU, whose start
+    // values carry the selected parameters (the scenario does not repeat them).
+    for sel in r.selected.iter().filter(|x| !x.effect.starts_with("sensor_")) {
+        let fmu = &r.calibrated_fmus[&sel.instance];
+        let inst = s.instances.iter().find(|i| i.name == sel.instance).expect("instance");
+        assert_eq!(inst.fmu_path, Path::new(fmu), "{} runs {}", sel.instance, fmu);
+        for (name, value) in &sel.parameters {
+            let start = match &inst.fmu.variable(name).expect("variable").kind {
+                model_description::VariableKind::Real(x) => x.start,
+                _ => None,
+            };
+            assert_eq!(start, Some(*value), "{fmu}: start of {name}");
+            assert!(!inst.starts.iter().any(|(p, _)| p.name == format!("{}.{name}", sel.instance)), "the scenario does not set {name}");
+        }
+    }
     let run = Master::new(&s).expect("master").run(|_| {}).expect("run");
     let rec = diagnose::record::read(record).expect("record");
     let roles = diagnose::record::classify(&rec, &s).expect("roles");
@@ -392,4 +480,56 @@ fn a_missing_explanation_is_unexplained_until_declared_uncertain() {
     assert_eq!(r.verdict, "parameter");
     assert_eq!(r.selected[0].effect, "parameter:piezo_beam.zeta");
     assert!((r.selected[0].parameters["zeta"] / 0.03 - 1.0).abs() < 0.05);
+}
+
+#[test]
+fn diode_drop_in_the_bridge_is_found() {
+    let Some(dist) = dist() else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scen = write_scenario(dir.path(), "beam_seh", BEAM_SEH, &dist);
+    let rec = dir.path().join("record.csv");
+    let g = Gen { set: &["power_electronics.v_f=0.3"], driving: &["road.y_ddot"], measured: &["piezo_beam.w_tip", "power_electronics.v_p", "power_electronics.v_rect"], every: 2, noise: 0.02, delay: None };
+    generate(&scen, &g, &rec);
+    let r = diagnose::diagnose(&scen, &rec, &dir.path().join("out"), &options()).expect("diagnose");
+    show("diode_drop", &r);
+    assert_effect(&r, "diode_drop", "v_f", 0.3);
+    assert_calibrated_reproduces(&r, &rec);
+}
+
+#[test]
+fn cogging_torque_of_the_seat_actuator_is_found() {
+    let Some(dist) = dist() else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scen = write_scenario(dir.path(), "seat_regenerative", &seat_regenerative(&dist), &dist);
+    let rec = dir.path().join("record.csv");
+    // 0.5 N m: about 5 % of the 11 N m the brake reaches here.
+    let g = Gen { set: &["bldc_actuator.t_cog=0.5"], driving: &["road.y", "road.y_dot"], measured: &["seat.a1", "bldc_actuator.f_act"], every: 1, noise: 0.02, delay: None };
+    generate(&scen, &g, &rec);
+    let r = diagnose::diagnose(&scen, &rec, &dir.path().join("out"), &options()).expect("diagnose");
+    show("cogging_torque", &r);
+    assert_effect(&r, "cogging_torque", "t_cog", 0.5);
+    assert_calibrated_reproduces(&r, &rec);
+}
+
+/// A spring rate that drifts from 15000 to 25000 N/m over the record is no
+/// effect of the vocabulary, and k_s is declared uncertain: a constant k_s
+/// must not pass for the explanation, nor any effect.
+#[test]
+fn a_drifting_stiffness_is_unexplained() {
+    let Some(dist) = dist() else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scen = write_scenario(dir.path(), "speed_bump", &speed_bump(&dist, true), &dist);
+    let rec = dir.path().join("record.csv");
+    let g = Gen { set: &[], driving: &["road.y"], measured: &["suspension.z_s", "suspension.z_u", "piezo_beam.w_tip"], every: 10, noise: 0.02, delay: None };
+    generate_drifting(&scen, &g, "suspension.k_s", 15000.0, 25000.0, &rec);
+    let r = diagnose::diagnose(&scen, &rec, &dir.path().join("out"), &options()).expect("diagnose");
+    show("drifting k_s", &r);
+    assert_eq!(r.verdict, "unexplained", "{:#?}", r.candidates.iter().map(|c| (&c.effect, c.error_after, c.held_out_after)).collect::<Vec<_>>());
+    assert!(r.selected.is_empty());
+    // The drift is in the data: the declared model is well above the floor,
+    // and so is the best constant k_s on held-out data.
+    assert!(r.error_before.total > 3.0 * r.noise_floor, "before {} floor {}", r.error_before.total, r.noise_floor);
+    let p = r.parameters_fit.as_ref().expect("k_s was re-identified");
+    assert!(p.held_out_after > 1.5 * r.noise_floor_held_out, "constant k_s: held-out {} floor {}", p.held_out_after, r.noise_floor_held_out);
+    eprintln!("{:#?}", r.notes);
 }

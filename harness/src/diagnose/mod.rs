@@ -14,10 +14,13 @@
 //!    run's output without re-simulating. Evidence (the residual's
 //!    signature) is reported beside each.
 //! 5. Select the lowest AIC (n ln(SSR/n) + 2k on the fit part, SSR normalised
-//!    per channel); `effect` only if it beats the declared model by more than
-//!    [`AIC_MARGIN`] and its held-out error is within 1.5 x the held-out
-//!    noise floor; otherwise `unexplained`. One effect only (a second one is
-//!    for a later version).
+//!    per channel), if it beats the declared model by more than
+//!    [`AIC_MARGIN`] and lowers the held-out error. While the held-out error
+//!    is still above 1.5 x its noise floor, seek a second effect among the
+//!    first round's [`SECOND_ROUND`] next best, each fitted again on top of
+//!    the first, kept only if it pays the same way against the first.
+//!    `effect` when the held-out error ends within 1.5 x the held-out noise
+//!    floor; otherwise `unexplained`, and no fix is proposed.
 
 pub mod effects;
 pub mod error;
@@ -37,8 +40,11 @@ use std::sync::Mutex;
 
 /// How close to the noise floor counts as explained.
 pub const FLOOR_FACTOR: f64 = 1.5;
-/// AIC improvement an effect must bring over the declared model.
+/// AIC improvement an effect must bring over what it is added to.
 pub const AIC_MARGIN: f64 = 10.0;
+/// How many of the first round's next best candidates a second effect is
+/// sought among.
+pub const SECOND_ROUND: usize = 4;
 
 #[derive(Debug, thiserror::Error)]
 pub enum DiagnoseError {
@@ -102,6 +108,9 @@ pub struct Candidate {
     pub effect: String,
     pub instance: String,
     pub parameters: BTreeMap<String, f64>,
+    /// The first effect this one was fitted on top of (second round).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub on_top_of: Option<String>,
     /// Fit part, total.
     pub error_after: f64,
     pub held_out_after: f64,
@@ -208,6 +217,9 @@ pub struct Report {
     pub selected: Vec<Selected>,
     pub error_after: Errors,
     pub calibrated_scenario: String,
+    /// The re-packaged FMUs (instance -> file) whose start values carry the
+    /// selected parameters; calibrated.toml runs them.
+    pub calibrated_fmus: BTreeMap<String, String>,
     pub notes: Vec<String>,
     #[serde(skip)]
     pub settings: Vec<Setting>,
@@ -261,8 +273,19 @@ impl Context<'_> {
     }
 }
 
-/// Fits start values `params` (Real, bounded) plus fixed `fixed` by re-simulating.
-fn fit_settings(ev: &mut Evaluator, cx: &Context, params: &[(String, String, fit::Dim)], fixed: &[Setting], start: Option<&[f64]>, budget: usize) -> (Vec<f64>, usize) {
+/// What a candidate is fitted on top of: the declared model (empty), or the
+/// effect selected in the first round (its start values and sensor).
+#[derive(Debug, Clone, Default)]
+struct Base {
+    settings: Vec<Setting>,
+    sensor: Option<Sensor>,
+    /// The first effect's name and instance.
+    name: Option<(String, String)>,
+}
+
+/// Fits start values `params` (Real, bounded) on top of `fixed` by
+/// re-simulating, scored through the measurement layer `sensor`.
+fn fit_settings(ev: &mut Evaluator, cx: &Context, params: &[(String, String, fit::Dim)], fixed: &[Setting], sensor: Option<Sensor>, start: Option<&[f64]>, budget: usize) -> (Vec<f64>, usize) {
     let make = |x: &[f64]| -> Vec<Setting> {
         let mut s = fixed.to_vec();
         for ((inst, var, _), &v) in params.iter().zip(x) {
@@ -271,17 +294,18 @@ fn fit_settings(ev: &mut Evaluator, cx: &Context, params: &[(String, String, fit
         s
     };
     let dims: Vec<fit::Dim> = params.iter().map(|p| p.2).collect();
-    let m = fit::minimize(&dims, start, budget, |x| match ev.run(&make(x)).and_then(|r| cx.score(&r, None)) {
+    let m = fit::minimize(&dims, start, budget, |x| match ev.run(&make(x)).and_then(|r| cx.score(&r, sensor)) {
         Ok((v, _)) => v,
         Err(_) => f64::INFINITY,
     });
     (m.x, m.evaluations)
 }
 
-/// Evaluates settings into a candidate.
+/// A candidate from its run: `run` with `settings` (all of them, the base's
+/// included) through `sensor`; the evidence is read in the residual of
+/// `base_run`, the model it is added to.
 #[allow(clippy::too_many_arguments)]
 fn candidate(
-    ev: &mut Evaluator,
     cx: &Context,
     effect: &str,
     instance: &str,
@@ -289,22 +313,24 @@ fn candidate(
     x: &[f64],
     settings: Vec<Setting>,
     sensor: Option<Sensor>,
-    before: &RunResult,
+    run: &RunResult,
+    base_run: &RunResult,
+    base: &Base,
 ) -> Result<Candidate, DiagnoseError> {
-    let r = if settings.is_empty() { before.clone() } else { ev.run(&settings)? };
-    let (obj, sim) = cx.score(&r, sensor)?;
+    let (obj, sim) = cx.score(run, sensor)?;
     let errors = error::errors(cx.channels, cx.meas, &sim, cx.split);
-    let k = x.len().max(1);
+    let k = x.len().max(1) + base.name.as_ref().map_or(0, |_| 1);
     // Evidence: on the channel with the largest residual (sensor: its channel).
-    let before_sim = sampled(before, cx.channels, cx.at, None)?;
-    let worst = sensor.map(|s| s.channel).unwrap_or_else(|| {
-        (0..cx.channels.len()).fold(0, |w, c| if error::nrmse(&cx.meas[c], &before_sim[c]) > error::nrmse(&cx.meas[w], &before_sim[w]) { c } else { w })
+    let base_sim = sampled(base_run, cx.channels, cx.at, base.sensor)?;
+    let worst = sensor.filter(|_| effect.starts_with("sensor_")).map(|s| s.channel).unwrap_or_else(|| {
+        (0..cx.channels.len()).fold(0, |w, c| if error::nrmse(&cx.meas[c], &base_sim[c]) > error::nrmse(&cx.meas[w], &base_sim[w]) { c } else { w })
     });
-    let (text, score) = effects::evidence(effect, cx.at, &cx.meas[worst], &before_sim[worst]);
+    let (text, score) = effects::evidence(effect, cx.at, &cx.meas[worst], &base_sim[worst]);
     Ok(Candidate {
         effect: effect.to_string(),
         instance: instance.to_string(),
         parameters: names.iter().zip(x).map(|(n, v)| (n.to_string(), *v)).collect(),
+        on_top_of: base.name.as_ref().map(|(e, i)| format!("{e} on {i}")),
         error_after: errors.total,
         held_out_after: errors.held_out,
         per_channel_after: errors.per_channel.clone(),
@@ -319,58 +345,134 @@ fn candidate(
     })
 }
 
-/// The sensor candidates of one channel, fitted on the declared run.
-fn sensor_candidates(ev: &mut Evaluator, cx: &Context, before: &RunResult, c: usize) -> Result<Vec<Candidate>, DiagnoseError> {
+/// The sensor candidates of one channel, fitted on `base_run` without
+/// re-simulating. On top of a first sensor effect only the same channel's
+/// other sensor effects are tried (the layer holds one channel).
+fn sensor_candidates(cx: &Context, base_run: &RunResult, base: &Base, c: usize) -> Result<Vec<Candidate>, DiagnoseError> {
+    let s0 = match base.sensor {
+        Some(s) if s.channel != c => return Ok(vec![]),
+        Some(s) => s,
+        None => Sensor::identity(c),
+    };
+    let taken = |e: &str| base.name.as_ref().is_some_and(|(n, _)| n == e);
     let name = &cx.channels[c];
-    let base = sampled(before, cx.channels, cx.at, None)?;
-    let (m, s) = (&cx.meas[c][cx.split.fit.clone()], &base[c][cx.split.fit.clone()]);
+    let fit = cx.split.fit.clone();
+    let raw = sampled(base_run, cx.channels, cx.at, Some(Sensor { gain: 1.0, offset: 0.0, ..s0 }))?;
+    let now = sampled(base_run, cx.channels, cx.at, Some(s0))?;
     let mut out = Vec::new();
+    let make = |effect: &str, names: &[&str], x: &[f64], s: Sensor| candidate(cx, effect, name, names, x, base.settings.clone(), Some(s), base_run, base_run, base);
     // Offset and gain: linear least squares, closed form.
-    let offset = m.iter().zip(s).map(|(m, s)| m - s).sum::<f64>() / m.len() as f64;
-    let ss: f64 = s.iter().map(|x| x * x).sum();
-    let gain = if ss > 0.0 { m.iter().zip(s).map(|(m, s)| m * s).sum::<f64>() / ss } else { 1.0 };
-    out.push(candidate(ev, cx, "sensor_offset", name, &["offset"], &[offset], vec![], Some(Sensor { offset, ..Sensor::identity(c) }), before)?);
-    out.push(candidate(ev, cx, "sensor_gain", name, &["gain"], &[gain], vec![], Some(Sensor { gain, ..Sensor::identity(c) }), before)?);
-    // Delay: a dense scan (cheap, no simulation; the objective is periodic in
-    // tau on a harmonic signal), then a bounded refinement around the best.
-    let span = cx.at[cx.at.len() - 1] - cx.at[0];
-    let tmax = effects::MAX_DELAY_FRACTION * span;
-    let score = |tau: f64| cx.score(before, Some(Sensor { tau, ..Sensor::identity(c) })).map(|x| x.0).unwrap_or(f64::INFINITY);
-    let n = 400;
-    let (mut best, mut bt) = (f64::INFINITY, 0.0);
-    for k in 0..=n {
-        let tau = tmax * k as f64 / n as f64;
-        let v = score(tau);
-        if v < best {
-            best = v;
-            bt = tau;
-        }
+    if !taken("sensor_offset") {
+        let (m, s) = (&cx.meas[c][fit.clone()], &now[c][fit.clone()]);
+        let offset = s0.offset + m.iter().zip(s).map(|(m, s)| m - s).sum::<f64>() / m.len() as f64;
+        out.push(make("sensor_offset", &["offset"], &[offset], Sensor { offset, ..s0 })?);
     }
-    let dt = tmax / n as f64;
-    let m = fit::minimize(&[fit::Dim { lo: (bt - dt).max(0.0), hi: bt + dt, log: false }], Some(&[bt]), 40, |x| score(x[0]));
-    let tau = m.x[0];
-    out.push(candidate(ev, cx, "sensor_delay", name, &["tau"], &[tau], vec![], Some(Sensor { tau, ..Sensor::identity(c) }), before)?);
+    if !taken("sensor_gain") {
+        let (m, y) = (&cx.meas[c][fit.clone()], &raw[c][fit.clone()]);
+        let yy: f64 = y.iter().map(|x| x * x).sum();
+        let gain = if yy > 0.0 { m.iter().zip(y).map(|(m, y)| (m - s0.offset) * y).sum::<f64>() / yy } else { 1.0 };
+        out.push(make("sensor_gain", &["gain"], &[gain], Sensor { gain, ..s0 })?);
+    }
+    if !taken("sensor_delay") {
+        // A dense scan (cheap, no simulation; the objective is periodic in
+        // tau on a harmonic signal), then a bounded refinement around the best.
+        let span = cx.at[cx.at.len() - 1] - cx.at[0];
+        let tmax = effects::MAX_DELAY_FRACTION * span;
+        let score = |tau: f64| cx.score(base_run, Some(Sensor { tau, ..s0 })).map(|x| x.0).unwrap_or(f64::INFINITY);
+        let n = 400;
+        let (mut best, mut bt) = (f64::INFINITY, 0.0);
+        for k in 0..=n {
+            let tau = tmax * k as f64 / n as f64;
+            let v = score(tau);
+            if v < best {
+                best = v;
+                bt = tau;
+            }
+        }
+        let dt = tmax / n as f64;
+        let m = fit::minimize(&[fit::Dim { lo: (bt - dt).max(0.0), hi: bt + dt, log: false }], Some(&[bt]), 40, |x| score(x[0]));
+        let tau = m.x[0];
+        out.push(make("sensor_delay", &["tau"], &[tau], Sensor { tau, ..s0 })?);
+    }
     Ok(out)
 }
 
 /// One unit-effect job: the effect and the instance it is tried on.
+#[derive(Clone)]
 struct Job {
     effect: effects::Effect,
     instance: String,
 }
 
-fn run_job(ev: &mut Evaluator, cx: &Context, job: &Job, before: &RunResult, budget: usize) -> Result<Candidate, DiagnoseError> {
-    let switches: Vec<Setting> = job.effect.switches.iter().map(|v| Setting { instance: job.instance.clone(), variable: v.to_string(), value: StartValue::Boolean(true) }).collect();
+fn run_job(ev: &mut Evaluator, cx: &Context, job: &Job, base_run: &RunResult, base: &Base, budget: usize) -> Result<Candidate, DiagnoseError> {
+    let mut fixed = base.settings.clone();
+    fixed.extend(job.effect.switches.iter().map(|v| Setting { instance: job.instance.clone(), variable: v.to_string(), value: StartValue::Boolean(true) }));
     let params: Vec<(String, String, fit::Dim)> = job.effect.params.iter().map(|p| (job.instance.clone(), p.name.to_string(), p.dim)).collect();
-    let (x, sims) = if params.is_empty() { (vec![], 1) } else { fit_settings(ev, cx, &params, &switches, None, budget) };
-    let mut settings = switches;
+    let (x, sims) = if params.is_empty() { (vec![], 0) } else { fit_settings(ev, cx, &params, &fixed, base.sensor, None, budget) };
+    let mut settings = fixed;
     for ((inst, var, _), &v) in params.iter().zip(&x) {
         settings.push(Setting { instance: inst.clone(), variable: var.clone(), value: StartValue::Real(v) });
     }
     let names: Vec<&str> = job.effect.params.iter().map(|p| p.name).collect();
-    let mut c = candidate(ev, cx, job.effect.name, &job.instance, &names, &x, settings, None, before)?;
+    let run = ev.run(&settings)?;
+    let mut c = candidate(cx, job.effect.name, &job.instance, &names, &x, settings, base.sensor, &run, base_run, base)?;
     c.simulations = sims + 1;
     Ok(c)
+}
+
+/// Every candidate on top of `base`: the unit-effect jobs spread over
+/// `threads` workers (each loads its own scenario), then the sensor effects
+/// on `base_run`. A job that fails becomes a note.
+#[allow(clippy::too_many_arguments)]
+fn trace(
+    scenario_path: &Path,
+    overrides: &Overrides,
+    cx: &Context,
+    jobs: &[Job],
+    sensor_channels: &[usize],
+    base_run: &RunResult,
+    base: &Base,
+    options: &Options,
+    notes: &mut Vec<String>,
+) -> Result<Vec<Candidate>, DiagnoseError> {
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<(usize, Result<Candidate, DiagnoseError>)>> = Mutex::new(Vec::new());
+    let threads = options.threads.max(1).min(jobs.len().max(1));
+    std::thread::scope(|scope| {
+        for _ in 0..threads {
+            scope.spawn(|| {
+                let mut ev = match Evaluator::load(scenario_path, overrides) {
+                    Ok(ev) => ev,
+                    Err(e) => {
+                        results.lock().expect("lock").push((usize::MAX, Err(e)));
+                        return;
+                    }
+                };
+                loop {
+                    let k = next.fetch_add(1, Ordering::SeqCst);
+                    if k >= jobs.len() {
+                        break;
+                    }
+                    let r = run_job(&mut ev, cx, &jobs[k], base_run, base, options.budget);
+                    results.lock().expect("lock").push((k, r));
+                }
+            });
+        }
+    });
+    let mut results = results.into_inner().expect("lock");
+    results.sort_by_key(|r| r.0);
+    let mut out = Vec::new();
+    for (k, r) in results {
+        match r {
+            Ok(c) => out.push(c),
+            Err(e) if k == usize::MAX => return Err(e),
+            Err(e) => notes.push(format!("{} on {}: {e}", jobs[k].effect.name, jobs[k].instance)),
+        }
+    }
+    for &c in sensor_channels {
+        out.extend(sensor_candidates(cx, base_run, base, c)?);
+    }
+    Ok(out)
 }
 
 /// The standard deviation of each fitted parameter from the curvature of the
@@ -496,10 +598,11 @@ pub fn diagnose(scenario_path: &Path, record_path: &Path, out: &Path, options: &
             })
             .collect();
         let start: Option<Vec<f64>> = uncertain.iter().map(|(n, lo, hi)| declared(&plain, n).map(|x| x.clamp(*lo, *hi))).collect();
-        let (x, sims) = fit_settings(&mut ev, &cx, &params, &[], start.as_deref(), options.budget * uncertain.len().max(1));
+        let (x, sims) = fit_settings(&mut ev, &cx, &params, &[], None, start.as_deref(), options.budget * uncertain.len().max(1));
         let st: Vec<Setting> = params.iter().zip(&x).map(|((i, v, _), &x)| Setting { instance: i.clone(), variable: v.clone(), value: StartValue::Real(x) }).collect();
         let names: Vec<&str> = uncertain.iter().map(|u| u.0.as_str()).collect();
-        let mut c = candidate(&mut ev, &cx, "parameter", "", &names, &x, st, None, &before)?;
+        let run = ev.run(&st)?;
+        let mut c = candidate(&cx, "parameter", "", &names, &x, st, None, &run, &before, &Base::default())?;
         c.simulations = sims + 1;
         c.evidence = "re-identified within the declared bounds".into();
         if within(&c.errors) && c.aic < aic_before - AIC_MARGIN {
@@ -522,7 +625,7 @@ pub fn diagnose(scenario_path: &Path, record_path: &Path, out: &Path, options: &
         parameters_fit = Some(c);
     }
     if verdict.is_empty() {
-        // Trace: the unit effects in parallel, the sensor effects on the declared run.
+        // Trace: every effect of the vocabulary whose unit is in the scenario.
         let mut jobs = Vec::new();
         for e in effects::unit_effects() {
             for inst in &plain.instances {
@@ -531,62 +634,63 @@ pub fn diagnose(scenario_path: &Path, record_path: &Path, out: &Path, options: &
                 }
             }
         }
-        let next = AtomicUsize::new(0);
-        let results: Mutex<Vec<(usize, Result<Candidate, DiagnoseError>)>> = Mutex::new(Vec::new());
-        let threads = options.threads.max(1).min(jobs.len().max(1));
-        std::thread::scope(|scope| {
-            for _ in 0..threads {
-                scope.spawn(|| {
-                    let mut ev = match Evaluator::load(scenario_path, &overrides) {
-                        Ok(ev) => ev,
-                        Err(e) => {
-                            results.lock().expect("lock").push((usize::MAX, Err(e)));
-                            return;
-                        }
-                    };
-                    loop {
-                        let k = next.fetch_add(1, Ordering::SeqCst);
-                        if k >= jobs.len() {
-                            break;
-                        }
-                        let r = run_job(&mut ev, &cx, &jobs[k], &before, options.budget);
-                        results.lock().expect("lock").push((k, r));
-                    }
-                });
-            }
-        });
-        let mut results = results.into_inner().expect("lock");
-        results.sort_by_key(|r| r.0);
-        for (k, r) in results {
-            match r {
-                Ok(c) => candidates.push(c),
-                Err(e) if k == usize::MAX => return Err(e),
-                Err(e) => notes.push(format!("{} on {}: {e}", jobs[k].effect.name, jobs[k].instance)),
-            }
+        let all_channels: Vec<usize> = (0..channels.len()).collect();
+        candidates = trace(scenario_path, &overrides, &cx, &jobs, &all_channels, &before, &Base::default(), options, &mut notes)?;
+        // Select by AIC; an effect must pay against what it is added to: a
+        // lower AIC by the margin and a lower held-out error.
+        let pays = |c: &Candidate, aic: f64, held_out: f64| c.error_after.is_finite() && c.aic < aic - AIC_MARGIN && c.held_out_after < held_out;
+        let by_aic = |cs: &[Candidate]| cs.iter().filter(|c| c.error_after.is_finite()).min_by(|a, b| a.aic.total_cmp(&b.aic)).cloned();
+        let explained = |c: &Candidate| c.held_out_after <= FLOOR_FACTOR * floor.held_out;
+        let mut chosen: Vec<Candidate> = Vec::new();
+        match by_aic(&candidates) {
+            Some(b) if pays(&b, aic_before, error_before.held_out) => chosen.push(b),
+            Some(b) => notes.push(format!("best candidate {} on {} does not pay: AIC {:.1} against {:.1} declared, held-out {:.4} against {:.4}", b.effect, b.instance, b.aic, aic_before, b.held_out_after, error_before.held_out)),
+            None => notes.push("no candidate could be fitted".into()),
         }
-        for c in 0..channels.len() {
-            candidates.extend(sensor_candidates(&mut ev, &cx, &before, c)?);
+        // A second effect, only while the first leaves the held-out error
+        // above the floor, tried among the next best of the first round, and
+        // kept only if it pays again on held-out data.
+        if let Some(first) = chosen.first().cloned().filter(|c| !explained(c)) {
+            let base = Base { settings: first.settings.clone(), sensor: first.sensor, name: Some((first.effect.clone(), first.instance.clone())) };
+            let base_run = ev.run(&base.settings)?;
+            let mut next: Vec<&Candidate> = candidates.iter().filter(|c| c.error_after.is_finite() && !(c.effect == first.effect && c.instance == first.instance)).collect();
+            next.sort_by(|a, b| a.aic.total_cmp(&b.aic));
+            let next: Vec<(String, String)> = next.iter().take(SECOND_ROUND).map(|c| (c.effect.clone(), c.instance.clone())).collect();
+            let jobs2: Vec<Job> = jobs.iter().filter(|j| next.iter().any(|(e, i)| e == j.effect.name && i == &j.instance)).cloned().collect();
+            let sensor_channels: Vec<usize> = (0..channels.len()).filter(|c| next.iter().any(|(e, i)| e.starts_with("sensor_") && i == &channels[*c])).collect();
+            let mut second = trace(scenario_path, &overrides, &cx, &jobs2, &sensor_channels, &base_run, &base, options, &mut notes)?;
+            second.retain(|c| next.iter().any(|(e, i)| e == &c.effect && i == &c.instance));
+            match by_aic(&second) {
+                Some(b) if pays(&b, first.aic, first.held_out_after) => chosen.push(b),
+                Some(b) => notes.push(format!("second effect {} on {} on top of {} does not pay: AIC {:.1} against {:.1}, held-out {:.4} against {:.4}", b.effect, b.instance, first.effect, b.aic, first.aic, b.held_out_after, first.held_out_after)),
+                None => {}
+            }
+            candidates.extend(second);
         }
-        let best = candidates.iter().filter(|c| c.error_after.is_finite()).min_by(|a, b| a.aic.total_cmp(&b.aic)).cloned();
-        match best {
-            Some(b) if b.aic < aic_before - AIC_MARGIN && b.held_out_after <= FLOOR_FACTOR * floor.held_out && b.held_out_after < error_before.held_out => {
+        match chosen.last() {
+            Some(last) if explained(last) => {
                 verdict = "effect".into();
-                let unc = uncertainty(&mut ev, &cx, &b);
-                selected.push(Selected { effect: b.effect.clone(), instance: b.instance.clone(), parameters: b.parameters.clone(), uncertainty: unc });
-                error_after = b.errors.clone();
-                settings = b.settings.clone();
-                sensor = b.sensor;
+                // The uncertainties of every selected parameter, at the final fit.
+                let mut all = last.clone();
+                for c in &chosen {
+                    all.parameters.extend(c.parameters.clone());
+                }
+                let unc = uncertainty(&mut ev, &cx, &all);
+                for c in &chosen {
+                    let unc = c.parameters.keys().map(|k| (k.clone(), unc.get(k).copied().flatten())).collect();
+                    selected.push(Selected { effect: c.effect.clone(), instance: c.instance.clone(), parameters: c.parameters.clone(), uncertainty: unc });
+                }
+                error_after = last.errors.clone();
+                settings = last.settings.clone();
+                sensor = last.sensor;
             }
-            Some(b) => {
+            Some(last) => {
                 verdict = "unexplained".into();
                 notes.push(format!(
-                    "best candidate {} on {}: held-out error {:.4} against 1.5 x noise floor {:.4}, AIC {:.1} against {:.1} declared",
-                    b.effect,
-                    b.instance,
-                    b.held_out_after,
-                    FLOOR_FACTOR * floor.held_out,
-                    b.aic,
-                    aic_before
+                    "best explanation {}: held-out error {:.4} against 1.5 x noise floor {:.4}; no fix is proposed",
+                    chosen.iter().map(|c| format!("{} on {}", c.effect, c.instance)).collect::<Vec<_>>().join(" + "),
+                    last.held_out_after,
+                    FLOOR_FACTOR * floor.held_out
                 ));
             }
             None => verdict = "unexplained".into(),
@@ -594,6 +698,7 @@ pub fn diagnose(scenario_path: &Path, record_path: &Path, out: &Path, options: &
     }
     candidates.sort_by(|a, b| a.aic.total_cmp(&b.aic));
     let calibrated = out_abs.join("calibrated.toml");
+    let calibrated_fmus = repack_selected(&plain, &settings, &out_abs)?;
     let report = Report {
         scenario: scenario_path.display().to_string(),
         record: record_path.display().to_string(),
@@ -611,6 +716,7 @@ pub fn diagnose(scenario_path: &Path, record_path: &Path, out: &Path, options: &
         selected,
         error_after,
         calibrated_scenario: calibrated.display().to_string(),
+        calibrated_fmus,
         notes,
         settings,
         sensor,
@@ -625,6 +731,22 @@ pub fn diagnose(scenario_path: &Path, record_path: &Path, out: &Path, options: &
         eprintln!("harness: no diagnose plot: {e}");
     }
     Ok(report)
+}
+
+/// Writes DIR/<instance>_calibrated.fmu for each instance the selection sets:
+/// its FMU with the selected values as start values.
+fn repack_selected(plain: &Scenario, settings: &[Setting], out: &Path) -> Result<BTreeMap<String, String>, DiagnoseError> {
+    let mut files = BTreeMap::new();
+    for inst in &plain.instances {
+        let values: Vec<(String, StartValue)> = settings.iter().filter(|s| s.instance == inst.name).map(|s| (s.variable.clone(), s.value.clone())).collect();
+        if values.is_empty() {
+            continue;
+        }
+        let dst = out.join(format!("{}_calibrated.fmu", inst.name));
+        crate::repack::with_start_values(&inst.fmu_path, &dst, &values).map_err(|e| DiagnoseError::Io(format!("re-packaging {} for {}: {e}", inst.fmu_path.display(), inst.name)))?;
+        files.insert(inst.name.clone(), dst.display().to_string());
+    }
+    Ok(files)
 }
 
 /// Where a diagnosis writes: the scenario's path made absolute.

@@ -31,9 +31,16 @@ pub fn calibrated_toml(report: &Report, scenario: &Path, tables: &[(String, Path
     let instances = doc.get_mut("instances").and_then(|v| v.as_table_mut()).ok_or_else(|| io(scenario, "no [instances]"))?;
     for (name, inst) in instances.iter_mut() {
         let t = inst.as_table_mut().ok_or_else(|| io(scenario, format!("instances.{name} is not a table")))?;
-        if let Some(f) = t.get("fmu").and_then(|v| v.as_str()) {
-            let abs = super::absolute(&dir.join(f));
-            t.insert("fmu".into(), toml::Value::String(abs.display().to_string()));
+        match report.calibrated_fmus.get(name.as_str()) {
+            Some(f) => {
+                t.insert("fmu".into(), toml::Value::String(f.clone()));
+            }
+            None => {
+                if let Some(f) = t.get("fmu").and_then(|v| v.as_str()) {
+                    let abs = super::absolute(&dir.join(f));
+                    t.insert("fmu".into(), toml::Value::String(abs.display().to_string()));
+                }
+            }
         }
         if !t.contains_key("parameters") {
             t.insert("parameters".into(), toml::Value::Table(toml::Table::new()));
@@ -46,9 +53,11 @@ pub fn calibrated_toml(report: &Report, scenario: &Path, tables: &[(String, Path
                 params.insert("delay".into(), toml::Value::Float(0.0));
             }
         }
+        // The selected values are the re-packaged FMU's start values: a
+        // scenario value for the same parameter would hide them.
         for s in &report.settings {
             if &s.instance == name {
-                params.insert(s.variable.clone(), value(&s.value));
+                params.remove(&s.variable);
             }
         }
     }
@@ -73,6 +82,9 @@ pub fn calibrated_toml(report: &Report, scenario: &Path, tables: &[(String, Path
         report.error_after.total,
         report.error_after.held_out
     );
+    for s in &report.settings {
+        let _ = writeln!(head, "# {}.{} = {} (a start value of {})", s.instance, s.variable, value(&s.value), report.calibrated_fmus.get(&s.instance).map_or("?", |f| f.as_str()));
+    }
     if let Some(s) = report.sensor {
         let _ = writeln!(
             head,
@@ -113,6 +125,9 @@ pub fn markdown(r: &Report) -> String {
             let params: Vec<String> = c.parameters.iter().map(|(k, v)| format!("{k} = {v:.3e}")).collect();
             let _ = writeln!(s, "| {} | {} | {} | {:.4} | {:.4} | {:.1} | {} |", c.effect, c.instance, params.join(", "), c.error_after, c.held_out_after, c.aic, c.evidence);
         }
+    }
+    for (inst, f) in &r.calibrated_fmus {
+        let _ = writeln!(s, "\nRe-packaged FMU of {inst} with the selected start values: {f}");
     }
     for n in &r.notes {
         let _ = writeln!(s, "\n- {n}");
