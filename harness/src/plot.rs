@@ -136,3 +136,51 @@ pub fn ledger(path: &Path, title: &str, r: &RunResult) -> Result<(), String> {
     chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 13)).draw().map_err(|e| e.to_string())?;
     root.present().map_err(|e| e.to_string())
 }
+
+/// One panel of a spectrum plot: a caption and labelled (frequency, amplitude) lines.
+pub struct SpectrumPanel {
+    pub caption: String,
+    pub lines: Vec<(String, Vec<(f64, f64)>)>,
+}
+
+/// Amplitude spectra, one panel each, on a logarithmic amplitude axis.
+pub fn spectra(path: &Path, title: &str, panels: &[SpectrumPanel]) -> Result<(), String> {
+    register_font()?;
+    let panels = &panels[..panels.len().min(MAX_PANELS)];
+    if panels.is_empty() {
+        return Ok(());
+    }
+    let root = BitMapBackend::new(path, (1100, 40 + 220 * panels.len() as u32)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let root = root.titled(title, ("sans-serif", 22)).map_err(|e| e.to_string())?;
+    let colours = [RED, BLUE, GREEN, MAGENTA];
+    for (k, (area, p)) in root.split_evenly((panels.len(), 1)).iter().zip(panels).enumerate() {
+        let points = p.lines.iter().flat_map(|(_, l)| l.iter()).filter(|(f, a)| *f > 0.0 && *a > 0.0 && a.is_finite());
+        let (f1, lo, hi) = points.fold((0.0f64, f64::INFINITY, 0.0f64), |(f1, lo, hi), (f, a)| (f1.max(*f), lo.min(*a), hi.max(*a)));
+        if f1 <= 0.0 || !lo.is_finite() {
+            continue;
+        }
+        let lo = lo.max(hi * 1e-8);
+        let mut chart = ChartBuilder::on(area)
+            .margin(8)
+            .x_label_area_size(28)
+            .y_label_area_size(90)
+            .caption(&p.caption, ("sans-serif", 16))
+            .build_cartesian_2d(0.0..f1, (lo..hi * 2.0).log_scale())
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc(if k + 1 == panels.len() { "frequency [Hz]" } else { "" })
+            .y_label_formatter(&|v| format!("{v:.1e}"))
+            .label_style(("sans-serif", 12))
+            .draw()
+            .map_err(|e| e.to_string())?;
+        for (j, (label, line)) in p.lines.iter().enumerate() {
+            let c = colours[j % colours.len()];
+            let pts: Vec<(f64, f64)> = line.iter().map(|(f, a)| (*f, a.max(lo))).collect();
+            chart.draw_series(LineSeries::new(pts, c)).map_err(|e| e.to_string())?.label(label).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c));
+        }
+        chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 12)).draw().map_err(|e| e.to_string())?;
+    }
+    root.present().map_err(|e| e.to_string())
+}

@@ -730,6 +730,9 @@ pub fn diagnose(scenario_path: &Path, record_path: &Path, out: &Path, options: &
     if let Err(e) = report::plot(&out_abs.join("measured_vs_simulated.png"), &report, &at, &meas, &sim_before, &sim_after) {
         eprintln!("harness: no diagnose plot: {e}");
     }
+    if let Err(e) = report::plot_spectra(&out_abs.join("residual_spectrum.png"), &report, &at, &meas, &sim_before, &sim_after) {
+        eprintln!("harness: no residual spectrum plot: {e}");
+    }
     Ok(report)
 }
 
