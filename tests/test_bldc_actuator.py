@@ -29,7 +29,7 @@ def test_locked_rotor_force_follows_the_command():
     assert abs(res['e_balance'][-1]) < 1e-6 * res['e_consumed'][-1]
 
 
-@pytest.mark.parametrize('name,value', [('r_s', 0.0), ('l_s', -1e-4), ('backlash', 1e-3), ('v_bus', -48.0)])
+@pytest.mark.parametrize('name,value', [('r_s', 0.0), ('l_s', -1e-4), ('backlash', -1e-3), ('v_bus', -48.0)])
 def test_bad_parameter_is_refused(name, value):
     with pytest.raises(Exception):
         simulate_fmu(str(FMU), fmi_type='CoSimulation', stop_time=0.1, start_values={name: value})

@@ -84,6 +84,41 @@ pub struct Bldc {
     e_magnetic: Real,
     e_cogging: Real,
     e_balance: Real,
+    theta: Real,
+    gap: Real,
+    engaged: Bool,
+    play_side: Int,
+    r_hold: Real,
+    lever_seg: Real,
+    travel_dot_seg: Real,
+    t_seg: Real,
+    t_comm: Real,
+}
+
+/// Event indicators of the lever play (all constant 1 with backlash = 0).
+/// The lever reaches the positive wall of the play (gap = +backlash/2) from inside.
+const Z_WALL_POS: usize = 0;
+/// The lever reaches the negative wall.
+const Z_WALL_NEG: usize = 1;
+/// In contact: the lever stops pushing (travel_dot reverses).
+const Z_RELEASE: usize = 2;
+/// In the play: take the lever's segment just after a communication point.
+const Z_SEGMENT: usize = 3;
+/// Motoring: f_cmd changes sign, the rotor changes wall.
+const Z_CMD_SIGN: usize = 4;
+const N_Z: usize = 5;
+
+/// Where the rotor is and whether the lever drives it.
+#[derive(Debug, Clone, Copy)]
+pub struct Kinematics {
+    /// Rotor angle, rad.
+    pub theta: f64,
+    /// Rotor speed, rad/s.
+    pub omega: f64,
+    /// Lever and rotor in contact: the force is transmitted.
+    pub contact: bool,
+    /// Lever position minus rotor-side position, m.
+    pub gap: f64,
 }
 
 /// Everything at one instant.
@@ -100,18 +135,88 @@ pub struct Point {
     pub p_regen: f64,
     pub p_copper: f64,
     pub p_mech: f64,
+    pub kin: Kinematics,
 }
 
 impl Bldc {
-    fn theta(&self, v: &Values) -> f64 {
-        v[self.travel] / v[self.r_e]
+    /// Half the play, m.
+    fn half_play(&self, v: &Values) -> f64 {
+        0.5 * v[self.backlash]
     }
 
-    pub fn point(&self, x: &[f64], v: &Values) -> Point {
+    /// The lever position within the current segment of the play: from the
+    /// segment start, the integral of travel_dot (trapezoidal: exact for a
+    /// held or a linearly interpolated travel_dot). Before the segment is taken
+    /// after a communication point (a hair later, event Z_SEGMENT): travel.
+    fn lever(&self, t: f64, v: &Values) -> f64 {
+        if v[self.t_seg] < v[self.t_comm] {
+            v[self.travel]
+        } else {
+            v[self.lever_seg] + (t - v[self.t_seg]) * 0.5 * (v[self.travel_dot_seg] + v[self.travel_dot])
+        }
+    }
+
+    /// The side the motor's torque presses the rotor against in motoring:
+    /// f_cmd > 0 pushes the lever forward, so the rotor sits ahead of it
+    /// (gap = -backlash/2, side -1); centred for f_cmd = 0.
+    fn motoring_side(&self, v: &Values) -> i32 {
+        let f = v[self.f_cmd];
+        if f > 0.0 {
+            -1
+        } else if f < 0.0 {
+            1
+        } else {
+            0
+        }
+    }
+
+    /// Rotor angle and speed through the lever play (README, "Lever play").
+    pub fn kinematics(&self, t: f64, v: &Values) -> Kinematics {
+        let re = v[self.r_e];
+        let (x, xd) = (v[self.travel], v[self.travel_dot]);
+        let b2 = self.half_play(v);
+        if b2 == 0.0 {
+            return Kinematics { theta: x / re, omega: xd / re, contact: true, gap: 0.0 };
+        }
+        if v[self.motoring] {
+            let gap = self.motoring_side(v) as f64 * b2;
+            return Kinematics { theta: (x - gap) / re, omega: xd / re, contact: true, gap };
+        }
+        let side = v[self.play_side];
+        if side != 0 {
+            // At a wall; in contact while the lever pushes outward. Released
+            // (a held travel_dot reversed at the communication point): at
+            // rest at the wall until the release event a hair later.
+            let gap = side as f64 * b2;
+            let contact = side as f64 * xd > 0.0;
+            return Kinematics { theta: (x - gap) / re, omega: if contact { xd / re } else { 0.0 }, contact, gap };
+        }
+        let r = v[self.r_hold];
+        Kinematics { theta: r / re, omega: 0.0, contact: false, gap: self.lever(t, v) - r }
+    }
+
+    /// An indicator that crosses zero a hair after the last communication
+    /// point (positive there): for a condition that an input jump at that
+    /// point made true, which fires no event by itself (the signs are
+    /// re-evaluated with the new input).
+    fn jumped(&self, t: f64, v: &Values) -> f64 {
+        let tc = v[self.t_comm];
+        tc + 1e-12 * tc.abs().max(1.0) - t
+    }
+
+    /// Starts a segment of the lever in the play at (t, lever).
+    fn start_segment(&self, t: f64, lever: f64, v: &mut Values) {
+        v[self.lever_seg] = lever;
+        v[self.travel_dot_seg] = v[self.travel_dot];
+        v[self.t_seg] = t;
+    }
+
+    pub fn point(&self, t: f64, x: &[f64], v: &Values) -> Point {
         let pp = v[self.p] as f64;
         let (lam, l, r, re) = (v[self.lambda], v[self.l_s], v[self.r_s], v[self.r_e]);
-        let theta = self.theta(v);
-        let omega = v[self.travel_dot] / re;
+        let kin = self.kinematics(t, v);
+        let theta = kin.theta;
+        let omega = kin.omega;
         let phi = shapes(pp * theta);
         let emf = [lam * pp * omega * phi[0], lam * pp * omega * phi[1], lam * pp * omega * phi[2]];
         let emf_mean = (emf[0] + emf[1] + emf[2]) / 3.0;
@@ -159,7 +264,8 @@ impl Bldc {
         let t_e = lam * pp * (phi[0] * i[0] + phi[1] * i[1] + phi[2] * i[2]);
         let n_cog = v[self.cog_order] as f64;
         let t_cog = -v[self.t_cog] * (n_cog * theta).sin();
-        let f_act = (t_e + t_cog) / re;
+        // In the play the massless rotor touches nothing: no force on m1.
+        let f_act = if kin.contact { (t_e + t_cog) / re } else { 0.0 };
         let p_terminal = vt[0] * i[0] + vt[1] * i[1] + vt[2] * i[2];
         let (p_elec, p_regen) = if braking { (0.0, -p_terminal) } else { (p_terminal, 0.0) };
         Point {
@@ -174,6 +280,7 @@ impl Bldc {
             p_regen,
             p_copper: r * (i[0] * i[0] + i[1] * i[1] + i[2] * i[2]),
             p_mech: -f_act * v[self.travel_dot],
+            kin,
         }
     }
 }
@@ -207,7 +314,7 @@ impl Model for Bldc {
         let r_open = d.add(Var::parameter("r_open", "Ohm", 10.0, "r_set at or above this is an open circuit (braking transistors off)").positive());
         let t_cog = d.add(Var::parameter("t_cog", "N.m", 0.0, "Cogging torque amplitude (effect cogging_torque; off)").min(0.0));
         let cog_order = d.add(Var::int_parameter("cog_order", 18, "Cogging periods per mechanical revolution (effect cogging_torque)").range(1, 1000));
-        let backlash = d.add(Var::parameter("backlash", "m", 0.0, "Lever play (effect backlash): NOT IMPLEMENTED, only 0 accepted").min(0.0));
+        let backlash = d.add(Var::parameter("backlash", "m", 0.0, "Total play between the lever and the rotor, at the lever radius (effect backlash; 0 = off)").min(0.0));
         let k_f = d.add(Var::calculated("k_f", "N/A", "Force constant 2 p lambda / r_e (block commutation)"));
         let c_short = d.add(Var::calculated("c_short", "N.s/m", "Mean braking damping with the phases shorted (r_set = 0): (20/9)(p lambda/r_e)^2 / r_s"));
         let travel = d.add(Var::input("travel", "m", 0.0, "Suspension travel (rotor angle = travel / r_e)"));
@@ -221,8 +328,10 @@ impl Model for Bldc {
         let e_regen = d.state(Var::output("e_regen", "J", "Energy into the braking resistors, integral of p_regen"));
         let e_copper = d.state(Var::output("e_copper", "J", "Copper loss in the windings"));
         let e_mech = d.state(Var::output("e_mech", "J", "Mechanical work into the motor, integral of -f_act travel_dot"));
-        let tr = [travel.into()];
-        let f_act = d.add(Var::output("f_act", "N", "Force on m1, (t_e + cogging)/r_e").depends_on(&tr));
+        // travel: the rotor angle; travel_dot, motoring, f_cmd: the contact and
+        // the rotor's side in the play (backlash > 0).
+        let tr: Vec<fmu_builder::VarRef> = vec![travel.into(), travel_dot.into(), f_cmd.into(), motoring.into()];
+        let f_act = d.add(Var::output("f_act", "N", "Force on m1, (t_e + cogging)/r_e in contact, 0 in the lever play").depends_on(&tr));
         let i_c = d.add(Var::output("i_c", "A", "Phase c current, -(i_a + i_b)"));
         let t_e = d.add(Var::output("t_e", "N.m", "Electromagnetic torque p lambda sum(Phi_k i_k)").depends_on(&tr));
         let all: Vec<fmu_builder::VarRef> = vec![travel.into(), travel_dot.into(), f_cmd.into(), r_set.into(), motoring.into()];
@@ -239,18 +348,32 @@ impl Model for Bldc {
         let e_magnetic = d.add(Var::local("e_magnetic", "J", "Energy in the winding inductances, l_s sum(i^2)/2"));
         let e_cogging = d.add(Var::local("e_cogging", "J", "Potential energy of the cogging torque"));
         let e_balance = d.add(Var::local("e_balance", "J", "e_mech + e_consumed - e_copper - e_regen - e_magnetic - e_cogging"));
+        let theta = d.add(Var::local("theta", "rad", "Rotor angle: (travel - gap)/r_e in contact, held in the lever play"));
+        let gap = d.add(Var::local("gap", "m", "Lever position minus rotor-side position, in [-backlash/2, backlash/2] (past a wall by an input jump at a communication point until the event just after it)"));
+        let engaged = d.add(Var::bool_local("engaged", true, "Lever and rotor in contact, the force transmitted (always with backlash = 0)"));
+        let play_side = d.add(Var::int_local("play_side", 0, "Lever play, at the last event: +1 lever on the positive wall (gap = +backlash/2), -1 on the negative one, 0 inside"));
+        let r_hold = d.add(Var::local("r_hold", "m", "Lever play: rotor-side position while the lever is inside (the rotor at rest)").discrete());
+        let lever_seg = d.add(Var::local("lever_seg", "m", "Lever play: lever position at the start of the current segment").discrete());
+        let travel_dot_seg = d.add(Var::local("travel_dot_seg", "m/s", "Lever play: travel_dot at the start of the current segment").discrete());
+        let t_seg = d.add(Var::local("t_seg", "s", "Lever play: start of the current segment (before t_comm: not yet taken, the lever is at travel)").discrete());
+        let t_comm = d.add(Var::local("t_comm", "s", "Time of the last communication point (for a contact released by an input jump there)").discrete());
+        d.event_indicators(N_Z);
         Bldc {
             p, lambda, l_s, r_s, r_e, v_bus, f_bw, r_open, t_cog, cog_order, backlash, k_f, c_short,
             travel, travel_dot, f_cmd, r_set, motoring, i_a, i_b, e_consumed, e_regen, e_copper, e_mech,
             f_act, i_c, t_e, p_elec, p_regen, p_copper, p_mech, emf_a, emf_b, emf_c, v_a, v_b, v_c,
-            e_magnetic, e_cogging, e_balance,
+            e_magnetic, e_cogging, e_balance, theta, gap, engaged, play_side, r_hold, lever_seg, travel_dot_seg,
+            t_seg, t_comm,
         }
     }
 
     fn initialize(&mut self, v: &mut Values) -> Result<(), String> {
-        if v[self.backlash] != 0.0 {
-            return Err(format!("backlash = {} m: lever play is not implemented in this version of bldc_actuator (only 0)", v[self.backlash]));
-        }
+        // The rotor starts centred in the play on the lever's initial position.
+        v[self.play_side] = 0;
+        v[self.r_hold] = v[self.travel];
+        v[self.lever_seg] = v[self.travel];
+        v[self.travel_dot_seg] = v[self.travel_dot];
+        v[self.t_seg] = f64::MIN; // no segment yet: taken just after the first communication point
         let pp = v[self.p] as f64;
         let a = pp * v[self.lambda] / v[self.r_e];
         v[self.k_f] = 2.0 * a;
@@ -258,8 +381,8 @@ impl Model for Bldc {
         Ok(())
     }
 
-    fn derivatives(&self, _t: f64, x: &[f64], v: &Values, dx: &mut [f64]) {
-        let pt = self.point(x, v);
+    fn derivatives(&self, t: f64, x: &[f64], v: &Values, dx: &mut [f64]) {
+        let pt = self.point(t, x, v);
         dx[self.i_a.index] = pt.di[0];
         dx[self.i_b.index] = pt.di[1];
         dx[self.e_consumed.index] = pt.p_elec;
@@ -268,8 +391,18 @@ impl Model for Bldc {
         dx[self.e_mech.index] = pt.p_mech;
     }
 
-    fn outputs(&self, _t: f64, x: &[f64], v: &mut Values) {
-        let pt = self.point(x, v);
+    fn outputs(&self, t: f64, x: &[f64], v: &mut Values) {
+        v[self.t_comm] = t;
+        let b2 = self.half_play(v);
+        if b2 > 0.0 && v[self.motoring] {
+            // Keep the play's state on the rotor's motoring position, so that
+            // braking starts from it when `motoring` turns false here.
+            let side = self.motoring_side(v);
+            v[self.play_side] = side;
+            v[self.r_hold] = v[self.travel] - side as f64 * b2;
+            v[self.t_seg] = f64::MIN;
+        }
+        let pt = self.point(t, x, v);
         v[self.f_act] = pt.f_act;
         v[self.i_c] = pt.i[2];
         v[self.t_e] = pt.t_e;
@@ -285,10 +418,80 @@ impl Model for Bldc {
         v[self.v_c] = pt.v[2];
         let w_mag = 0.5 * v[self.l_s] * (pt.i[0] * pt.i[0] + pt.i[1] * pt.i[1] + pt.i[2] * pt.i[2]);
         let n_cog = v[self.cog_order] as f64;
-        let w_cog = v[self.t_cog] / n_cog * (1.0 - (n_cog * self.theta(v)).cos());
+        let w_cog = v[self.t_cog] / n_cog * (1.0 - (n_cog * pt.kin.theta).cos());
         v[self.e_magnetic] = w_mag;
         v[self.e_cogging] = w_cog;
         v[self.e_balance] = x[self.e_mech.index] + x[self.e_consumed.index] - x[self.e_copper.index] - x[self.e_regen.index] - w_mag - w_cog;
+        v[self.theta] = pt.kin.theta;
+        v[self.gap] = pt.kin.gap;
+        v[self.engaged] = pt.kin.contact;
+    }
+
+    fn event_indicators(&self, t: f64, _x: &[f64], v: &Values, z: &mut [f64]) {
+        z.iter_mut().for_each(|z| *z = 1.0);
+        let b2 = self.half_play(v);
+        if b2 == 0.0 {
+            return;
+        }
+        if v[self.motoring] {
+            z[Z_CMD_SIGN] = v[self.f_cmd];
+            return;
+        }
+        let side = v[self.play_side];
+        if side != 0 {
+            let push = side as f64 * v[self.travel_dot];
+            z[Z_RELEASE] = if push > 0.0 { push } else { self.jumped(t, v) };
+            return;
+        }
+        // Inside: a wall is reached when the gap passes it (by a hair, so that
+        // a lever released at a wall, gap = +-b/2 exactly, starts positive).
+        let g = self.lever(t, v) - v[self.r_hold];
+        let margin = b2 * (1.0 + 1e-9);
+        z[Z_WALL_POS] = margin - g;
+        z[Z_WALL_NEG] = margin + g;
+        if v[self.t_seg] < v[self.t_comm] {
+            z[Z_SEGMENT] = self.jumped(t, v);
+        }
+    }
+
+    fn on_event(&self, t: f64, _x: &mut [f64], v: &mut Values) -> Result<(), String> {
+        let b2 = self.half_play(v);
+        if b2 == 0.0 || v[self.motoring] {
+            return Ok(());
+        }
+        let xd = v[self.travel_dot];
+        let side = v[self.play_side];
+        if side != 0 {
+            if side as f64 * xd <= 0.0 {
+                // Release: the rotor stays where the lever left it.
+                let x = v[self.travel];
+                v[self.r_hold] = x - side as f64 * b2;
+                self.start_segment(t, x, v);
+                v[self.play_side] = 0;
+            }
+            return Ok(());
+        }
+        let lever = self.lever(t, v);
+        if v[self.t_seg] < v[self.t_comm] {
+            self.start_segment(t, lever, v);
+        }
+        let g = lever - v[self.r_hold];
+        if g >= b2 {
+            if xd > 0.0 {
+                v[self.play_side] = 1;
+            } else {
+                // Past the wall but moving back (a jump of the input at the
+                // communication point): the rotor was pushed to the wall.
+                v[self.r_hold] = lever - b2;
+            }
+        } else if g <= -b2 {
+            if xd < 0.0 {
+                v[self.play_side] = -1;
+            } else {
+                v[self.r_hold] = lever + b2;
+            }
+        }
+        Ok(())
     }
 }
 

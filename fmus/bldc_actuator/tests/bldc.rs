@@ -206,7 +206,338 @@ fn cogging_torque_when_switched_on() {
 fn bad_parameters_are_refused() {
     let mut r = Runner::<Bldc>::new();
     assert!(r.set("r_s", 0.0).is_err());
+    // a negative play is refused; a positive one is accepted (the effect)
+    let mut r = Runner::<Bldc>::new();
+    assert!(r.set("backlash", -1e-3).is_err());
     let mut r = Runner::<Bldc>::new();
     r.set("backlash", 1e-3).unwrap();
-    assert!(r.init(0.0).is_err());
+    assert!(r.init(0.0).is_ok());
+}
+
+// ---------------------------------------------------------------- lever play
+
+/// Sets a harmonic travel A sin(w t) at time t: held over the step (as the
+/// seat scenarios do), or with its slopes (an interpolating master).
+fn set_harmonic(r: &mut Runner<Bldc>, a: f64, w: f64, t: f64, held: bool) -> (f64, f64) {
+    let (x, xd) = (a * (w * t).sin(), a * w * (w * t).cos());
+    r.set("travel", x).unwrap();
+    r.set("travel_dot", xd).unwrap();
+    if !held {
+        r.set_input_derivative("travel", xd).unwrap();
+        r.set_input_derivative("travel_dot", -a * w * w * (w * t).sin()).unwrap();
+    }
+    (x, xd)
+}
+
+/// One communication point of a braking run, read after the inputs at t are set.
+#[derive(Clone, Copy)]
+struct Sample {
+    t: f64,
+    x: f64,
+    xd: f64,
+    f: f64,
+    t_e: f64,
+    gap: f64,
+    engaged: bool,
+}
+
+/// Braking through r_set with a harmonic travel and the play b.
+fn braking_run(a: f64, w: f64, b: f64, h: f64, periods: f64, held: bool) -> (Runner<Bldc>, Vec<Sample>) {
+    let mut r = Runner::<Bldc>::new();
+    r.set("backlash", b).unwrap();
+    r.init(0.0).unwrap();
+    r.set("r_set", 0.1).unwrap();
+    let n = (periods * 2.0 * PI / w / h).round() as usize;
+    let mut out = Vec::with_capacity(n);
+    for k in 0..=n {
+        let t = k as f64 * h;
+        let (x, xd) = set_harmonic(&mut r, a, w, t, held);
+        out.push(Sample {
+            t,
+            x,
+            xd,
+            f: r.get("f_act").unwrap(),
+            t_e: r.get("t_e").unwrap(),
+            gap: r.get("gap").unwrap(),
+            engaged: r.get_bool("engaged").unwrap(),
+        });
+        if k < n {
+            r.step(h).unwrap();
+        }
+    }
+    (r, out)
+}
+
+/// The same traces, bit for bit, as the unit before the play existed, and the
+/// same as backlash = 0 set explicitly. The reference numbers are that unit's
+/// (commit 153dc1f) on the run of `run_balance`'s pattern, 1.5 s; a different
+/// libm may move them in the last digits, hence 1e-12 and not equality.
+#[test]
+fn zero_backlash_is_identical_to_the_unit_without_play() {
+    let run = |set_zero: bool, held: bool, switching: bool| {
+        let mut r = Runner::<Bldc>::new();
+        if set_zero {
+            r.set("backlash", 0.0).unwrap();
+        }
+        r.init(0.0).unwrap();
+        let h = 1e-3;
+        let w = 2.0 * PI * 1.7;
+        let mut trace = Vec::new();
+        for k in 0..1500 {
+            let t = k as f64 * h;
+            set_harmonic(&mut r, 0.02, w, t, held);
+            let (m, f, rs) = if !switching {
+                (false, 0.0, 0.1)
+            } else if (t / 0.05) as i64 % 2 == 0 {
+                (true, 30.0, 0.0)
+            } else {
+                (false, 0.0, 0.02)
+            };
+            r.set_bool("motoring", m).unwrap();
+            r.set("f_cmd", f).unwrap();
+            r.set("r_set", rs).unwrap();
+            r.step(h).unwrap();
+            for name in ["f_act", "i_a", "i_b", "e_mech", "e_regen", "e_consumed", "e_balance"] {
+                trace.push(r.get(name).unwrap());
+            }
+        }
+        trace
+    };
+    let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
+    // held inputs, braking: f_act, e_mech, e_regen at 1.5 s
+    let a = run(false, true, false);
+    let z = run(true, true, false);
+    assert!(a.iter().zip(&z).all(|(p, q)| p.to_bits() == q.to_bits()), "backlash = 0 set explicitly changes the run");
+    let last = &a[a.len() - 7..];
+    let (f, e_mech, e_regen) = (last[0], last[3], last[4]);
+    println!("held, braking: f_act {f:.17e} N, e_mech {e_mech:.17e} J, e_regen {e_regen:.17e} J");
+    assert!(rel(f, 0.6931214866203271) < 1e-12 && rel(e_mech, 0.10945847500397865) < 1e-12 && rel(e_regen, 0.0653231741293006) < 1e-12);
+    // interpolated inputs, motoring and braking switched every 50 ms
+    let a = run(false, false, true);
+    let last = &a[a.len() - 7..];
+    let (f, e_mech, e_regen, e_consumed) = (last[0], last[3], last[4], last[5]);
+    println!("interpolated, switching: f_act {f:.17e} N, e_mech {e_mech:.17e} J, e_regen {e_regen:.17e} J, e_consumed {e_consumed:.17e} J");
+    assert!(rel(f, 1.3343038796638431) < 1e-12 && rel(e_mech, 0.04755806177710272) < 1e-12);
+    assert!(rel(e_regen, 0.34580509257939396) < 1e-12 && rel(e_consumed, 95.8564304887189) < 1e-12);
+}
+
+/// Braking, A = 20 mm > b/2 with b = 2 mm, 1.7 Hz: no force while the lever
+/// crosses the play after each reversal; the lever travels b from the peak
+/// before it engages again, which for a sine takes arccos(1 - b/A)/w; the
+/// fraction of the cycle without force is arccos(1 - b/A)/pi.
+#[test]
+fn braking_play_dead_band_and_dead_time_match_the_sine() {
+    let (a, b, w, h): (f64, f64, f64, f64) = (0.02, 0.002, 2.0 * PI * 1.7, 1e-4);
+    let tau = (1.0 - b / a).acos() / w;
+    for held in [true, false] {
+        let (_, s) = braking_run(a, w, b, h, 3.0, held);
+        let f_max = s.iter().map(|p| p.f.abs()).fold(0.0, f64::max);
+        let t_e_max = s.iter().map(|p| p.t_e.abs()).fold(0.0, f64::max);
+        let mut worst_gap: f64 = 0.0;
+        // the torque the currents still give when the lever leaves the wall
+        let mut t_e_release: f64 = 0.0;
+        for (i, p) in s.iter().enumerate() {
+            if i > 0 && s[i - 1].engaged && !p.engaged {
+                t_e_release = t_e_release.max(p.t_e.abs());
+            }
+            worst_gap = worst_gap.max(p.gap.abs() - 0.5 * b);
+            if !p.engaged {
+                assert_eq!(p.f, 0.0, "force in the play at t = {}", p.t);
+            } else if p.f.abs() > 1e-3 * f_max {
+                // a compressive contact: the rotor resists the lever
+                assert!(p.f * p.xd < 0.0, "contact pulls at t = {}", p.t);
+            }
+        }
+        assert!(worst_gap <= 1e-6 * b, "gap beyond the play by {worst_gap}");
+        // each reversal: peak at w t = pi/2 + k pi; engagement in the first step
+        // whose end is engaged
+        let (mut worst_band, mut worst_time): (f64, f64) = (0.0, 0.0);
+        let mut n_rev = 0;
+        let mut t_e_left: f64 = 0.0;
+        for k in 0.. {
+            let t_peak = (0.5 + k as f64) * PI / w;
+            let Some(i0) = s.iter().position(|p| p.t > t_peak) else { break };
+            let Some(di) = s[i0..].iter().position(|p| p.engaged) else { break };
+            let i = i0 + di;
+            if i == i0 {
+                continue; // would mean the play was never crossed
+            }
+            assert!(!s[i - 1].engaged);
+            t_e_left = t_e_left.max(s[i - 1].t_e.abs());
+            // the engagement inside step i-1 -> i: where the lever, moving at
+            // travel_dot from its position there, closes the gap to the wall
+            let x_peak = a * (w * t_peak).sin();
+            let wall = -x_peak.signum() * 0.5 * b;
+            let p = s[i - 1];
+            let t_eng = p.t + (wall - p.gap) / p.xd;
+            assert!(t_eng > p.t && t_eng <= s[i].t + 1e-12, "engagement outside its step");
+            let band = (x_peak - a * (w * t_eng).sin()).abs();
+            let dead = t_eng - t_peak;
+            worst_band = worst_band.max((band / b - 1.0).abs());
+            worst_time = worst_time.max((dead / tau - 1.0).abs());
+            n_rev += 1;
+            println!("  {} reversal at {t_peak:.4} s: dead band {:.4} mm (b = {:.1} mm), dead time {:.3} ms (arccos(1 - b/A)/w = {:.3} ms)", if held { "held" } else { "interpolated" }, band * 1e3, b * 1e3, dead * 1e3, tau * 1e3);
+        }
+        // time without force (at the communication points) over whole periods after the first engagement
+        let i_first = s.iter().position(|p| p.engaged).unwrap();
+        let t_period = 2.0 * PI / w;
+        let n_per = ((s.last().unwrap().t - s[i_first].t) / t_period).floor() as usize;
+        let n_steps = (n_per as f64 * t_period / h).round() as usize;
+        let free = s[i_first..i_first + n_steps].iter().filter(|p| !p.engaged).count() as f64 / n_steps as f64;
+        let free_closed = (1.0 - b / a).acos() / PI;
+        println!(
+            "{}: {n_rev} reversals, dead band worst {:.2e} of b, dead time worst {:.2e}, fraction without force {free:.5} (arccos(1 - b/A)/pi = {free_closed:.5}), |t_e| at release {t_e_release:.2e} and left at engagement {t_e_left:.1e} N.m of {t_e_max:.3e}, gap beyond the play {worst_gap:.1e} m",
+            if held { "held inputs" } else { "interpolated inputs" },
+            worst_band,
+            worst_time
+        );
+        assert!(n_rev >= 5);
+        assert!(worst_band < 1e-3, "dead band off b by {worst_band}");
+        assert!(worst_time < 1e-3, "dead time off by {worst_time}");
+        assert!((free / free_closed - 1.0).abs() < 0.005);
+        // the currents have decayed in the play: the free rotor carries no torque when it is hit
+        assert!(t_e_left < 1e-9 * t_e_max);
+        // released at the reversals only, where the braking torque (~ travel_dot) is small
+        assert!(t_e_release < 0.05 * t_e_max);
+    }
+}
+
+/// A = 0.8 mm < b/2 = 1 mm, centred at the start: the lever never reaches a
+/// wall, the rotor stays at rest, no force, no current, nothing regenerated.
+#[test]
+fn braking_inside_the_play_gives_no_force_and_no_energy() {
+    let (a, b, w) = (0.0008, 0.002, 2.0 * PI * 1.7);
+    for held in [true, false] {
+        let (mut r, s) = braking_run(a, w, b, 1e-3, 3.0, held);
+        let worst_gap = s.iter().map(|p| (p.gap - p.x).abs()).fold(0.0, f64::max);
+        assert!(s.iter().all(|p| !p.engaged && p.f == 0.0));
+        let (e_regen, e_mech, i_a) = (r.get("e_regen").unwrap(), r.get("e_mech").unwrap(), r.get("i_a").unwrap());
+        println!("{}: e_regen {e_regen} J, e_mech {e_mech} J, i_a {i_a} A, |gap - travel| {worst_gap:.1e} m", if held { "held" } else { "interpolated" });
+        assert_eq!(e_regen, 0.0);
+        assert_eq!(e_mech, 0.0);
+        assert_eq!(i_a, 0.0);
+        // the rotor stays at its initial position 0: gap = travel
+        assert!(worst_gap < 1e-12);
+        assert_eq!(r.get("theta").unwrap(), 0.0);
+    }
+}
+
+/// The play changes the force, not the bookkeeping: the ledger closes with
+/// backlash on, braking, motoring and switched, held and interpolated inputs.
+#[test]
+fn ledger_closes_with_backlash() {
+    type Pattern = fn(f64) -> (bool, f64, f64);
+    let patterns: [(&str, Pattern); 3] = [
+        ("braking", |_| (false, 0.0, 0.1)),
+        ("motoring", |t| (true, 50.0 * (2.0 * PI * 2.3 * t).sin(), 0.0)),
+        ("switched", |t| if (t / 0.05) as i64 % 2 == 0 { (true, 30.0, 0.0) } else { (false, 0.0, 0.02) }),
+    ];
+    for held in [true, false] {
+        for (name, pattern) in patterns {
+            let mut r = Runner::<Bldc>::new();
+            r.set("backlash", 0.002).unwrap();
+            r.init(0.0).unwrap();
+            let h = 1e-3;
+            let w = 2.0 * PI * 1.7;
+            let mut scale: f64 = 0.0;
+            let mut n_free = 0;
+            for k in 0..3000 {
+                let t = k as f64 * h;
+                set_harmonic(&mut r, 0.02, w, t, held);
+                let (m, f, rs) = pattern(t);
+                r.set_bool("motoring", m).unwrap();
+                r.set("f_cmd", f).unwrap();
+                r.set("r_set", rs).unwrap();
+                if !r.get_bool("engaged").unwrap() {
+                    n_free += 1;
+                }
+                r.step(h).unwrap();
+                scale = scale.max(r.get("e_copper").unwrap() + r.get("e_regen").unwrap() + r.get("e_mech").unwrap().abs() + r.get("e_consumed").unwrap().abs());
+            }
+            let bal = r.get("e_balance").unwrap();
+            println!("{} {name}: balance {bal:.2e} J, {:.2e} of the throughput {scale:.4} J; {n_free} of 3000 points in the play", if held { "held" } else { "interpolated" }, bal.abs() / scale);
+            assert!(bal.abs() < 1e-8 * scale);
+            if name == "braking" {
+                assert!(n_free > 300, "the play was crossed");
+            }
+        }
+    }
+}
+
+/// Motoring: the torque presses the massless rotor against one wall, so the
+/// force follows f_cmd as without play; the rotor angle is offset by -+b/2.
+#[test]
+fn motoring_with_backlash_follows_the_command() {
+    let b = 0.002;
+    // locked lever, both signs of the command
+    for &f in &[40.0, -40.0] {
+        let mut r = Runner::<Bldc>::new();
+        r.set("backlash", b).unwrap();
+        r.init(0.0).unwrap();
+        let x = travel_at(2.0);
+        r.set("travel", x).unwrap();
+        r.set_bool("motoring", true).unwrap();
+        r.set("f_cmd", f).unwrap();
+        for _ in 0..50 {
+            r.step(1e-3).unwrap();
+        }
+        let (fa, gap, theta) = (r.get("f_act").unwrap(), r.get("gap").unwrap(), r.get("theta").unwrap());
+        println!("locked, f_cmd {f} N: f_act {fa:.6} N, gap {:.3} mm, theta {theta:.6} rad ((travel - gap)/r_e = {:.6})", gap * 1e3, (x - gap) / RE);
+        assert!((fa / f - 1.0).abs() < 1e-6);
+        assert!((gap + f.signum() * 0.5 * b).abs() < 1e-15);
+        assert!((theta - (x + f.signum() * 0.5 * b) / RE).abs() < 1e-12);
+        assert!(r.get_bool("engaged").unwrap());
+    }
+    // moving lever, the command reversed at 0.5 s: mean force against the same run without play
+    let run = |b: f64| {
+        let mut r = Runner::<Bldc>::new();
+        r.set("backlash", b).unwrap();
+        r.init(0.0).unwrap();
+        r.set_bool("motoring", true).unwrap();
+        let (h, w) = (1e-3, 2.0 * PI * 1.7);
+        let (mut sum, mut n) = ([0.0; 2], [0.0; 2]);
+        for k in 0..1000 {
+            let t = k as f64 * h;
+            set_harmonic(&mut r, 0.02, w, t, true);
+            let half = usize::from(t >= 0.5);
+            let f = if half == 0 { 30.0 } else { -30.0 };
+            r.set("f_cmd", f).unwrap();
+            r.step(h).unwrap();
+            if (t - 0.5 * half as f64) > 0.05 {
+                sum[half] += r.get("f_act").unwrap();
+                n[half] += 1.0;
+                assert!(r.get_bool("engaged").unwrap());
+                assert!((r.get("gap").unwrap() + f.signum() * 0.5 * b).abs() < 1e-15);
+            }
+        }
+        [sum[0] / n[0], sum[1] / n[1]]
+    };
+    let with = run(b);
+    let without = run(0.0);
+    println!("moving, f_cmd +-30 N: mean force {:.4} / {:.4} N with the play, {:.4} / {:.4} N without", with[0], with[1], without[0], without[1]);
+    for k in 0..2 {
+        assert!((with[k] / without[k] - 1.0).abs() < 0.01);
+        assert!((with[k].abs() / 30.0 - 1.0).abs() < 0.03);
+    }
+}
+
+/// The play tends to no play: b = 1 nm gives the results of b = 0 to the
+/// integrator's tolerance (the path through the play logic, with its events).
+#[test]
+fn a_vanishing_play_tends_to_no_play() {
+    let (a, w) = (0.02, 2.0 * PI * 1.7);
+    let (mut r0, s0) = braking_run(a, w, 0.0, 1e-3, 2.0, true);
+    let (mut r1, s1) = braking_run(a, w, 1e-9, 1e-3, 2.0, true);
+    let f_max = s0.iter().map(|p| p.f.abs()).fold(0.0, f64::max);
+    // At the communication point just after a reversal the lever has left
+    // the wall (no force) while without play the lagging current still
+    // brakes: compare where the play is closed, and count the others.
+    let worst = s0.iter().zip(&s1).filter(|(_, q)| q.engaged).map(|(p, q)| (p.f - q.f).abs()).fold(0.0, f64::max) / f_max;
+    let n_free = s1.iter().filter(|q| !q.engaged).count();
+    let (e0, e1) = (r0.get("e_regen").unwrap(), r1.get("e_regen").unwrap());
+    let (m0, m1) = (r0.get("e_mech").unwrap(), r1.get("e_mech").unwrap());
+    println!("b = 1 nm vs 0: force worst {worst:.2e} of the peak where engaged ({n_free} points in the play, 4 reversals), e_regen {e1:.10} vs {e0:.10} J, e_mech {m1:.10} vs {m0:.10} J");
+    assert!(worst < 1e-4);
+    assert!(n_free <= 5);
+    assert!((e1 / e0 - 1.0).abs() < 1e-6 && (m1 / m0 - 1.0).abs() < 1e-6);
 }
