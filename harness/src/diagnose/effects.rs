@@ -2,8 +2,8 @@
 //! unit that are zero/off in the nominal model, with the bounds the fit
 //! searches, and the signature looked for in the residual.
 //!
-//! Left out: `backlash` (bldc_actuator refuses a non-zero backlash today).
-//! `cogging_torque` fits `t_cog` with `cog_order` kept at the unit's value.
+//! `cogging_torque` fits `t_cog` with `cog_order` kept at the unit's value
+//! (an integer: the number of slots is known from the motor's design).
 
 use super::fit::Dim;
 
@@ -42,6 +42,7 @@ pub fn unit_effects() -> Vec<Effect> {
         e("diode_drop", "power_electronics", vec![p("v_f", 0.01, 2.0, true)]),
         e("seat_friction", "seat", vec![p("mu_s", 1e-3, 0.5, true)]),
         e("cogging_torque", "bldc_actuator", vec![p("t_cog", 1e-4, 1.0, true)]),
+        e("backlash", "bldc_actuator", vec![p("backlash", 1e-5, 0.02, true)]),
     ]
 }
 
@@ -125,12 +126,53 @@ pub fn evidence(effect: &str, t: &[f64], meas: &[f64], sim: &[f64]) -> (String, 
             let c = correlation(&r, &derivative(t, sim)).abs();
             (format!("residual correlates with the simulated signal's rate, a phase lag (|rho| = {c:.2})"), c)
         }
-        "strut_friction" | "seat_friction" | "cogging_torque" => {
+        "diode_drop" => {
+            let sg: Vec<f64> = sim.iter().map(|v| v.signum()).collect();
+            let c = correlation(&r, &sg).abs();
+            let m = r.iter().sum::<f64>() / r.len() as f64;
+            let share = (m.abs() * (r.len() as f64).sqrt() / rr).min(1.0);
+            (format!("residual switches with the signal's polarity (|rho| = {c:.2}) and holds a steady deficit ({:.0} % of its rms is its mean): a threshold", 100.0 * share), c.max(share))
+        }
+        "leakage_resistance" | "quadratic_damping" => {
+            let a: Vec<f64> = r.iter().map(|x| x.abs()).collect();
+            let b: Vec<f64> = sim.iter().map(|x| x.abs()).collect();
+            let c = correlation(&a, &b).max(0.0);
+            (format!("residual grows with the signal's amplitude (|rho| of the magnitudes = {c:.2}): a loss that depends on amplitude"), c)
+        }
+        "backlash" => {
+            let rate = derivative(t, sim);
+            let reversals: Vec<usize> = (1..rate.len()).filter(|&k| rate[k] * rate[k - 1] < 0.0).collect();
+            let w = (rate.len() / (4 * reversals.len().max(1))).max(1);
+            let mut inside = vec![false; r.len()];
+            for &k in &reversals {
+                for x in inside.iter_mut().skip(k).take(w) {
+                    *x = true;
+                }
+            }
+            let time_share = inside.iter().filter(|x| **x).count() as f64 / r.len() as f64;
+            let energy_share = r.iter().zip(&inside).filter(|(_, i)| **i).map(|(x, _)| x * x).sum::<f64>() / (rr * rr);
+            let ratio = energy_share / time_share.max(1e-12);
+            (format!("{:.0} % of the residual's energy lies in the {:.0} % of the time just after reversals of motion: a dead zone", 100.0 * energy_share, 100.0 * time_share), ((ratio - 1.0) / (ratio + 1.0)).max(0.0))
+        }
+        "cogging_torque" => {
+            let f0 = dominant_frequency(t, meas);
+            let span = t[t.len() - 1] - t[0];
+            let fs = (t.len() - 1) as f64 / span;
+            // The residual's energy above 5 f0 against the measured signal's.
+            let high = |y: &[f64]| -> f64 {
+                let s = super::report::spectrum(t, y);
+                let total: f64 = s.iter().map(|(_, a)| a * a).sum();
+                s.iter().filter(|(f, _)| *f > 5.0 * f0).map(|(_, a)| a * a).sum::<f64>() / total.max(1e-300)
+            };
+            let (hr, hm) = (high(&r), high(meas));
+            (format!("{:.0} % of the residual's spectrum lies above 5 f0 = {:.1} Hz (the measured signal's: {:.0} %; sampled at {fs:.0} Hz): a ripple faster than the motion", 100.0 * hr, 5.0 * f0, 100.0 * hm), (hr - hm).max(0.0))
+        }
+        "strut_friction" | "seat_friction" => {
             let sg: Vec<f64> = derivative(t, sim).iter().map(|v| v.signum()).collect();
             let c = correlation(&r, &sg).abs();
             (format!("residual correlates with the sign of the rate of motion, switching at zero velocity (|rho| = {c:.2})"), c)
         }
-        "cubic_stiffness" | "quadratic_damping" => {
+        "cubic_stiffness" => {
             let f0 = dominant_frequency(t, meas);
             let a1 = amplitude_at(t, &r, f0);
             let a3 = amplitude_at(t, &r, 3.0 * f0);

@@ -549,10 +549,10 @@ pub fn diagnose(scenario_path: &Path, record_path: &Path, out: &Path, options: &
     let floor: NoiseFloor = error::noise_floor(&channels, &meas, &split);
     let cx = Context { channels: &channels, at: &at, meas: &meas, split: &split };
     let mut ev = Evaluator::load(scenario_path, &overrides)?;
-    let mut notes = vec![
-        "backlash (bldc_actuator) is not in the vocabulary tried: the unit refuses a non-zero backlash".to_string(),
-        "cogging_torque fits t_cog with cog_order at the unit's value".to_string(),
-    ];
+    let mut notes = Vec::new();
+    if plain.instances.iter().any(|i| i.fmu.model_identifier() == "bldc_actuator") {
+        notes.push("cogging_torque fits t_cog with cog_order at the unit's value".to_string());
+    }
     for d in &roles.driving {
         if !d.column.ends_with(".y") {
             notes.push(format!("{} drives {} after integration from rest at the first sample", d.column, d.instance));
