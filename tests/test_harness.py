@@ -2,17 +2,21 @@
 same FMUs with fmpy, with the algorithm the harness documents (master.rs):
 same numbers in, same numbers out. Also: the energy ledger closes, the
 co-simulation stays near the in-process reference, a swap changes only the
-swapped instance, and bad scenarios are refused with the file and entry."""
+swapped instance, and bad scenarios are refused with the file and entry.
+And the calibrated FMUs: re-packaged by `harness repack` or by `harness
+diagnose`, they carry their start values into fmpy."""
 
 import json
 import shutil
 import subprocess
+import sys
 import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from conftest import simulate_fmpy
 from pymaster import python_jacobi
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -187,3 +191,61 @@ def test_a_calibrated_fmu_carries_its_start_values_into_fmpy(tmp_path):
     assert np.max(np.abs(base["y_ddot"][base["time"] > 0.3])) == 0.0
     r = harness("repack", ROOT / "dist" / "road.fmu", "--set", "nonexistent=1", "--out", tmp_path / "x.fmu", check=False)
     assert r.returncode == 2 and "nonexistent" in r.stderr
+
+
+BEAM_ON_SHAKER = """
+description = "test: the beam on a 100 Hz harmonic shaker, resistive load"
+connections = [
+    "road.y_ddot -> piezo_beam.a_base",
+    "piezo_beam.i_p -> power_electronics.i_p",
+    "power_electronics.v_p -> piezo_beam.v_p",
+]
+parameter_connections = ["piezo_beam.c_p -> power_electronics.c_p"]
+[experiment]
+start = 0.0
+stop = 0.3
+step = 5e-5
+algorithm = "gauss-seidel"
+[instances.road]
+fmu = "DIST/road.fmu"
+parameters = { profile = "harmonic", amplitude = 10.0, frequency = 100.0 }
+[instances.piezo_beam]
+fmu = "DIST/piezo_beam.fmu"
+parameters = { load = "external" }
+[instances.power_electronics]
+fmu = "DIST/power_electronics.fmu"
+parameters = { topology = "resistive", r_load = 122e3 }
+"""
+
+
+def test_a_diagnosed_effect_travels_to_fmpy_in_the_calibrated_fmu(tmp_path):
+    """harness diagnose on a record with a cubic stiffness the scenario does
+    not declare writes piezo_beam_calibrated.fmu. In fmpy, with no start value
+    given, it behaves as the original FMU with k_cubic set to the fitted
+    value, and not as the original without it."""
+    from fmpy import read_model_description
+    scenario = tmp_path / "beam.toml"
+    scenario.write_text(BEAM_ON_SHAKER.replace("DIST", str(ROOT / "dist")))
+    record = tmp_path / "record.csv"
+    subprocess.run([sys.executable, str(ROOT / "scripts" / "make_record.py"), "--scenario", str(scenario), "--set", "piezo_beam.k_cubic=1e9",
+                    "--stop", "0.3", "--noise", "0.02", "--drive", "road.y_ddot", "--measure", "piezo_beam.w_tip", "power_electronics.v_p",
+                    "--out", str(record)], check=True, capture_output=True, text=True)
+    out = tmp_path / "diagnosis"
+    harness("diagnose", scenario, "--measured", record, "--out", out)
+    report = json.loads((out / "report.json").read_text())
+    assert report["verdict"] == "effect" and [s["effect"] for s in report["selected"]] == ["cubic_stiffness"], report["notes"]
+    k_cubic = report["selected"][0]["parameters"]["k_cubic"]
+    assert abs(k_cubic / 1e9 - 1) < 0.1, k_cubic
+    calibrated = Path(report["calibrated_fmus"]["piezo_beam"])
+    assert calibrated.parent == out.resolve() and calibrated.is_file()
+    start = {v.name: v.start for v in read_model_description(str(calibrated)).modelVariables}
+    assert float(start["k_cubic"]) == k_cubic
+    # The beam alone in fmpy, internal load, on the same 100 Hz base acceleration.
+    t = np.arange(0.0, 0.2 + 1e-9, 1e-5)
+    drive = np.array(list(zip(t, 10.0 * np.sin(2 * np.pi * 100.0 * t))), dtype=[("time", float), ("a_base", float)])
+    run = lambda path, starts: simulate_fmpy(path, step=1e-4, stop_time=0.2, start_values=starts, input=drive, output=["w_tip"])["w_tip"]
+    fitted = run(calibrated, {})
+    same = run(ROOT / "dist" / "piezo_beam.fmu", {"k_cubic": k_cubic})
+    nominal = run(ROOT / "dist" / "piezo_beam.fmu", {})
+    assert np.max(np.abs(fitted - same)) <= 1e-12 * np.max(np.abs(same))
+    assert np.max(np.abs(fitted - nominal)) > 0.05 * np.max(np.abs(nominal))

@@ -533,3 +533,29 @@ fn a_drifting_stiffness_is_unexplained() {
     assert!(p.held_out_after > 1.5 * r.noise_floor_held_out, "constant k_s: held-out {} floor {}", p.held_out_after, r.noise_floor_held_out);
     eprintln!("{:#?}", r.notes);
 }
+
+/// Two effects at once (cubic stiffness and a sensor delay on the voltage):
+/// the first leaves the held-out error above the floor, so a second is
+/// sought on top of it, and both are selected.
+#[test]
+fn two_effects_are_found_one_on_top_of_the_other() {
+    let Some(dist) = dist() else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scen = write_scenario(dir.path(), "beam", BEAM, &dist);
+    let rec = dir.path().join("record.csv");
+    let g = Gen { set: &["piezo_beam.k_cubic=1e9"], driving: &["road.y_ddot"], measured: &["piezo_beam.w_tip", "power_electronics.v_p"], every: 2, noise: 0.02, delay: Some(("power_electronics.v_p", 5e-4)) };
+    generate(&scen, &g, &rec);
+    let r = diagnose::diagnose(&scen, &rec, &dir.path().join("out"), &options()).expect("diagnose");
+    show("cubic_stiffness + sensor_delay", &r);
+    assert_eq!(r.verdict, "effect", "{:#?}", r.notes);
+    let mut names: Vec<&str> = r.selected.iter().map(|s| s.effect.as_str()).collect();
+    names.sort();
+    assert_eq!(names, ["cubic_stiffness", "sensor_delay"]);
+    let get = |e: &str, p: &str| r.selected.iter().find(|s| s.effect == e).expect("selected").parameters[p];
+    assert!((get("cubic_stiffness", "k_cubic") / 1e9 - 1.0).abs() < 0.1, "k_cubic {}", get("cubic_stiffness", "k_cubic"));
+    assert!((get("sensor_delay", "tau") / 5e-4 - 1.0).abs() < 0.1, "tau {}", get("sensor_delay", "tau"));
+    assert!(r.error_after.held_out <= 1.5 * r.noise_floor_held_out);
+    assert!(r.error_before.total >= 3.0 * r.error_after.total);
+    assert!(r.candidates.iter().any(|c| c.on_top_of.is_some()), "second-round candidates are reported");
+    assert_calibrated_reproduces(&r, &rec);
+}

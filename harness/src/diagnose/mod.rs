@@ -42,8 +42,8 @@ use std::sync::Mutex;
 pub const FLOOR_FACTOR: f64 = 1.5;
 /// AIC improvement an effect must bring over what it is added to.
 pub const AIC_MARGIN: f64 = 10.0;
-/// How many of the first round's next best candidates a second effect is
-/// sought among.
+/// How many of the first round's next best unit effects a second effect is
+/// sought among (besides every sensor effect, which costs no simulation).
 pub const SECOND_ROUND: usize = 4;
 
 #[derive(Debug, thiserror::Error)]
@@ -475,6 +475,89 @@ fn trace(
     Ok(out)
 }
 
+/// Two selected effects fitted one after the other: refits them together,
+/// alternating the unit parameters (re-simulating, the sensor held) and the
+/// sensor's parameter (on the run, no simulation), and keeps the result if
+/// it fits better. The last candidate carries the joint fit.
+fn refine_jointly(ev: &mut Evaluator, cx: &Context, chosen: &mut [Candidate], budget: usize) -> Result<(), DiagnoseError> {
+    let last = chosen.last().expect("two effects").clone();
+    let defs = effects::unit_effects();
+    let mut params: Vec<(String, String, fit::Dim)> = Vec::new();
+    for c in chosen.iter().filter(|c| !c.effect.starts_with("sensor_")) {
+        let def = defs.iter().find(|d| d.name == c.effect).expect("a unit effect of the vocabulary");
+        params.extend(def.params.iter().map(|p| (c.instance.clone(), p.name.to_string(), p.dim)));
+    }
+    let value_of = |settings: &[Setting], inst: &str, var: &str| settings.iter().find(|s| s.instance == inst && s.variable == var).and_then(|s| if let StartValue::Real(x) = s.value { Some(x) } else { None });
+    let fixed: Vec<Setting> = last.settings.iter().filter(|s| !params.iter().any(|(i, v, _)| *i == s.instance && *v == s.variable)).cloned().collect();
+    let mut x: Vec<f64> = params.iter().map(|(i, v, _)| value_of(&last.settings, i, v).expect("fitted")).collect();
+    let mut sensor = last.sensor;
+    let settings_of = |x: &[f64]| -> Vec<Setting> {
+        let mut s = fixed.clone();
+        s.extend(params.iter().zip(x).map(|((i, v, _), &x)| Setting { instance: i.clone(), variable: v.clone(), value: StartValue::Real(x) }));
+        s
+    };
+    let sensor_field = chosen.iter().find(|c| c.effect.starts_with("sensor_")).map(|c| c.effect.clone());
+    let mut sims = 0;
+    for _ in 0..2 {
+        if !params.is_empty() {
+            let (nx, n) = fit_settings(ev, cx, &params, &fixed, sensor, Some(&x), budget);
+            x = nx;
+            sims += n;
+        }
+        if let (Some(field), Some(s0)) = (&sensor_field, sensor) {
+            let run = ev.run(&settings_of(&x))?;
+            sims += 1;
+            let (get, set): (fn(&Sensor) -> f64, fn(&mut Sensor, f64)) = match field.as_str() {
+                "sensor_delay" => (|s| s.tau, |s, v| s.tau = v),
+                "sensor_gain" => (|s| s.gain, |s, v| s.gain = v),
+                _ => (|s| s.offset, |s, v| s.offset = v),
+            };
+            let v0 = get(&s0);
+            let half = 0.5 * v0.abs() + 1e-12;
+            let lo = if field == "sensor_delay" { (v0 - half).max(0.0) } else { v0 - half };
+            let m = fit::minimize(&[fit::Dim { lo, hi: v0 + half, log: false }], Some(&[v0]), 40, |v| {
+                let mut s = s0;
+                set(&mut s, v[0]);
+                cx.score(&run, Some(s)).map(|r| r.0).unwrap_or(f64::INFINITY)
+            });
+            let mut s = s0;
+            set(&mut s, m.x[0]);
+            sensor = Some(s);
+        }
+    }
+    let settings = settings_of(&x);
+    let run = ev.run(&settings)?;
+    let (obj, _) = cx.score(&run, sensor)?;
+    let (old, _) = cx.score(&ev.run(&last.settings)?, last.sensor)?;
+    if obj >= old {
+        return Ok(());
+    }
+    let mut refined = candidate(cx, &last.effect, &last.instance, &[], &[], settings, sensor, &run, &run, &Base::default())?;
+    // Parameters back into each selected effect.
+    for c in chosen.iter_mut() {
+        for (name, value) in c.parameters.iter_mut() {
+            if let Some(k) = params.iter().position(|(i, v, _)| *i == c.instance && v == name) {
+                *value = x[k];
+            } else if let Some(s) = sensor.filter(|_| c.effect.starts_with("sensor_")) {
+                *value = match name.as_str() {
+                    "tau" => s.tau,
+                    "gain" => s.gain,
+                    _ => s.offset,
+                };
+            }
+        }
+    }
+    let last_c = chosen.last_mut().expect("two effects");
+    refined.parameters = last_c.parameters.clone();
+    refined.on_top_of = last_c.on_top_of.clone();
+    refined.k = last_c.k;
+    refined.aic = error::aic(obj, cx.n(), refined.k);
+    refined.evidence = format!("{} (refitted jointly with the first effect)", last_c.evidence);
+    refined.simulations = last_c.simulations + sims;
+    *last_c = refined;
+    Ok(())
+}
+
 /// The standard deviation of each fitted parameter from the curvature of the
 /// objective (f = SSR/n): var = 2 f / (n f''), by central differences of 5 %.
 fn uncertainty(ev: &mut Evaluator, cx: &Context, c: &Candidate) -> BTreeMap<String, Option<f64>> {
@@ -657,11 +740,13 @@ pub fn diagnose(scenario_path: &Path, record_path: &Path, out: &Path, options: &
             next.sort_by(|a, b| a.aic.total_cmp(&b.aic));
             let next: Vec<(String, String)> = next.iter().take(SECOND_ROUND).map(|c| (c.effect.clone(), c.instance.clone())).collect();
             let jobs2: Vec<Job> = jobs.iter().filter(|j| next.iter().any(|(e, i)| e == j.effect.name && i == &j.instance)).cloned().collect();
-            let sensor_channels: Vec<usize> = (0..channels.len()).filter(|c| next.iter().any(|(e, i)| e.starts_with("sensor_") && i == &channels[*c])).collect();
-            let mut second = trace(scenario_path, &overrides, &cx, &jobs2, &sensor_channels, &base_run, &base, options, &mut notes)?;
-            second.retain(|c| next.iter().any(|(e, i)| e == &c.effect && i == &c.instance));
+            // The sensor effects cost no simulation: all of them are tried.
+            let second = trace(scenario_path, &overrides, &cx, &jobs2, &all_channels, &base_run, &base, options, &mut notes)?;
             match by_aic(&second) {
-                Some(b) if pays(&b, first.aic, first.held_out_after) => chosen.push(b),
+                Some(b) if pays(&b, first.aic, first.held_out_after) => {
+                    chosen.push(b);
+                    refine_jointly(&mut ev, &cx, &mut chosen, options.budget)?;
+                }
                 Some(b) => notes.push(format!("second effect {} on {} on top of {} does not pay: AIC {:.1} against {:.1}, held-out {:.4} against {:.4}", b.effect, b.instance, first.effect, b.aic, first.aic, b.held_out_after, first.held_out_after)),
                 None => {}
             }
