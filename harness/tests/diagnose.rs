@@ -557,5 +557,12 @@ fn two_effects_are_found_one_on_top_of_the_other() {
     assert!(r.error_after.held_out <= 1.5 * r.noise_floor_held_out);
     assert!(r.error_before.total >= 3.0 * r.error_after.total);
     assert!(r.candidates.iter().any(|c| c.on_top_of.is_some()), "second-round candidates are reported");
+    // Each parameter's standard deviation, from the joint fit's curvature:
+    // small, and the truth within 4 of them.
+    for (e, p, truth) in [("cubic_stiffness", "k_cubic", 1e9), ("sensor_delay", "tau", 5e-4)] {
+        let sd = r.selected.iter().find(|s| s.effect == e).expect("selected").uncertainty[p].expect("an uncertainty");
+        let v = get(e, p);
+        assert!(sd < 0.05 * v && (v - truth).abs() < 4.0 * sd + 0.02 * truth, "{p} = {v} ± {sd}, truth {truth}");
+    }
     assert_calibrated_reproduces(&r, &rec);
 }

@@ -562,34 +562,28 @@ fn refine_jointly(ev: &mut Evaluator, cx: &Context, chosen: &mut [Candidate], bu
 /// objective (f = SSR/n): var = 2 f / (n f''), by central differences of 5 %.
 fn uncertainty(ev: &mut Evaluator, cx: &Context, c: &Candidate) -> BTreeMap<String, Option<f64>> {
     let mut out = BTreeMap::new();
-    let f0 = match c.sensor {
-        Some(s) => cx.score(&ev.run(&c.settings).unwrap_or_default(), Some(s)).map(|x| x.0),
-        None => ev.run(&c.settings).and_then(|r| cx.score(&r, None)).map(|x| x.0),
-    };
-    let Ok(f0) = f0 else { return out };
+    let Ok(run) = ev.run(&c.settings) else { return out };
+    let Ok((f0, _)) = cx.score(&run, c.sensor) else { return out };
     for (name, &x) in &c.parameters {
         let h = if x != 0.0 { 0.05 * x.abs() } else { 1e-6 };
+        let sensor_field = c.sensor.is_some() && matches!(name.as_str(), "tau" | "gain" | "offset");
         let mut at = |dx: f64| -> Option<f64> {
-            match c.sensor {
-                Some(s) => {
-                    let mut s2 = s;
-                    match name.as_str() {
-                        "tau" => s2.tau = x + dx,
-                        "gain" => s2.gain = x + dx,
-                        _ => s2.offset = x + dx,
-                    }
-                    let r = ev.run(&c.settings).ok()?;
-                    cx.score(&r, Some(s2)).ok().map(|v| v.0)
+            if sensor_field {
+                let mut s = c.sensor.expect("checked");
+                match name.as_str() {
+                    "tau" => s.tau = x + dx,
+                    "gain" => s.gain = x + dx,
+                    _ => s.offset = x + dx,
                 }
-                None => {
-                    let mut st = c.settings.clone();
-                    for s in &mut st {
-                        if &s.variable == name || *name == format!("{}.{}", s.instance, s.variable) {
-                            s.value = StartValue::Real(x + dx);
-                        }
+                cx.score(&run, Some(s)).ok().map(|v| v.0)
+            } else {
+                let mut st = c.settings.clone();
+                for s in &mut st {
+                    if &s.variable == name || *name == format!("{}.{}", s.instance, s.variable) {
+                        s.value = StartValue::Real(x + dx);
                     }
-                    ev.run(&st).and_then(|r| cx.score(&r, None)).ok().map(|v| v.0)
                 }
+                ev.run(&st).and_then(|r| cx.score(&r, c.sensor)).ok().map(|v| v.0)
             }
         };
         let (fp, fm) = (at(h), at(-h));
