@@ -12,7 +12,12 @@
 //!    `threads` worker threads, each with its own loaded scenario); the sensor
 //!    effects (delay, gain, offset, per channel) are fitted on the declared
 //!    run's output without re-simulating. Evidence (the residual's
-//!    signature) is reported beside each.
+//!    signature: harmonics, switching with the sign of a rate, energy after
+//!    reversals, polarity and steady deficits, phase lag, amplitude
+//!    dependence, ripple) is reported beside each. Every candidate whose
+//!    unit is in the scenario counts as plausible and is fitted: the
+//!    evidence informs the reader, it does not prune, since a threshold on a
+//!    weak signature could drop the right effect.
 //! 5. Select the lowest AIC (n ln(SSR/n) + 2k on the fit part, SSR normalised
 //!    per channel), if it beats the declared model by more than
 //!    [`AIC_MARGIN`] and lowers the held-out error. While the held-out error
@@ -20,7 +25,13 @@
 //!    first round's [`SECOND_ROUND`] next best, each fitted again on top of
 //!    the first, kept only if it pays the same way against the first.
 //!    `effect` when the held-out error ends within 1.5 x the held-out noise
-//!    floor; otherwise `unexplained`, and no fix is proposed.
+//!    floor; otherwise `unexplained`, and no fix is proposed. Two effects
+//!    selected are refitted together.
+//! 6. Write ([`report`]) report.json, report.md, calibrated.toml, one
+//!    re-packaged FMU per instance the selection sets
+//!    (DIR/<instance>_calibrated.fmu, its start values carry the selection:
+//!    calibrated.toml runs them, and so can any FMI tool), the driving
+//!    tables, measured_vs_simulated.png and residual_spectrum.png.
 
 pub mod effects;
 pub mod error;

@@ -1,6 +1,8 @@
 //! The outputs of a diagnosis: DIR/report.json, DIR/report.md,
-//! DIR/calibrated.toml (the scenario with the selected effect's parameters as
-//! start values, replaying the record's driving columns) and a plot.
+//! DIR/calibrated.toml (the scenario replaying the record's driving columns,
+//! with each instance the selection sets on its re-packaged FMU, whose start
+//! values carry the selected parameters) and the plots: measured against
+//! simulated before and after, and the residual's spectrum.
 
 use super::{DiagnoseError, Report};
 use crate::master::RunResult;
