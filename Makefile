@@ -20,13 +20,14 @@ VENV_STAMP   := $(VENV)/.installed
 # apt-get needs root: use sudo when not root.
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: help setup libclang fonts fmus demo demo-diagnose bench test clean distclean
+.PHONY: help setup libclang fonts fmus demo demo-diagnose bench bench-diagnose test clean distclean
 
 help:
 	@echo "make demo       build the FMUs (dist/) and run the demo (out/demo/)"
 	@echo "make test       build the FMUs, run cargo test and the Python tests"
 	@echo "make demo-diagnose  the measured-data loop on a record with an undeclared effect (out/diagnose/)"
 	@echo "make bench      time the harness against fmpy, libcosim and the in-process reference"
+	@echo "make bench-diagnose  time the measured-data loop on 10 s records, full vocabulary, 2 threads and 1 (out/bench_diagnose/)"
 	@echo "make setup      install libclang and the plot font if missing, create $(VENV) with $(REQUIREMENTS)"
 	@echo "make fmus       package every unit under fmus/ into $(DIST)/<unit>.fmu, build the harness"
 	@echo "make clean      remove $(DIST)/, $(OUT)/, Python caches and cargo's target/"
@@ -83,6 +84,13 @@ demo-diagnose: fmus
 # libcosim and by the in-process reference; prints the ratios.
 bench: fmus
 	$(VPY) scripts/bench.py --scenario speed_bump road_30kmh --stop 1.0
+
+# The measured-data loop timed: two 10 s records that together cover the whole
+# vocabulary (road_30kmh with strut friction; seat_regenerative, cut to 10 s,
+# with cogging torque), 2 % noise, diagnosed with --threads 2 and --threads 1.
+# Prints the times, the simulations, one plain run's time, the verdicts.
+bench-diagnose: fmus
+	$(VPY) scripts/bench_diagnose.py --out $(OUT)/bench_diagnose
 
 # Both suites run; make fails when either fails (pytest's "no tests collected", exit 5, included).
 test: fmus

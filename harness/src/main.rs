@@ -71,6 +71,9 @@ enum Command {
         /// Also re-identify this parameter within bounds: inst.param=lo..hi.
         #[arg(long = "uncertain", value_name = "INST.PARAM=LO..HI")]
         uncertain: Vec<String>,
+        /// Worker threads for fitting the candidate effects (at least 1).
+        #[arg(long, value_name = "N", default_value_t = 2, value_parser = threads)]
+        threads: usize,
     },
     /// Variables, units and capabilities of an FMU.
     Info { fmu: PathBuf },
@@ -107,6 +110,15 @@ fn bad(e: impl Into<anyhow::Error>) -> Failure {
     Failure::BadInput(e.into())
 }
 
+/// `--threads N`: a whole number of at least 1.
+fn threads(text: &str) -> Result<usize, String> {
+    match text.trim().parse::<usize>() {
+        Ok(n) if n >= 1 => Ok(n),
+        Ok(_) => Err("must be at least 1 (the candidates are fitted on N worker threads)".into()),
+        Err(_) => Err(format!("'{text}' is not a whole number of threads (at least 1)")),
+    }
+}
+
 fn main() {
     harness::fmu::install_logger(false);
     let cli = Cli::parse();
@@ -116,8 +128,8 @@ fn main() {
             run(&target, &out, &overrides, reference).map(|_| ())
         }
         Command::Compare { scenario, variants, out } => compare(&scenario, &variants, &out),
-        Command::Diagnose { scenario, measured, out, uncertain } => {
-            let options = harness::diagnose::Options { uncertain, ..Default::default() };
+        Command::Diagnose { scenario, measured, out, uncertain, threads } => {
+            let options = harness::diagnose::Options { uncertain, threads, ..Default::default() };
             match harness::diagnose::diagnose(&scenario, &measured, &out, &options) {
                 Ok(r) => {
                     print!("{}", harness::diagnose::report::markdown(&r));
