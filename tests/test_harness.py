@@ -236,6 +236,19 @@ def test_a_diagnosed_effect_travels_to_fmpy_in_the_calibrated_fmu(tmp_path):
     assert report["verdict"] == "effect" and [s["effect"] for s in report["selected"]] == ["cubic_stiffness"], report["notes"]
     k_cubic = report["selected"][0]["parameters"]["k_cubic"]
     assert abs(k_cubic / 1e9 - 1) < 0.1, k_cubic
+    # `harness run` on the calibrated scenario reproduces error_after: the
+    # nrmse per channel (fit part: the first 70 % of the samples), averaged.
+    rerun = tmp_path / "rerun"
+    harness("run", report["calibrated_scenario"], "--out", rerun)
+    sim = read_results(rerun / "results.csv")
+    meas = np.genfromtxt(record, delimiter=",", names=True, deletechars="", dtype=float)
+    n_fit = report["samples_fit"]
+    errors = []
+    for c in report["channels"]:
+        y = meas[c][:n_fit]
+        s = np.interp(meas["time"][:n_fit], sim["time"], sim[c])
+        errors.append(np.sqrt(np.mean((y - s) ** 2)) / np.sqrt(np.mean((y - y.mean()) ** 2)))
+    assert abs(np.mean(errors) / report["error_after"]["total"] - 1) < 1e-6, (np.mean(errors), report["error_after"])
     calibrated = Path(report["calibrated_fmus"]["piezo_beam"])
     assert calibrated.parent == out.resolve() and calibrated.is_file()
     start = {v.name: v.start for v in read_model_description(str(calibrated)).modelVariables}
