@@ -1,5 +1,6 @@
 //! Bounded minimisation for the fits: a coarse grid over the box, then
-//! Nelder-Mead from the best grid point, in coordinates u in [0, 1]^k that
+//! Brent's method in one dimension or Nelder-Mead in more, from the best grid
+//! point, in coordinates u in [0, 1]^k that
 //! map to the bounds linearly or logarithmically (trial points are clamped to
 //! the box). Few evaluations: each is a simulation.
 
@@ -41,6 +42,75 @@ fn grid_points(k: usize) -> usize {
         2 => 5,
         _ => 1,
     }
+}
+
+/// Where a minimisation stops, in the unit coordinates u.
+const TOLERANCE_U: f64 = 1e-4;
+
+/// Brent's method (golden sections and parabolic steps) on [a, b], from the
+/// point x0 where f = f0, to an absolute tolerance `tol`, with at most
+/// `max_evals` evaluations: (x, f(x), evaluations).
+fn brent(mut a: f64, mut b: f64, x0: f64, f0: f64, tol: f64, max_evals: usize, f: &mut impl FnMut(f64) -> f64) -> (f64, f64, usize) {
+    const GOLDEN: f64 = 0.381_966_011_250_105;
+    let (mut x, mut w, mut v) = (x0, x0, x0);
+    let (mut fx, mut fw, mut fv) = (f0, f0, f0);
+    let (mut d, mut e) = (0.0f64, 0.0f64);
+    let mut n = 0;
+    while n < max_evals {
+        let xm = 0.5 * (a + b);
+        if (x - xm).abs() <= 2.0 * tol - 0.5 * (b - a) {
+            break;
+        }
+        let mut parabolic = false;
+        if e.abs() > tol {
+            let r = (x - w) * (fx - fv);
+            let mut q = (x - v) * (fx - fw);
+            let mut p = (x - v) * q - (x - w) * r;
+            q = 2.0 * (q - r);
+            if q > 0.0 {
+                p = -p;
+            } else {
+                q = -q;
+            }
+            let e_old = e;
+            e = d;
+            if p.abs() < (0.5 * q * e_old).abs() && p > q * (a - x) && p < q * (b - x) {
+                d = p / q;
+                let u = x + d;
+                if u - a < 2.0 * tol || b - u < 2.0 * tol {
+                    d = if xm >= x { tol } else { -tol };
+                }
+                parabolic = true;
+            }
+        }
+        if !parabolic {
+            e = if x >= xm { a - x } else { b - x };
+            d = GOLDEN * e;
+        }
+        let u = if d.abs() >= tol { x + d } else { x + tol * d.signum() };
+        let fu = f(u);
+        n += 1;
+        if fu <= fx {
+            if u >= x {
+                a = x;
+            } else {
+                b = x;
+            }
+            (v, fv, w, fw, x, fx) = (w, fw, x, fx, u, fu);
+        } else {
+            if u < x {
+                a = u;
+            } else {
+                b = u;
+            }
+            if fu <= fw || w == x {
+                (v, fv, w, fw) = (w, fw, u, fu);
+            } else if fu <= fv || v == x || v == w {
+                (v, fv) = (u, fu);
+            }
+        }
+    }
+    (x, fx, n)
 }
 
 /// Minimises `f` over the box `dims` with at most `budget` evaluations
@@ -91,6 +161,15 @@ pub fn minimize(dims: &[Dim], start: Option<&[f64]>, budget: usize, mut f: impl 
             best_u = u;
         }
     }
+    if k == 1 && g > 1 {
+        // One dimension: Brent's method in the grid cells around the best point.
+        let cell = 1.0 / g as f64;
+        let (a, b) = ((best_u[0] - cell).max(0.0), (best_u[0] + cell).min(1.0));
+        let left = budget.saturating_sub(evals);
+        let (u, v, n) = brent(a, b, best_u[0], best, TOLERANCE_U, left, &mut |u| eval(&[u], &mut 0));
+        evals += n;
+        return Minimum { x: to_x(&[u]), value: v, evaluations: evals };
+    }
     // Nelder-Mead from the best point, initial edges one grid cell.
     let edge = 1.0 / g.max(2) as f64;
     let mut simplex: Vec<(Vec<f64>, f64)> = vec![(best_u.clone(), best)];
@@ -110,7 +189,7 @@ pub fn minimize(dims: &[Dim], start: Option<&[f64]>, budget: usize, mut f: impl 
     while evals + 1 < budget {
         simplex.sort_by(|a, b| a.1.total_cmp(&b.1));
         let size = simplex.iter().skip(1).map(|(u, _)| u.iter().zip(&simplex[0].0).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max)).fold(0.0, f64::max);
-        if size < 1e-4 {
+        if size < TOLERANCE_U {
             break;
         }
         let centroid: Vec<f64> = (0..k).map(|j| simplex[..k].iter().map(|(u, _)| u[j]).sum::<f64>() / k as f64).collect();
@@ -159,5 +238,20 @@ mod tests {
         assert!((m.x[1] - 0.3).abs() < 1e-2, "{:?}", m);
         let m = minimize(&[Dim::new(0.0, 1.0)], None, 40, |x| (x[0] - 0.77).powi(2));
         assert!((m.x[0] - 0.77).abs() < 1e-3, "{:?}", m);
+    }
+
+    #[test]
+    fn one_dimension_converges_in_few_evaluations() {
+        // A smooth minimum inside the box: the grid (9) and a handful of
+        // parabolic steps; a minimum on the bound: golden sections to it.
+        let mut n = 0;
+        let m = minimize(&[Dim::new(1.0, 5e3)], None, 40, |x| {
+            n += 1;
+            ((x[0] / 150.0).ln()).powi(2) + 0.3
+        });
+        assert!((m.x[0] / 150.0 - 1.0).abs() < 1e-3, "{m:?}");
+        assert!(n <= 22 && m.evaluations == n, "{n} evaluations");
+        let m = minimize(&[Dim::new(0.0, 2.0)], None, 40, |x| x[0] + 1.0);
+        assert!(m.x[0] < 1e-3 && m.evaluations <= 40, "{m:?}");
     }
 }
