@@ -329,7 +329,8 @@ impl<M: Model> Instance<M> {
     }
 
     /// A new input value or slope makes the integrator's cached f(t, x) (FSAL)
-    /// stale: drop it, keeping the step size.
+    /// stale: drop it, keeping the step size. Real inputs call it whenever
+    /// they are set; Integer and Boolean inputs when their value changes.
     fn inputs_changed(&mut self) {
         if let Some(i) = self.sim.integrator.as_mut() {
             let h = i.step_hint();
@@ -367,8 +368,13 @@ impl<M: Model> Instance<M> {
                 _ => unreachable!(),
             }
         }
+        let mut input_changed = false;
         for (&vr, &value) in vrs.iter().zip(vals) {
-            self.sim.values.ints[vr as usize] = value;
+            let old = std::mem::replace(&mut self.sim.values.ints[vr as usize], value);
+            input_changed |= old != value && self.decl(BaseType::Integer, vr).is_ok_and(|d| d.causality == Causality::Input);
+        }
+        if input_changed {
+            self.inputs_changed();
         }
         self.sim.dirty = true;
         Ok(())
@@ -379,8 +385,13 @@ impl<M: Model> Instance<M> {
             let d = self.decl(BaseType::Boolean, vr)?;
             self.check_settable(d)?;
         }
+        let mut input_changed = false;
         for (&vr, &value) in vrs.iter().zip(vals) {
-            self.sim.values.bools[vr as usize] = value;
+            let old = std::mem::replace(&mut self.sim.values.bools[vr as usize], value);
+            input_changed |= old != value && self.decl(BaseType::Boolean, vr).is_ok_and(|d| d.causality == Causality::Input);
+        }
+        if input_changed {
+            self.inputs_changed();
         }
         self.sim.dirty = true;
         Ok(())
