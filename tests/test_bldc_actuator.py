@@ -52,7 +52,7 @@ def test_lever_play_stops_the_braking_force_for_the_closed_form_fraction():
     late = (res['time'] > 1.0 / f) & (res['time'] <= 3.0 / f)
     assert np.all(res['f_act'][~res['engaged']] == 0.0)
     fraction = np.mean(~res['engaged'][late])
-    assert abs(fraction / (np.arccos(1 - b / a) / np.pi) - 1) < 0.02, fraction
+    assert abs(fraction / (np.arccos(1 - b / a) / np.pi) - 1) < 0.01, fraction
     assert np.all(free['engaged']) and np.mean(free['f_act'][late] == 0.0) < 0.01
     assert 0 < res['e_regen'][-1] < free['e_regen'][-1]
     assert abs(res['e_balance'][-1]) < 1e-6 * res['e_regen'][-1] + 1e-12
