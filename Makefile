@@ -79,6 +79,7 @@ demo-diagnose: fmus
 	$(VPY) scripts/make_record.py --scenario scenarios/speed_bump.toml --set suspension.f_coulomb=150 --stop 1.5 --noise 0.02 --drive road.y --measure suspension.z_s suspension.z_u --out $(OUT)/diagnose/record.csv
 	target/release/harness diagnose scenarios/speed_bump.toml --measured $(OUT)/diagnose/record.csv --out $(OUT)/diagnose
 	@cat $(OUT)/diagnose/report.md
+	@echo "plots: $(OUT)/diagnose/measured_vs_simulated.png (before/after), $(OUT)/diagnose/residual_spectrum.png"
 
 # The same scenarios stepped by the harness, by fmpy (Python master), by
 # libcosim and by the in-process reference; prints the ratios.
