@@ -80,6 +80,34 @@ fn seat_regenerative(dist: &Path) -> String {
     text.replace("../dist", dist.to_str().expect("utf-8 path")).replace("stop = 60.0", "stop = 3.0")
 }
 
+/// The seat of seat_passive with the BLDC motor as a brake, its phases
+/// shorted (r_set = 0), no controller: the actuator's force is the brake's.
+const SEAT_BRAKE: &str = r#"
+description = "test: seat_passive with the BLDC motor as a shorted brake"
+connections = [
+    "road.y -> seat.x_floor",
+    "road.y_dot -> seat.v_floor",
+    "seat.travel -> bldc_actuator.travel",
+    "seat.travel_dot -> bldc_actuator.travel_dot",
+    "bldc_actuator.f_act -> seat.f_act",
+]
+[experiment]
+start = 0.0
+stop = 3.0
+step = 1e-3
+algorithm = "gauss-seidel"
+extrapolate_inputs = false
+[instances.road]
+fmu = "DIST/road.fmu"
+parameters = { profile = "band_random", band_f_low = 0.5, band_f_high = 12.5, band_rms = 2.0, seed = 1 }
+[instances.seat]
+fmu = "DIST/seat.fmu"
+parameters = { mu_s = 0.05 }
+[instances.bldc_actuator]
+fmu = "DIST/bldc_actuator.fmu"
+parameters = { r_set = 0.0, motoring = false }
+"#;
+
 /// A short speed_bump (1.0 s as in scenarios/speed_bump.toml's first part).
 fn speed_bump(dist: &Path, uncertain: bool) -> String {
     let text = std::fs::read_to_string(dist.join("..").join("scenarios").join("speed_bump.toml")).expect("scenarios/speed_bump.toml");
@@ -564,5 +592,20 @@ fn two_effects_are_found_one_on_top_of_the_other() {
         let v = get(e, p);
         assert!(sd < 0.05 * v && (v - truth).abs() < 4.0 * sd + 0.02 * truth, "{p} = {v} ± {sd}, truth {truth}");
     }
+    assert_calibrated_reproduces(&r, &rec);
+}
+
+#[test]
+fn backlash_of_the_seat_brake_is_found() {
+    let Some(dist) = dist() else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scen = write_scenario(dir.path(), "seat_brake", SEAT_BRAKE, &dist);
+    let rec = dir.path().join("record.csv");
+    // 2 mm of play at the lever against a travel of 3.9 mm RMS.
+    let g = Gen { set: &["bldc_actuator.backlash=0.002"], driving: &["road.y"], measured: &["seat.a1", "bldc_actuator.f_act"], every: 1, noise: 0.02, delay: None };
+    generate(&scen, &g, &rec);
+    let r = diagnose::diagnose(&scen, &rec, &dir.path().join("out"), &options()).expect("diagnose");
+    show("backlash", &r);
+    assert_effect(&r, "backlash", "backlash", 0.002);
     assert_calibrated_reproduces(&r, &rec);
 }
