@@ -137,14 +137,25 @@ pub fn ledger(path: &Path, title: &str, r: &RunResult) -> Result<(), String> {
     root.present().map_err(|e| e.to_string())
 }
 
-/// One panel of a spectrum plot: a caption and labelled (frequency, amplitude) lines.
-pub struct SpectrumPanel {
+/// One panel of a line plot: a caption and labelled (x, y) lines.
+pub struct Panel {
     pub caption: String,
     pub lines: Vec<(String, Vec<(f64, f64)>)>,
 }
 
-/// Amplitude spectra, one panel each, on a logarithmic amplitude axis.
-pub fn spectra(path: &Path, title: &str, panels: &[SpectrumPanel]) -> Result<(), String> {
+/// The axes of a line plot.
+pub struct Axes<'a> {
+    pub x_label: &'a str,
+    /// Logarithmic y (amplitude spectra); non-positive values are dropped.
+    pub log_y: bool,
+    /// A vertical dashed line at this x in every panel, with its label.
+    pub mark: Option<(f64, &'a str)>,
+}
+
+/// Labelled lines, one panel each (the first `MAX_PANELS`), each line
+/// thinned to about 4000 points; colours in order red, blue, green, magenta
+/// (the first line grey when there are three or more: the measurement).
+pub fn panels(path: &Path, title: &str, panels: &[Panel], axes: &Axes) -> Result<(), String> {
     register_font()?;
     let panels = &panels[..panels.len().min(MAX_PANELS)];
     if panels.is_empty() {
@@ -153,34 +164,64 @@ pub fn spectra(path: &Path, title: &str, panels: &[SpectrumPanel]) -> Result<(),
     let root = BitMapBackend::new(path, (1100, 40 + 220 * panels.len() as u32)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let root = root.titled(title, ("sans-serif", 22)).map_err(|e| e.to_string())?;
-    let colours = [RED, BLUE, GREEN, MAGENTA];
+    let grey = RGBColor(150, 150, 150);
     for (k, (area, p)) in root.split_evenly((panels.len(), 1)).iter().zip(panels).enumerate() {
-        let points = p.lines.iter().flat_map(|(_, l)| l.iter()).filter(|(f, a)| *f > 0.0 && *a > 0.0 && a.is_finite());
-        let (f1, lo, hi) = points.fold((0.0f64, f64::INFINITY, 0.0f64), |(f1, lo, hi), (f, a)| (f1.max(*f), lo.min(*a), hi.max(*a)));
-        if f1 <= 0.0 || !lo.is_finite() {
+        let colours: Vec<RGBColor> = if p.lines.len() >= 3 { vec![grey, RED, BLUE, GREEN, MAGENTA] } else { vec![RED, BLUE, GREEN, MAGENTA] };
+        let keep = |x: f64, y: f64| x.is_finite() && y.is_finite() && (!axes.log_y || y > 0.0);
+        let lines: Vec<(&String, Vec<(f64, f64)>)> = p
+            .lines
+            .iter()
+            .map(|(label, l)| {
+                let stride = (l.len() / 4000).max(1);
+                (label, l.iter().step_by(stride).copied().filter(|(x, y)| keep(*x, *y)).collect())
+            })
+            .collect();
+        let all = lines.iter().flat_map(|(_, l)| l.iter());
+        let (x0, x1, mut lo, mut hi) = all.fold((f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY), |(a, b, c, d), (x, y)| (a.min(*x), b.max(*x), c.min(*y), d.max(*y)));
+        if x0 >= x1 || !lo.is_finite() {
             continue;
         }
-        let lo = lo.max(hi * 1e-8);
-        let mut chart = ChartBuilder::on(area)
-            .margin(8)
-            .x_label_area_size(28)
-            .y_label_area_size(90)
-            .caption(&p.caption, ("sans-serif", 16))
-            .build_cartesian_2d(0.0..f1, (lo..hi * 2.0).log_scale())
-            .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .x_desc(if k + 1 == panels.len() { "frequency [Hz]" } else { "" })
-            .y_label_formatter(&|v| format!("{v:.1e}"))
-            .label_style(("sans-serif", 12))
-            .draw()
-            .map_err(|e| e.to_string())?;
-        for (j, (label, line)) in p.lines.iter().enumerate() {
-            let c = colours[j % colours.len()];
-            let pts: Vec<(f64, f64)> = line.iter().map(|(f, a)| (*f, a.max(lo))).collect();
-            chart.draw_series(LineSeries::new(pts, c)).map_err(|e| e.to_string())?.label(label).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c));
+        let mut builder = ChartBuilder::on(area);
+        builder.margin(8).x_label_area_size(28).y_label_area_size(90).caption(&p.caption, ("sans-serif", 16));
+        let last = k + 1 == panels.len();
+        macro_rules! draw {
+            ($chart:expr, $lo:expr, $hi:expr) => {{
+                let mut chart = $chart;
+                chart
+                    .configure_mesh()
+                    .x_desc(if last { axes.x_label } else { "" })
+                    .y_labels(5)
+                    .y_label_formatter(&|v| format!("{v:.2e}"))
+                    .label_style(("sans-serif", 12))
+                    .draw()
+                    .map_err(|e| e.to_string())?;
+                if let Some((x, label)) = axes.mark {
+                    let dashes = (0..40).map(|j| $lo + ($hi - $lo) * j as f64 / 40.0).collect::<Vec<f64>>();
+                    chart
+                        .draw_series(dashes.chunks(2).filter(|c| c.len() == 2).map(|c| PathElement::new(vec![(x, c[0]), (x, c[1])], BLACK)))
+                        .map_err(|e| e.to_string())?
+                        .label(label)
+                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], BLACK));
+                }
+                for (j, (label, line)) in lines.iter().enumerate() {
+                    let c = colours[j % colours.len()];
+                    chart.draw_series(LineSeries::new(line.clone(), c)).map_err(|e| e.to_string())?.label(label.as_str()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c));
+                }
+                chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 12)).draw().map_err(|e| e.to_string())?;
+            }};
         }
-        chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 12)).draw().map_err(|e| e.to_string())?;
+        if axes.log_y {
+            let lo = lo.max(hi * 1e-8);
+            draw!(builder.build_cartesian_2d(x0..x1, (lo..hi * 2.0).log_scale()).map_err(|e| e.to_string())?, lo, hi * 2.0);
+        } else {
+            if hi - lo < 1e-300 {
+                lo -= 1.0;
+                hi += 1.0;
+            }
+            let pad = 0.05 * (hi - lo);
+            let (lo, hi) = (lo - pad, hi + pad);
+            draw!(builder.build_cartesian_2d(x0..x1, lo..hi).map_err(|e| e.to_string())?, lo, hi);
+        }
     }
     root.present().map_err(|e| e.to_string())
 }

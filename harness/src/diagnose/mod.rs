@@ -111,6 +111,16 @@ impl Sensor {
     pub fn identity(channel: usize) -> Sensor {
         Sensor { channel, tau: 0.0, gain: 1.0, offset: 0.0 }
     }
+
+    /// The parameter a sensor effect fits: `tau`, `gain` or `offset` (by
+    /// parameter or by effect name).
+    fn field(&mut self, name: &str) -> &mut f64 {
+        match name {
+            "tau" | "sensor_delay" => &mut self.tau,
+            "gain" | "sensor_gain" => &mut self.gain,
+            _ => &mut self.offset,
+        }
+    }
 }
 
 /// A candidate explanation after its fit.
@@ -518,21 +528,16 @@ fn refine_jointly(ev: &mut Evaluator, cx: &Context, chosen: &mut [Candidate], bu
         if let (Some(field), Some(s0)) = (&sensor_field, sensor) {
             let run = ev.run(&settings_of(&x))?;
             sims += 1;
-            let (get, set): (fn(&Sensor) -> f64, fn(&mut Sensor, f64)) = match field.as_str() {
-                "sensor_delay" => (|s| s.tau, |s, v| s.tau = v),
-                "sensor_gain" => (|s| s.gain, |s, v| s.gain = v),
-                _ => (|s| s.offset, |s, v| s.offset = v),
-            };
-            let v0 = get(&s0);
+            let v0 = *s0.clone().field(field);
             let half = 0.5 * v0.abs() + 1e-12;
             let lo = if field == "sensor_delay" { (v0 - half).max(0.0) } else { v0 - half };
             let m = fit::minimize(&[fit::Dim { lo, hi: v0 + half, log: false }], Some(&[v0]), 40, |v| {
                 let mut s = s0;
-                set(&mut s, v[0]);
+                *s.field(field) = v[0];
                 cx.score(&run, Some(s)).map(|r| r.0).unwrap_or(f64::INFINITY)
             });
             let mut s = s0;
-            set(&mut s, m.x[0]);
+            *s.field(field) = m.x[0];
             sensor = Some(s);
         }
     }
@@ -549,12 +554,8 @@ fn refine_jointly(ev: &mut Evaluator, cx: &Context, chosen: &mut [Candidate], bu
         for (name, value) in c.parameters.iter_mut() {
             if let Some(k) = params.iter().position(|(i, v, _)| *i == c.instance && v == name) {
                 *value = x[k];
-            } else if let Some(s) = sensor.filter(|_| c.effect.starts_with("sensor_")) {
-                *value = match name.as_str() {
-                    "tau" => s.tau,
-                    "gain" => s.gain,
-                    _ => s.offset,
-                };
+            } else if let Some(mut s) = sensor.filter(|_| c.effect.starts_with("sensor_")) {
+                *value = *s.field(name);
             }
         }
     }
@@ -581,11 +582,7 @@ fn uncertainty(ev: &mut Evaluator, cx: &Context, c: &Candidate) -> BTreeMap<Stri
         let mut at = |dx: f64| -> Option<f64> {
             if sensor_field {
                 let mut s = c.sensor.expect("checked");
-                match name.as_str() {
-                    "tau" => s.tau = x + dx,
-                    "gain" => s.gain = x + dx,
-                    _ => s.offset = x + dx,
-                }
+                *s.field(name) = x + dx;
                 cx.score(&run, Some(s)).ok().map(|v| v.0)
             } else {
                 let mut st = c.settings.clone();

@@ -5,10 +5,12 @@
 //! simulated before and after, and the residual's spectrum.
 
 use super::{DiagnoseError, Report};
-use crate::master::RunResult;
 use crate::scenario::StartValue;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+
+/// Channels in the before/after plot (two panels each).
+const MAX_CHANNELS_PLOTTED: usize = 6;
 
 fn io(what: &Path, e: impl std::fmt::Display) -> DiagnoseError {
     DiagnoseError::Io(format!("{}: {e}", what.display()))
@@ -149,18 +151,26 @@ pub fn write(r: &Report, scenario: &Path, out: &Path, tables: &[(String, PathBuf
     Ok(())
 }
 
-/// Measured, simulated before and after, one panel each per channel (the
-/// first four channels).
+/// Per channel, one panel with the measured signal, the simulation before and
+/// after, and one with the residuals before and after; a dashed line where
+/// the held-out part begins.
 pub fn plot(path: &Path, r: &Report, at: &[f64], meas: &[Vec<f64>], before: &[Vec<f64>], after: &[Vec<f64>]) -> Result<(), String> {
-    let mut rr = RunResult { times: at.to_vec(), ..RunResult::default() };
-    let n = r.channels.len().min(4);
-    for c in &r.channels[..n] {
-        rr.columns.push(format!("{c} measured"));
-        rr.columns.push(format!("{c} simulated before"));
-        rr.columns.push(format!("{c} simulated after"));
+    let line = |y: &[f64]| -> Vec<(f64, f64)> { at.iter().copied().zip(y.iter().copied()).collect() };
+    let residual = |sim: &[f64], c: usize| -> Vec<f64> { meas[c].iter().zip(sim).map(|(m, s)| m - s).collect() };
+    let mut panels = Vec::new();
+    for (c, name) in r.channels.iter().enumerate().take(MAX_CHANNELS_PLOTTED) {
+        panels.push(crate::plot::Panel {
+            caption: name.clone(),
+            lines: vec![("measured".into(), line(&meas[c])), ("simulated before".into(), line(&before[c])), ("simulated after".into(), line(&after[c]))],
+        });
+        panels.push(crate::plot::Panel {
+            caption: format!("{name}: residual (measured - simulated)"),
+            lines: vec![("before".into(), line(&residual(&before[c], c))), ("after".into(), line(&residual(&after[c], c)))],
+        });
     }
-    rr.rows = (0..at.len()).map(|k| (0..n).flat_map(|c| [meas[c][k], before[c][k], after[c][k]]).collect()).collect();
-    crate::plot::signals(path, &format!("{}: verdict {}", r.scenario, r.verdict), &rr)
+    let held = at.get(r.samples_fit).copied();
+    let axes = crate::plot::Axes { x_label: "time [s]", log_y: false, mark: held.map(|t| (t, "held out from here")) };
+    crate::plot::panels(path, &format!("{}: verdict {}", r.scenario, r.verdict), &panels, &axes)
 }
 
 /// One-sided amplitude spectrum of `y` sampled at `at` (resampled onto a
@@ -185,8 +195,8 @@ pub fn spectrum(at: &[f64], y: &[f64]) -> Vec<(f64, f64)> {
 /// The residual's amplitude spectrum before and after, one panel per channel.
 pub fn plot_spectra(path: &Path, r: &Report, at: &[f64], meas: &[Vec<f64>], before: &[Vec<f64>], after: &[Vec<f64>]) -> Result<(), String> {
     let residual = |sim: &[f64], c: usize| -> Vec<f64> { meas[c].iter().zip(sim).map(|(m, s)| m - s).collect() };
-    let panels: Vec<crate::plot::SpectrumPanel> = (0..r.channels.len())
-        .map(|c| crate::plot::SpectrumPanel {
+    let panels: Vec<crate::plot::Panel> = (0..r.channels.len())
+        .map(|c| crate::plot::Panel {
             caption: format!("{}: residual amplitude spectrum", r.channels[c]),
             lines: vec![
                 ("measured".to_string(), spectrum(at, &meas[c])),
@@ -195,7 +205,8 @@ pub fn plot_spectra(path: &Path, r: &Report, at: &[f64], meas: &[Vec<f64>], befo
             ],
         })
         .collect();
-    crate::plot::spectra(path, &format!("{}: verdict {}", r.scenario, r.verdict), &panels)
+    let axes = crate::plot::Axes { x_label: "frequency [Hz]", log_y: true, mark: None };
+    crate::plot::panels(path, &format!("{}: verdict {}", r.scenario, r.verdict), &panels, &axes)
 }
 
 #[cfg(test)]
