@@ -140,19 +140,18 @@ pub fn evidence(effect: &str, t: &[f64], meas: &[f64], sim: &[f64]) -> (String, 
             (format!("residual grows with the signal's amplitude (|rho| of the magnitudes = {c:.2}): a loss that depends on amplitude"), c)
         }
         "backlash" => {
-            let rate = derivative(t, sim);
-            let reversals: Vec<usize> = (1..rate.len()).filter(|&k| rate[k] * rate[k - 1] < 0.0).collect();
-            let w = (rate.len() / (4 * reversals.len().max(1))).max(1);
-            let mut inside = vec![false; r.len()];
-            for &k in &reversals {
-                for x in inside.iter_mut().skip(k).take(w) {
-                    *x = true;
-                }
-            }
-            let time_share = inside.iter().filter(|x| **x).count() as f64 / r.len() as f64;
-            let energy_share = r.iter().zip(&inside).filter(|(_, i)| **i).map(|(x, _)| x * x).sum::<f64>() / (rr * rr);
+            // A dead zone: the residual's energy where the measurement sits
+            // at zero (within a twentieth of its spread), against the time.
+            let m = meas.iter().sum::<f64>() / meas.len() as f64;
+            let spread = (meas.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / meas.len() as f64).sqrt();
+            let dead: Vec<bool> = meas.iter().map(|x| x.abs() < 0.05 * spread).collect();
+            let time_share = dead.iter().filter(|d| **d).count() as f64 / r.len() as f64;
+            let energy_share = r.iter().zip(&dead).filter(|(_, d)| **d).map(|(x, _)| x * x).sum::<f64>() / (rr * rr);
             let ratio = energy_share / time_share.max(1e-12);
-            (format!("{:.0} % of the residual's energy lies in the {:.0} % of the time just after reversals of motion: a dead zone", 100.0 * energy_share, 100.0 * time_share), ((ratio - 1.0) / (ratio + 1.0)).max(0.0))
+            (
+                format!("{:.0} % of the residual's energy lies where the measurement sits at zero ({:.0} % of the time): a dead zone", 100.0 * energy_share, 100.0 * time_share),
+                if time_share > 0.0 { ((ratio - 1.0) / (ratio + 1.0)).max(0.0) } else { 0.0 },
+            )
         }
         "cogging_torque" => {
             let f0 = dominant_frequency(t, meas);

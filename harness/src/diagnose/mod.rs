@@ -12,8 +12,8 @@
 //!    `threads` worker threads, each with its own loaded scenario); the sensor
 //!    effects (delay, gain, offset, per channel) are fitted on the declared
 //!    run's output without re-simulating. Evidence (the residual's
-//!    signature: harmonics, switching with the sign of a rate, energy after
-//!    reversals, polarity and steady deficits, phase lag, amplitude
+//!    signature: harmonics, switching with the sign of a rate, dead zones,
+//!    polarity and steady deficits, phase lag, amplitude
 //!    dependence, ripple) is reported beside each. Every candidate whose
 //!    unit is in the scenario counts as plausible and is fitted: the
 //!    evidence informs the reader, it does not prune, since a threshold on a
