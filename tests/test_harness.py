@@ -193,31 +193,6 @@ def test_a_calibrated_fmu_carries_its_start_values_into_fmpy(tmp_path):
     assert r.returncode == 2 and "nonexistent" in r.stderr
 
 
-BEAM_ON_SHAKER = """
-description = "test: the beam on a 100 Hz harmonic shaker, resistive load"
-connections = [
-    "road.y_ddot -> piezo_beam.a_base",
-    "piezo_beam.i_p -> power_electronics.i_p",
-    "power_electronics.v_p -> piezo_beam.v_p",
-]
-parameter_connections = ["piezo_beam.c_p -> power_electronics.c_p"]
-[experiment]
-start = 0.0
-stop = 0.3
-step = 5e-5
-algorithm = "gauss-seidel"
-[instances.road]
-fmu = "DIST/road.fmu"
-parameters = { profile = "harmonic", amplitude = 10.0, frequency = 100.0 }
-[instances.piezo_beam]
-fmu = "DIST/piezo_beam.fmu"
-parameters = { load = "external" }
-[instances.power_electronics]
-fmu = "DIST/power_electronics.fmu"
-parameters = { topology = "resistive", r_load = 122e3 }
-"""
-
-
 def test_a_diagnosed_effect_travels_to_fmpy_in_the_calibrated_fmu(tmp_path):
     """harness diagnose on a record with a cubic stiffness the scenario does
     not declare writes piezo_beam_calibrated.fmu. In fmpy, with no start value
@@ -225,7 +200,7 @@ def test_a_diagnosed_effect_travels_to_fmpy_in_the_calibrated_fmu(tmp_path):
     value, and not as the original without it."""
     from fmpy import read_model_description
     scenario = tmp_path / "beam.toml"
-    scenario.write_text(BEAM_ON_SHAKER.replace("DIST", str(ROOT / "dist")))
+    scenario.write_text((SCENARIOS / "shaker_100hz.toml").read_text().replace("../dist", str(ROOT / "dist")))
     record = tmp_path / "record.csv"
     subprocess.run([sys.executable, str(ROOT / "scripts" / "make_record.py"), "--scenario", str(scenario), "--set", "piezo_beam.k_cubic=1e9",
                     "--stop", "0.3", "--noise", "0.02", "--drive", "road.y_ddot", "--measure", "piezo_beam.w_tip", "power_electronics.v_p",

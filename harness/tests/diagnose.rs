@@ -22,57 +22,21 @@ fn dist() -> Option<PathBuf> {
     Some(d)
 }
 
-/// The beam on a harmonic shaker near its first mode (a short lab_shaker).
-const BEAM: &str = r#"
-description = "test: the beam on a 100 Hz harmonic shaker, resistive load"
-connections = [
-    "road.y_ddot -> piezo_beam.a_base",
-    "piezo_beam.i_p -> power_electronics.i_p",
-    "power_electronics.v_p -> piezo_beam.v_p",
-]
-parameter_connections = ["piezo_beam.c_p -> power_electronics.c_p"]
-record = ["piezo_beam.w_tip"]
-[experiment]
-start = 0.0
-stop = 0.3
-step = 5e-5
-algorithm = "gauss-seidel"
-[instances.road]
-fmu = "DIST/road.fmu"
-parameters = { profile = "harmonic", amplitude = 10.0, frequency = 100.0 }
-[instances.piezo_beam]
-fmu = "DIST/piezo_beam.fmu"
-parameters = { load = "external" }
-[instances.power_electronics]
-fmu = "DIST/power_electronics.fmu"
-parameters = { topology = "resistive", r_load = 122e3 }
-"#;
+/// The beam on a 100 Hz shaker near its first mode, resistive load
+/// (scenarios/shaker_100hz.toml).
+fn beam(dist: &Path) -> String {
+    let text = std::fs::read_to_string(dist.join("..").join("scenarios").join("shaker_100hz.toml")).expect("scenarios/shaker_100hz.toml");
+    text.replace("../dist", dist.to_str().expect("utf-8 path"))
+}
 
 /// The beam on the same shaker into a full-bridge rectifier (SEH) charging
 /// 1 uF through 122 kOhm.
-const BEAM_SEH: &str = r#"
-description = "test: the beam on a 100 Hz harmonic shaker, full-bridge rectifier"
-connections = [
-    "road.y_ddot -> piezo_beam.a_base",
-    "piezo_beam.i_p -> power_electronics.i_p",
-    "power_electronics.v_p -> piezo_beam.v_p",
-]
-parameter_connections = ["piezo_beam.c_p -> power_electronics.c_p"]
-[experiment]
-start = 0.0
-stop = 0.3
-step = 5e-5
-algorithm = "gauss-seidel"
-[instances.road]
-fmu = "DIST/road.fmu"
-parameters = { profile = "harmonic", amplitude = 10.0, frequency = 100.0 }
-[instances.piezo_beam]
-fmu = "DIST/piezo_beam.fmu"
-parameters = { load = "external" }
-[instances.power_electronics]
-fmu = "DIST/power_electronics.fmu"
-parameters = { topology = "seh", r_load = 122e3, c_rect = 1e-6 }
-"#;
+fn beam_seh(dist: &Path) -> String {
+    let resistive = r#"parameters = { topology = "resistive", r_load = 122e3 }"#;
+    let text = beam(dist);
+    assert!(text.contains(resistive), "shaker_100hz.toml: the resistive load's line");
+    text.replace(resistive, r#"parameters = { topology = "seh", r_load = 122e3, c_rect = 1e-6 }"#)
+}
 
 /// A short seat_regenerative (3 s; the seed's seat friction declared).
 fn seat_regenerative(dist: &Path) -> String {
@@ -301,7 +265,7 @@ fn assert_calibrated_reproduces(r: &Report, record: &Path) {
 fn beam_cubic_stiffness_is_found() {
     let Some(dist) = dist() else { return };
     let dir = tempfile::tempdir().expect("tempdir");
-    let scen = write_scenario(dir.path(), "beam", BEAM, &dist);
+    let scen = write_scenario(dir.path(), "beam", &beam(&dist), &dist);
     let rec = dir.path().join("record.csv");
     let g = Gen { set: &["piezo_beam.k_cubic=1e9"], driving: &["road.y_ddot"], measured: &["piezo_beam.w_tip", "power_electronics.v_p"], every: 2, noise: 0.02, delay: None };
     generate(&scen, &g, &rec);
@@ -323,7 +287,7 @@ fn beam_cubic_stiffness_is_found() {
 fn sensor_delay_on_one_channel_is_found() {
     let Some(dist) = dist() else { return };
     let dir = tempfile::tempdir().expect("tempdir");
-    let scen = write_scenario(dir.path(), "beam", BEAM, &dist);
+    let scen = write_scenario(dir.path(), "beam", &beam(&dist), &dist);
     let rec = dir.path().join("record.csv");
     let g = Gen { set: &[], driving: &["road.y_ddot"], measured: &["piezo_beam.w_tip", "power_electronics.v_p"], every: 2, noise: 0.02, delay: Some(("power_electronics.v_p", 5e-4)) };
     generate(&scen, &g, &rec);
@@ -355,7 +319,7 @@ fn a_wrong_spring_rate_is_a_parameter() {
 fn noise_alone_is_none() {
     let Some(dist) = dist() else { return };
     let dir = tempfile::tempdir().expect("tempdir");
-    let scen = write_scenario(dir.path(), "beam", BEAM, &dist);
+    let scen = write_scenario(dir.path(), "beam", &beam(&dist), &dist);
     let rec = dir.path().join("record.csv");
     let g = Gen { set: &[], driving: &["road.y_ddot"], measured: &["piezo_beam.w_tip", "power_electronics.v_p"], every: 2, noise: 0.02, delay: None };
     generate(&scen, &g, &rec);
@@ -404,7 +368,7 @@ fn rows(n: usize, stop: f64) -> String {
 fn bad_record(text: &str) -> String {
     let Some(dist) = dist() else { return "skipped".into() };
     let dir = tempfile::tempdir().expect("tempdir");
-    let scen = write_scenario(dir.path(), "beam", BEAM, &dist);
+    let scen = write_scenario(dir.path(), "beam", &beam(&dist), &dist);
     let rec = dir.path().join("bad.csv");
     std::fs::write(&rec, text).expect("write");
     match diagnose::diagnose(&scen, &rec, &dir.path().join("out"), &options()) {
@@ -494,7 +458,7 @@ fn bad_record_unsupported_driving_column() {
 fn a_missing_explanation_is_unexplained_until_declared_uncertain() {
     let Some(dist) = dist() else { return };
     let dir = tempfile::tempdir().expect("tempdir");
-    let scen = write_scenario(dir.path(), "beam", BEAM, &dist);
+    let scen = write_scenario(dir.path(), "beam", &beam(&dist), &dist);
     let rec = dir.path().join("record.csv");
     let g = Gen { set: &["piezo_beam.zeta=0.03"], driving: &["road.y_ddot"], measured: &["piezo_beam.w_tip", "power_electronics.v_p"], every: 2, noise: 0.02, delay: None };
     generate(&scen, &g, &rec);
@@ -514,7 +478,7 @@ fn a_missing_explanation_is_unexplained_until_declared_uncertain() {
 fn diode_drop_in_the_bridge_is_found() {
     let Some(dist) = dist() else { return };
     let dir = tempfile::tempdir().expect("tempdir");
-    let scen = write_scenario(dir.path(), "beam_seh", BEAM_SEH, &dist);
+    let scen = write_scenario(dir.path(), "beam_seh", &beam_seh(&dist), &dist);
     let rec = dir.path().join("record.csv");
     let g = Gen { set: &["power_electronics.v_f=0.3"], driving: &["road.y_ddot"], measured: &["piezo_beam.w_tip", "power_electronics.v_p", "power_electronics.v_rect"], every: 2, noise: 0.02, delay: None };
     generate(&scen, &g, &rec);
@@ -569,7 +533,7 @@ fn a_drifting_stiffness_is_unexplained() {
 fn two_effects_are_found_one_on_top_of_the_other() {
     let Some(dist) = dist() else { return };
     let dir = tempfile::tempdir().expect("tempdir");
-    let scen = write_scenario(dir.path(), "beam", BEAM, &dist);
+    let scen = write_scenario(dir.path(), "beam", &beam(&dist), &dist);
     let rec = dir.path().join("record.csv");
     let g = Gen { set: &["piezo_beam.k_cubic=1e9"], driving: &["road.y_ddot"], measured: &["piezo_beam.w_tip", "power_electronics.v_p"], every: 2, noise: 0.02, delay: Some(("power_electronics.v_p", 5e-4)) };
     generate(&scen, &g, &rec);
