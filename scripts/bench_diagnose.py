@@ -11,7 +11,7 @@ records cover it together:
   and actuator effects; the record has cogging torque in it (the scenario
   already declares the seat's friction).
 
-Each record is made the way scripts/make_record.py makes one: `harness run`
+Each record is made by scripts/make_record.py's make_record: `harness run`
 with the effect switched on (--set), the driving column (road.y) and the
 measured channels kept (every n-th communication point), and seeded Gaussian
 noise of 2 % of each measured channel's standard deviation. The loop is not
@@ -39,9 +39,10 @@ import time
 import tomllib
 from pathlib import Path
 
-import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "scripts"))
+from make_record import make_record  # noqa: E402
 HARNESS = ROOT / "target" / "release" / "harness"  # replaced by a copy in main()
 
 # The two records. `every`: keep every n-th communication point (1 kHz here).
@@ -95,22 +96,11 @@ def harness(*args):
     return time.perf_counter() - started, p
 
 
-def make_record(case, stop, noise, seed, path):
-    columns = case["drive"] + case["measure"]
-    with tempfile.TemporaryDirectory() as tmp:
-        sets = sum((["--set", s] for s in case["set"]), [])
-        _, p = harness("run", case["scenario"], "--stop", stop, *sets, "--record", ",".join(columns), "--out", tmp)
-        if p.returncode != 0:
-            sys.exit(f"bench_diagnose: generating the {case['name']} record failed:\n{p.stderr}")
-        data = np.genfromtxt(Path(tmp) / "results.csv", delimiter=",", names=True, deletechars="")
-    data = data[:: case["every"]]
-    rng = np.random.default_rng(seed)
-    out = [data["time"]] + [data[c] for c in case["drive"]]
-    for c in case["measure"]:
-        y = data[c]
-        out.append(y + noise * np.std(y) * rng.standard_normal(len(y)))
-    np.savetxt(path, np.column_stack(out), delimiter=",", header=",".join(["time"] + columns), comments="", fmt="%.17g")
-    return len(data)
+def record_of(case, stop, noise, seed, path):
+    try:
+        return make_record(case["scenario"], case["set"], stop, noise, case["drive"], case["measure"], path, seed=seed, every=case["every"], harness=HARNESS)
+    except subprocess.CalledProcessError as e:
+        sys.exit(f"bench_diagnose: generating the {case['name']} record failed:\n{e.stderr}")
 
 
 def plain_run(scenario, out):
@@ -164,7 +154,7 @@ def main():
         print(f"\n{name}: effect in the record {' '.join(case['set'])}")
         scenario = scenario_for(case, stop, out)
         record = out / f"{name}_record.csv"
-        n = make_record(case, stop, a.noise, a.seed, record)
+        n = record_of(case, stop, a.noise, a.seed, record)
         print(f"  record {record}: {n} samples, drive {', '.join(case['drive'])}, measured {', '.join(case['measure'])}")
         with tempfile.TemporaryDirectory() as tmp:
             run_s, loop_s = plain_run(scenario, tmp)

@@ -19,6 +19,28 @@ ROOT = Path(__file__).resolve().parent.parent
 HARNESS = ROOT / "target" / "release" / "harness"
 
 
+def make_record(scenario, sets, stop, noise, drive, measure, out, seed=7, every=1, harness=HARNESS):
+    """Writes the record `out`; returns its number of samples. Every `every`-th
+    communication point is kept. Raises CalledProcessError (with the
+    harness's stderr) when the run fails."""
+    columns = drive + measure
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [str(harness), "run", str(scenario), "--stop", str(stop), "--record", ",".join(columns), "--out", tmp]
+        for s in sets:
+            cmd += ["--set", s]
+        subprocess.run(cmd, check=True, capture_output=True, text=True)
+        data = np.genfromtxt(Path(tmp) / "results.csv", delimiter=",", names=True, deletechars="")
+    data = data[::every]
+    rng = np.random.default_rng(seed)
+    cols = [data["time"]] + [data[c] for c in drive]
+    for c in measure:
+        y = data[c]
+        cols.append(y + noise * np.std(y) * rng.standard_normal(len(y)))
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    np.savetxt(out, np.column_stack(cols), delimiter=",", header=",".join(["time"] + columns), comments="", fmt="%.17g")
+    return len(data)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", required=True)
@@ -30,23 +52,8 @@ def main():
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--out", required=True)
     a = ap.parse_args()
-    columns = a.drive + a.measure
-    with tempfile.TemporaryDirectory() as tmp:
-        cmd = [str(HARNESS), "run", a.scenario, "--stop", str(a.stop), "--record", ",".join(columns), "--out", tmp]
-        for s in a.sets:
-            cmd += ["--set", s]
-        subprocess.run(cmd, check=True, capture_output=True, text=True)
-        data = np.genfromtxt(Path(tmp) / "results.csv", delimiter=",", names=True, deletechars="")
-    rng = np.random.default_rng(a.seed)
-    out = [data["time"]]
-    for c in a.drive:
-        out.append(data[c])
-    for c in a.measure:
-        y = data[c]
-        out.append(y + a.noise * np.std(y) * rng.standard_normal(len(y)))
-    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-    np.savetxt(a.out, np.column_stack(out), delimiter=",", header=",".join(["time"] + columns), comments="", fmt="%.17g")
-    print(f"record {a.out}: {len(data)} samples, effect {' '.join(a.sets) or 'none'}, noise {a.noise:.1%} of each channel's std")
+    n = make_record(a.scenario, a.sets, a.stop, a.noise, a.drive, a.measure, a.out, seed=a.seed)
+    print(f"record {a.out}: {n} samples, effect {' '.join(a.sets) or 'none'}, noise {a.noise:.1%} of each channel's std")
 
 
 if __name__ == "__main__":
