@@ -137,6 +137,9 @@ pub struct Candidate {
     pub held_out_after: f64,
     pub per_channel_after: BTreeMap<String, f64>,
     pub aic: f64,
+    /// The fit part's mean nrmse^2 the AIC is computed from.
+    #[serde(skip)]
+    pub objective: f64,
     /// Parameters it brings.
     pub k: usize,
     pub evidence: String,
@@ -302,6 +305,8 @@ struct Base {
     sensor: Option<Sensor>,
     /// The first effect's name and instance.
     name: Option<(String, String)>,
+    /// The parameters the first effect brings (0 on the declared model).
+    k: usize,
 }
 
 /// Fits start values `params` (Real, bounded) on top of `fixed` by
@@ -340,7 +345,7 @@ fn candidate(
 ) -> Result<Candidate, DiagnoseError> {
     let (obj, sim) = cx.score(run, sensor)?;
     let errors = error::errors(cx.channels, cx.meas, &sim, cx.split);
-    let k = x.len().max(1) + base.name.as_ref().map_or(0, |_| 1);
+    let k = x.len().max(1) + base.k;
     // Evidence: on the channel with the largest residual (sensor: its channel).
     let base_sim = sampled(base_run, cx.channels, cx.at, base.sensor)?;
     let worst = sensor.filter(|_| effect.starts_with("sensor_")).map(|s| s.channel).unwrap_or_else(|| {
@@ -356,6 +361,7 @@ fn candidate(
         held_out_after: errors.held_out,
         per_channel_after: errors.per_channel.clone(),
         aic: error::aic(obj, cx.n(), k),
+        objective: obj,
         k,
         evidence: format!("{}: {text}", cx.channels[worst]),
         evidence_score: score,
@@ -544,8 +550,7 @@ fn refine_jointly(ev: &mut Evaluator, cx: &Context, chosen: &mut [Candidate], bu
     let settings = settings_of(&x);
     let run = ev.run(&settings)?;
     let (obj, _) = cx.score(&run, sensor)?;
-    let (old, _) = cx.score(&ev.run(&last.settings)?, last.sensor)?;
-    if obj >= old {
+    if obj >= last.objective {
         return Ok(());
     }
     let mut refined = candidate(cx, &last.effect, &last.instance, &[], &[], settings, sensor, &run, &run, &Base::default())?;
@@ -564,6 +569,7 @@ fn refine_jointly(ev: &mut Evaluator, cx: &Context, chosen: &mut [Candidate], bu
     refined.on_top_of = last_c.on_top_of.clone();
     refined.k = last_c.k;
     refined.aic = error::aic(obj, cx.n(), refined.k);
+    refined.objective = obj;
     refined.evidence = format!("{} (refitted jointly with the first effect)", last_c.evidence);
     refined.simulations = last_c.simulations + sims;
     *last_c = refined;
@@ -574,16 +580,23 @@ fn refine_jointly(ev: &mut Evaluator, cx: &Context, chosen: &mut [Candidate], bu
 /// objective (f = SSR/n): var = 2 f / (n f''), by central differences of 5 %.
 fn uncertainty(ev: &mut Evaluator, cx: &Context, c: &Candidate) -> BTreeMap<String, Option<f64>> {
     let mut out = BTreeMap::new();
-    let Ok(run) = ev.run(&c.settings) else { return out };
-    let Ok((f0, _)) = cx.score(&run, c.sensor) else { return out };
+    let f0 = c.objective;
+    // The candidate's run, for its sensor's parameters (no simulation each).
+    let run = match c.sensor {
+        Some(_) => match ev.run(&c.settings) {
+            Ok(r) => Some(r),
+            Err(_) => return out,
+        },
+        None => None,
+    };
     for (name, &x) in &c.parameters {
         let h = if x != 0.0 { 0.05 * x.abs() } else { 1e-6 };
-        let sensor_field = c.sensor.is_some() && matches!(name.as_str(), "tau" | "gain" | "offset");
+        let sensor_field = run.is_some() && matches!(name.as_str(), "tau" | "gain" | "offset");
         let mut at = |dx: f64| -> Option<f64> {
             if sensor_field {
                 let mut s = c.sensor.expect("checked");
                 *s.field(name) = x + dx;
-                cx.score(&run, Some(s)).ok().map(|v| v.0)
+                cx.score(run.as_ref().expect("checked"), Some(s)).ok().map(|v| v.0)
             } else {
                 let mut st = c.settings.clone();
                 for s in &mut st {
@@ -736,7 +749,7 @@ pub fn diagnose(scenario_path: &Path, record_path: &Path, out: &Path, options: &
         // above the floor, tried among the next best of the first round, and
         // kept only if it pays again on held-out data.
         if let Some(first) = chosen.first().cloned().filter(|c| !explained(c)) {
-            let base = Base { settings: first.settings.clone(), sensor: first.sensor, name: Some((first.effect.clone(), first.instance.clone())) };
+            let base = Base { settings: first.settings.clone(), sensor: first.sensor, name: Some((first.effect.clone(), first.instance.clone())), k: first.k };
             let base_run = ev.run(&base.settings)?;
             let mut next: Vec<&Candidate> = candidates.iter().filter(|c| c.error_after.is_finite() && !(c.effect == first.effect && c.instance == first.instance)).collect();
             next.sort_by(|a, b| a.aic.total_cmp(&b.aic));
