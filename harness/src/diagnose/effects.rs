@@ -1,6 +1,7 @@
 //! The vocabulary of effects (MEASURED_DATA.md): each names parameters of one
 //! unit that are zero/off in the nominal model, with the bounds the fit
-//! searches, and the signature looked for in the residual.
+//! searches, and the signature looked for in the residual (with the signal
+//! analysis it uses: correlation, rates, single DFT bins, the spectrum).
 //!
 //! `cogging_torque` fits `t_cog` with `cog_order` kept at the unit's value
 //! (an integer: the number of slots is known from the motor's design).
@@ -107,6 +108,25 @@ pub fn dominant_frequency(t: &[f64], y: &[f64]) -> f64 {
     fbest
 }
 
+/// One-sided amplitude spectrum of `y` sampled at `at` (resampled onto a
+/// uniform grid of the same number of points, mean removed, Hann window,
+/// amplitude-corrected so a sine of amplitude A shows as A).
+pub fn spectrum(at: &[f64], y: &[f64]) -> Vec<(f64, f64)> {
+    let n = at.len();
+    if n < 8 {
+        return vec![];
+    }
+    let dt = (at[n - 1] - at[0]) / (n - 1) as f64;
+    let grid: Vec<f64> = (0..n).map(|k| at[0] + dt * k as f64).collect();
+    let u = super::error::sample(at, y, &grid);
+    let mean = u.iter().sum::<f64>() / n as f64;
+    let w: Vec<f64> = (0..n).map(|k| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * k as f64 / (n - 1) as f64).cos()).collect();
+    let sw: f64 = w.iter().sum();
+    let mut buf: Vec<rustfft::num_complex::Complex<f64>> = u.iter().zip(&w).map(|(x, w)| rustfft::num_complex::Complex::new((x - mean) * w, 0.0)).collect();
+    rustfft::FftPlanner::new().plan_fft_forward(n).process(&mut buf);
+    (1..n / 2).map(|k| (k as f64 / (n as f64 * dt), 2.0 * buf[k].norm() / sw)).collect()
+}
+
 /// The evidence for an effect in the residual of one channel (text and a
 /// score in [0, 1]; informative: the selection is by the fits and AIC).
 pub fn evidence(effect: &str, t: &[f64], meas: &[f64], sim: &[f64]) -> (String, f64) {
@@ -159,7 +179,7 @@ pub fn evidence(effect: &str, t: &[f64], meas: &[f64], sim: &[f64]) -> (String, 
             let fs = (t.len() - 1) as f64 / span;
             // The residual's energy above 5 f0 against the measured signal's.
             let high = |y: &[f64]| -> f64 {
-                let s = super::report::spectrum(t, y);
+                let s = spectrum(t, y);
                 let total: f64 = s.iter().map(|(_, a)| a * a).sum();
                 s.iter().filter(|(f, _)| *f > 5.0 * f0).map(|(_, a)| a * a).sum::<f64>() / total.max(1e-300)
             };
@@ -187,5 +207,20 @@ pub fn evidence(effect: &str, t: &[f64], meas: &[f64], sim: &[f64]) -> (String, 
             (format!("residual energy where the signal is above/below zero: {:.0} % / {:.0} % (asymmetry, a stop or lift-off)", 100.0 * pos / (pos + neg).max(1e-300), 100.0 * neg / (pos + neg).max(1e-300)), score)
         }
         _ => ("by the fit alone".to_string(), 0.0),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::spectrum;
+
+    #[test]
+    fn a_sine_shows_its_amplitude_at_its_frequency() {
+        let at: Vec<f64> = (0..2000).map(|k| k as f64 * 1e-3).collect();
+        let y: Vec<f64> = at.iter().map(|t| 0.7 * (2.0 * std::f64::consts::PI * 50.0 * t).sin() + 3.0).collect();
+        let s = spectrum(&at, &y);
+        let (f, a) = s.iter().copied().fold((0.0, 0.0), |b, p| if p.1 > b.1 { p } else { b });
+        assert!((f - 50.0).abs() <= 0.5, "peak at {f} Hz");
+        assert!((a / 0.7 - 1.0).abs() < 0.02, "amplitude {a}");
     }
 }

@@ -173,25 +173,6 @@ pub fn plot(path: &Path, r: &Report, at: &[f64], meas: &[Vec<f64>], before: &[Ve
     crate::plot::panels(path, &format!("{}: verdict {}", r.scenario, r.verdict), &panels, &axes)
 }
 
-/// One-sided amplitude spectrum of `y` sampled at `at` (resampled onto a
-/// uniform grid of the same number of points, mean removed, Hann window,
-/// amplitude-corrected so a sine of amplitude A shows as A).
-pub fn spectrum(at: &[f64], y: &[f64]) -> Vec<(f64, f64)> {
-    let n = at.len();
-    if n < 8 {
-        return vec![];
-    }
-    let dt = (at[n - 1] - at[0]) / (n - 1) as f64;
-    let grid: Vec<f64> = (0..n).map(|k| at[0] + dt * k as f64).collect();
-    let u = super::error::sample(at, y, &grid);
-    let mean = u.iter().sum::<f64>() / n as f64;
-    let w: Vec<f64> = (0..n).map(|k| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * k as f64 / (n - 1) as f64).cos()).collect();
-    let sw: f64 = w.iter().sum();
-    let mut buf: Vec<rustfft::num_complex::Complex<f64>> = u.iter().zip(&w).map(|(x, w)| rustfft::num_complex::Complex::new((x - mean) * w, 0.0)).collect();
-    rustfft::FftPlanner::new().plan_fft_forward(n).process(&mut buf);
-    (1..n / 2).map(|k| (k as f64 / (n as f64 * dt), 2.0 * buf[k].norm() / sw)).collect()
-}
-
 /// The residual's amplitude spectrum before and after, one panel per channel.
 pub fn plot_spectra(path: &Path, r: &Report, at: &[f64], meas: &[Vec<f64>], before: &[Vec<f64>], after: &[Vec<f64>]) -> Result<(), String> {
     let residual = |sim: &[f64], c: usize| -> Vec<f64> { meas[c].iter().zip(sim).map(|(m, s)| m - s).collect() };
@@ -199,27 +180,12 @@ pub fn plot_spectra(path: &Path, r: &Report, at: &[f64], meas: &[Vec<f64>], befo
         .map(|c| crate::plot::Panel {
             caption: format!("{}: residual amplitude spectrum", r.channels[c]),
             lines: vec![
-                ("measured".to_string(), spectrum(at, &meas[c])),
-                ("residual before".to_string(), spectrum(at, &residual(&before[c], c))),
-                ("residual after".to_string(), spectrum(at, &residual(&after[c], c))),
+                ("measured".to_string(), super::effects::spectrum(at, &meas[c])),
+                ("residual before".to_string(), super::effects::spectrum(at, &residual(&before[c], c))),
+                ("residual after".to_string(), super::effects::spectrum(at, &residual(&after[c], c))),
             ],
         })
         .collect();
     let axes = crate::plot::Axes { x_label: "frequency [Hz]", log_y: true, mark: None };
     crate::plot::panels(path, &format!("{}: verdict {}", r.scenario, r.verdict), &panels, &axes)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::spectrum;
-
-    #[test]
-    fn a_sine_shows_its_amplitude_at_its_frequency() {
-        let at: Vec<f64> = (0..2000).map(|k| k as f64 * 1e-3).collect();
-        let y: Vec<f64> = at.iter().map(|t| 0.7 * (2.0 * std::f64::consts::PI * 50.0 * t).sin() + 3.0).collect();
-        let s = spectrum(&at, &y);
-        let (f, a) = s.iter().copied().fold((0.0, 0.0), |b, p| if p.1 > b.1 { p } else { b });
-        assert!((f - 50.0).abs() <= 0.5, "peak at {f} Hz");
-        assert!((a / 0.7 - 1.0).abs() < 0.02, "amplitude {a}");
-    }
 }
