@@ -32,48 +32,14 @@ const MAX_PANELS: usize = 12;
 
 /// Recorded signals against time, one panel each (the first `MAX_PANELS`).
 pub fn signals(path: &Path, title: &str, r: &RunResult) -> Result<(), String> {
-    register_font()?;
-    let n = r.columns.len().min(MAX_PANELS);
-    if n == 0 || r.times.len() < 2 {
-        return Ok(());
-    }
-    let height = 40 + 170 * n as u32;
-    let root = BitMapBackend::new(path, (1100, height)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let root = root.titled(title, ("sans-serif", 22)).map_err(|e| e.to_string())?;
-    let panels = root.split_evenly((n, 1));
-    let (t0, t1) = (r.times[0], r.times[r.times.len() - 1]);
-    // Thin long runs to about 4000 points per line: the picture is the same.
-    let stride = (r.times.len() / 4000).max(1);
-    for (k, area) in panels.iter().enumerate() {
-        let values: Vec<(f64, f64)> = r.times.iter().zip(&r.rows).step_by(stride).map(|(t, row)| (*t, row[k])).collect();
-        let (mut lo, mut hi) = values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), (_, v)| (a.min(*v), b.max(*v)));
-        if !lo.is_finite() || !hi.is_finite() {
-            continue;
-        }
-        if hi - lo < 1e-300 {
-            lo -= 1.0;
-            hi += 1.0;
-        }
-        let pad = 0.05 * (hi - lo);
-        let mut chart = ChartBuilder::on(area)
-            .margin(8)
-            .x_label_area_size(28)
-            .y_label_area_size(90)
-            .caption(&r.columns[k], ("sans-serif", 16))
-            .build_cartesian_2d(t0..t1, (lo - pad)..(hi + pad))
-            .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .x_desc(if k + 1 == n { "time [s]" } else { "" })
-            .y_labels(5)
-            .y_label_formatter(&|v| format!("{v:.3e}"))
-            .label_style(("sans-serif", 12))
-            .draw()
-            .map_err(|e| e.to_string())?;
-        chart.draw_series(LineSeries::new(values, &BLUE)).map_err(|e| e.to_string())?;
-    }
-    root.present().map_err(|e| e.to_string())
+    let list: Vec<Panel> = r
+        .columns
+        .iter()
+        .enumerate()
+        .take(MAX_PANELS)
+        .map(|(k, name)| Panel { caption: name.clone(), lines: vec![(name.clone(), r.times.iter().zip(&r.rows).map(|(t, row)| (*t, row[k])).collect())] })
+        .collect();
+    panels(path, title, &list, &Axes { x_label: "time [s]", log_y: false, mark: None })
 }
 
 /// The energy ledger per instance: injected, stored, dissipated [J], on a
@@ -153,8 +119,9 @@ pub struct Axes<'a> {
 }
 
 /// Labelled lines, one panel each (the first `MAX_PANELS`), each line
-/// thinned to about 4000 points; colours in order red, blue, green, magenta
-/// (the first line grey when there are three or more: the measurement).
+/// thinned to about 4000 points (the picture is the same); colours in order
+/// red, blue, green, magenta (the first line grey when there are three or
+/// more: the measurement). A lone line is blue, without a legend.
 pub fn panels(path: &Path, title: &str, panels: &[Panel], axes: &Axes) -> Result<(), String> {
     register_font()?;
     let panels = &panels[..panels.len().min(MAX_PANELS)];
@@ -166,7 +133,12 @@ pub fn panels(path: &Path, title: &str, panels: &[Panel], axes: &Axes) -> Result
     let root = root.titled(title, ("sans-serif", 22)).map_err(|e| e.to_string())?;
     let grey = RGBColor(150, 150, 150);
     for (k, (area, p)) in root.split_evenly((panels.len(), 1)).iter().zip(panels).enumerate() {
-        let colours: Vec<RGBColor> = if p.lines.len() >= 3 { vec![grey, RED, BLUE, GREEN, MAGENTA] } else { vec![RED, BLUE, GREEN, MAGENTA] };
+        let colours: Vec<RGBColor> = match p.lines.len() {
+            1 => vec![BLUE],
+            2 => vec![RED, BLUE],
+            _ => vec![grey, RED, BLUE, GREEN, MAGENTA],
+        };
+        let legend = p.lines.len() > 1 || axes.mark.is_some();
         let keep = |x: f64, y: f64| x.is_finite() && y.is_finite() && (!axes.log_y || y > 0.0);
         let lines: Vec<(&String, Vec<(f64, f64)>)> = p
             .lines
@@ -191,7 +163,7 @@ pub fn panels(path: &Path, title: &str, panels: &[Panel], axes: &Axes) -> Result
                     .configure_mesh()
                     .x_desc(if last { axes.x_label } else { "" })
                     .y_labels(5)
-                    .y_label_formatter(&|v| format!("{v:.2e}"))
+                    .y_label_formatter(&|v| format!("{v:.3e}"))
                     .label_style(("sans-serif", 12))
                     .draw()
                     .map_err(|e| e.to_string())?;
@@ -207,7 +179,9 @@ pub fn panels(path: &Path, title: &str, panels: &[Panel], axes: &Axes) -> Result
                     let c = colours[j % colours.len()];
                     chart.draw_series(LineSeries::new(line.clone(), c)).map_err(|e| e.to_string())?.label(label.as_str()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c));
                 }
-                chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 12)).draw().map_err(|e| e.to_string())?;
+                if legend {
+                    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 12)).draw().map_err(|e| e.to_string())?;
+                }
             }};
         }
         if axes.log_y {
