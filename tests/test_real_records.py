@@ -109,9 +109,15 @@ def test_noise_alone_at_64_hz_is_none(tmp_path):
     assert c["timestamps"]["regularized"] and 1e-3 < c["timestamps"]["jitter"] < 0.5
     assert abs(c["timestamps"]["sample_rate"] / 64.0 - 1) < 1e-6
     assert 5.0 < c["samples_per_period"] < 8.0
-    # The replay keeps the acceleration's amplitude at 6 samples per period.
-    assert abs(c["replay"][0]["amplitude_ratio"] - 1) < 0.01, c["replay"]
-    assert c["replay"][0]["nrmse"] < 0.02, c["replay"]
+    # The replay keeps the acceleration's amplitude at 6 samples per period
+    # (0.9995 of it; integrating twice by the trapezoidal rule and letting the
+    # road's spline differentiate that gave 0.997). What is left of the
+    # mismatch is mostly the 0.5 % noise on the recorded acceleration.
+    assert abs(c["replay"][0]["amplitude_ratio"] - 1) < 0.002, c["replay"]
+    assert c["replay"][0]["nrmse"] < 0.006, c["replay"]
+    # The replay's step is halved: the input interpolation loses 0.15 % of
+    # the amplitude at 2 ms, within a tenth of the 2 % floor (0.6 % at 4 ms).
+    assert c["step_scenario"] == 4e-3 and c["step"] == 2e-3, c
     # The noise estimate is the noise added: 2 % of each response's rms.
     for ch in ("piezo_beam.v", "piezo_beam.w_tip_abs_dot"):
         assert 0.016 < r["noise_sigma"][ch] / np.std(np.genfromtxt(rec, delimiter=",", names=True, deletechars="")[ch]) < 0.025, (ch, r["noise_sigma"])
@@ -127,10 +133,11 @@ def test_far_off_parameters_are_calibrated_and_the_polarity_found(tmp_path):
     """Nominal values 30-50 times off the truth (m_modal, coupling,
     c_electrode; f_n and zeta 2-2.5 times), a reversed voltage: the verdict
     is `parameter` with the polarity reported as such, the held-out error within
-    1.5 x the floor. The identifiable parameters come within 10 %. The
-    modal mass and the mechanical damping are pinned only weakly by a
-    single-load record: they come to -14 % and -14 % (docs/measured_data.md),
-    asserted within 20 %, not the 10 % of the others."""
+    1.5 x the floor, every parameter within 10 % of the truth. (The modal
+    mass and the mechanical damping trade along a shallow valley: at the
+    scenario's 4 ms step the input interpolation's 0.6 % amplitude loss
+    alone pulled them to -14 %; the replay's step is refined until that loss
+    is a tenth of the floor, docs/measured_data.md.)"""
     rec = tmp_path / "record.csv"
     harvester_record(rec, seed=4)
     scen = beam_scenario(tmp_path / "beam.toml", LUMPED_NOMINAL, 12.0, uncertain=True)
@@ -143,10 +150,11 @@ def test_far_off_parameters_are_calibrated_and_the_polarity_found(tmp_path):
     assert r["error_after"]["held_out"] <= 1.5 * r["noise_floor_held_out"]
     assert r["error_after"]["total"] <= 1.5 * r["noise_floor"]
     p = r["calibration"]["parameters"]
-    for name in ("f_n", "coupling", "c_electrode"):
+    for name in LUMPED_TRUE:
         assert abs(p[f"piezo_beam.{name}"] / LUMPED_TRUE[name] - 1) < 0.10, (name, p)
-    for name in ("m_modal", "zeta"):
-        assert abs(p[f"piezo_beam.{name}"] / LUMPED_TRUE[name] - 1) < 0.20, (name, p)
+    c = r["conditioning"]
+    assert c["step_scenario"] == 4e-3 and c["step"] == 2e-3, c
+    assert c["input_interpolation_loss"] <= 0.1 * r["noise_floor"] * 1.1, c
     assert r["calibration"]["at_bound"] == []
     assert r["error_before"]["total"] > 20 * r["error_after"]["total"]
 

@@ -66,6 +66,31 @@ pub const MAX_UPSAMPLING: usize = 16;
 pub fn upsampling(dt: f64, step: f64) -> usize {
     ((2.0 * dt / step).ceil() as usize).clamp(1, MAX_UPSAMPLING)
 }
+/// The most a scenario's communication step is divided for the replay.
+pub const MAX_STEP_DIVISION: usize = 8;
+
+/// The share of a sine's amplitude at frequency `f` that a unit loses when
+/// its input is interpolated linearly between communication points `h`
+/// apart (as the master gives the slope to the next point): the linear
+/// interpolant of samples of a sine carries its frequency at sinc^2(pi f h)
+/// of the amplitude, 1 - (pi f h)^2 / 3 for small steps.
+pub fn interpolation_loss(f: f64, h: f64) -> f64 {
+    let x = PI * f * h;
+    let sinc = if x.abs() < 1e-8 { 1.0 } else { x.sin() / x };
+    1.0 - sinc * sinc
+}
+
+/// The communication step for the replay: the scenario's `step` divided by
+/// the least n (at most [`MAX_STEP_DIVISION`]) for which the input
+/// interpolation loses at most `budget` of the amplitude at the dominant
+/// frequency `f`. Returns (step / n, n).
+pub fn replay_step(step: f64, f: f64, budget: f64) -> (f64, usize) {
+    let n = (1..=MAX_STEP_DIVISION)
+        .find(|n| interpolation_loss(f, step / *n as f64) <= budget)
+        .unwrap_or(MAX_STEP_DIVISION);
+    (step / n as f64, n)
+}
+
 /// Half-width of the interpolation kernel, in record intervals.
 const LANCZOS_A: usize = 16;
 
@@ -119,7 +144,9 @@ pub fn uniform(times: &[f64], y: &[f64], dt: f64) -> Vec<f64> {
 /// of order 0 (the signal itself) is the table as recorded (the source's
 /// spline interpolates it); one of order 1 (its rate) or 2 (its
 /// acceleration) is interpolated band-limited onto a grid `upsampling`
-/// times finer and integrated there (trapezoidal). A bounded motion has no
+/// times finer and integrated there (a rate by the trapezoidal rule, an
+/// acceleration into the displacement whose spline gives it back at the
+/// knots: [`spline_displacement`]). A bounded motion has no
 /// trend in its displacement, but a record that starts in motion has an
 /// unknown initial position and velocity, and a sensor may add an offset:
 /// integrated `order` times, these are a polynomial of degree `order` in
@@ -178,6 +205,26 @@ fn least_squares(y: &[f64], m: usize, mut basis: impl FnMut(usize, &mut [f64])) 
     }
 }
 
+/// The displacement whose cubic spline (the source's table: clamped to zero
+/// slope at the start) has the acceleration `a` as its second derivative at
+/// every knot (interval `h`), from rest at the first knot. The spline's
+/// knot equations, h^2 (m[k-1] + 4 m[k] + m[k+1]) / 6 = y[k+1] - 2 y[k] +
+/// y[k-1] and, at a clamped start, y[1] - y[0] = h^2 (2 m[0] + m[1]) / 6,
+/// are solved for y with m = a. Integrating twice by the trapezoidal rule
+/// and letting the spline differentiate the result twice instead returns
+/// the acceleration (omega h)^2 / 12 weak at the knots (0.3 % at 10 Hz on a
+/// 512 Hz grid), an error the calibration would take into the parameters.
+fn spline_displacement(h: f64, a: &[f64]) -> Vec<f64> {
+    let mut y = vec![0.0; a.len()];
+    if a.len() > 1 {
+        y[1] = h * h * (2.0 * a[0] + a[1]) / 6.0;
+    }
+    for k in 1..a.len().saturating_sub(1) {
+        y[k + 1] = 2.0 * y[k] - y[k - 1] + h * h * (a[k - 1] + 4.0 * a[k] + a[k + 1]) / 6.0;
+    }
+    y
+}
+
 /// `in_motion`: false for a record that starts at rest, whose rate and
 /// acceleration are integrated from rest at the first sample (nothing removed).
 pub fn drive(
@@ -209,9 +256,7 @@ pub fn drive(
     let (ts, mut ys) = band_limited(t0, dt, &column, upsampling);
     let h = dt / upsampling as f64;
     let mut offset_removed = None;
-    for _ in 0..order {
-        ys = integrate(h, &ys);
-    }
+    ys = if order == 2 { spline_displacement(h, &ys) } else { integrate(h, &ys) };
     if in_motion {
         // The column's offset c integrates to c t^order / order!.
         let factorial = if order == 2 { 2.0 } else { 1.0 };
@@ -355,6 +400,36 @@ mod tests {
     }
 
     #[test]
+    fn the_replay_step_keeps_the_input_interpolation_within_its_budget() {
+        // The linear interpolant of samples of a sine, h apart, integrated
+        // against the sine over whole periods: its share of the amplitude.
+        let (f, h) = (10.7, 4e-3);
+        let w = 2.0 * PI * f;
+        let n = 200_000;
+        let span = 50.0 / f;
+        let (mut s, mut e) = (0.0, 0.0);
+        for k in 0..n {
+            let t = (k as f64 + 0.5) * span / n as f64;
+            let (i, r) = ((t / h).floor(), (t / h).fract());
+            let lin = (1.0 - r) * (w * i * h + 0.3).sin() + r * (w * (i + 1.0) * h + 0.3).sin();
+            s += lin * (w * t + 0.3).sin();
+            e += (w * t + 0.3).sin().powi(2);
+        }
+        let share = s / e;
+        assert!(
+            (1.0 - share - interpolation_loss(f, h)).abs() < 2e-5,
+            "{} against {}",
+            1.0 - share,
+            interpolation_loss(f, h)
+        );
+        // 0.6 % lost at 4 ms; a budget of 0.17 % asks for half the step.
+        assert!((interpolation_loss(f, h) - 0.0060).abs() < 1e-4);
+        assert_eq!(replay_step(h, f, 0.0017), (2e-3, 2));
+        assert_eq!(replay_step(h, 1.0, 0.0017), (h, 1));
+        assert_eq!(replay_step(h, f, 0.0).1, MAX_STEP_DIVISION);
+    }
+
+    #[test]
     fn rounded_times_are_put_back_on_the_grid() {
         let dt = 1.0 / 64.0;
         let printed: Vec<f64> = (0..640).map(|k| format!("{:.5}", 3.0 + k as f64 * dt).parse().unwrap()).collect();
@@ -386,6 +461,8 @@ mod tests {
         let offset = e.offset_removed.expect("in motion");
         assert!((offset - 0.7).abs() < 0.05, "offset removed {offset}");
         let diff = d.rows.iter().zip(&e.rows).map(|(p, q)| (p.1 - q.1).abs()).fold(0.0, f64::max);
-        assert!(diff < 1e-9, "displacements differ by {diff}");
+        // (The offset's parabola reaches 35 m here; what is left of it after
+        // the removal is its rounding, a few 1e-11 of it.)
+        assert!(diff < 1e-8, "displacements differ by {diff}");
     }
 }

@@ -72,6 +72,9 @@ pub const LEAD_IN_PERIODS: f64 = 100.0;
 /// A calibrated parameter this close to a bound (in the unit coordinate of
 /// its box) is reported as at the bound.
 pub const AT_BOUND: f64 = 1e-3;
+/// The share of the noise floor that the replay's input interpolation may
+/// cost at the dominant frequency (see `condition::replay_step`).
+pub const STEP_LOSS_SHARE: f64 = 0.1;
 
 #[derive(Debug, thiserror::Error)]
 pub enum DiagnoseError {
@@ -315,6 +318,14 @@ pub struct Conditioning {
     pub max_delay: f64,
     /// Per driving column, how exactly the run replays it.
     pub replay: Vec<ReplayFigure>,
+    /// The scenario's communication step and the replay's [s] (divided so
+    /// that `input_interpolation_loss` stays within a tenth of the noise
+    /// floor, at most [`condition::MAX_STEP_DIVISION`] times).
+    pub step_scenario: f64,
+    pub step: f64,
+    /// The share of the amplitude at the dominant frequency that linear
+    /// interpolation between communication points loses at `step`.
+    pub input_interpolation_loss: f64,
 }
 
 /// How exactly the replayed source reproduces its driving column, compared
@@ -1276,6 +1287,28 @@ pub fn diagnose(
             100.0 * periodic_share.unwrap_or(0.0)
         ));
     }
+    // The replay's communication step: the unit driven by the replay sees
+    // its input interpolated linearly between communication points, which
+    // loses amplitude; a loss the calibration would take into the
+    // parameters is kept within a tenth of the noise floor.
+    let floor_estimate = all_meas.iter().zip(&sigma).map(|(m, s)| s / error::spread(m).max(1e-300)).sum::<f64>()
+        / all_meas.len().max(1) as f64;
+    let interpolation_budget = STEP_LOSS_SHARE * floor_estimate;
+    let (step, step_division) = if roles.driving.is_empty() {
+        (plain.experiment.step, 1)
+    } else {
+        condition::replay_step(plain.experiment.step, f_dom, interpolation_budget)
+    };
+    if step_division > 1 {
+        overrides.step = Some(step);
+        notes.push(format!(
+            "the replay runs at a {step:.3e} s step, the scenario's {:.3e} s divided by {step_division}: at {f_dom:.3} Hz the input interpolated between communication points loses {:.2} % of its amplitude, against {:.2} % at the scenario's step (kept within a tenth of the noise floor, {:.2} %)",
+            plain.experiment.step,
+            100.0 * condition::interpolation_loss(f_dom, step),
+            100.0 * condition::interpolation_loss(f_dom, plain.experiment.step),
+            100.0 * floor_estimate,
+        ));
+    }
     for (i, d) in roles.driving.iter().enumerate() {
         let (t_start, uniform, fade) = if lead_samples > 0 {
             let (t, u) =
@@ -1284,7 +1317,7 @@ pub fn diagnose(
         } else {
             (times[0], uniforms[i].clone(), w.start + FADE_SAMPLES)
         };
-        let factor = condition::upsampling(dt, plain.experiment.step);
+        let factor = condition::upsampling(dt, step);
         let drive = condition::drive(t_start, dt, &uniform, d.order, factor, None, !at_rest);
         let rows = record::pad(&drive.rows);
         let table = out_abs.join(format!("driving_{}.csv", d.instance));
@@ -1676,6 +1709,9 @@ pub fn diagnose(
             samples_per_period: 1.0 / (f_dom * cx_dt(&all_times)),
             max_delay,
             replay,
+            step_scenario: plain.experiment.step,
+            step,
+            input_interpolation_loss: condition::interpolation_loss(f_dom, step),
         },
         noise_floor: floor.fit,
         noise_floor_held_out: floor.held_out,

@@ -183,6 +183,15 @@ pub fn markdown(r: &Report) -> String {
     for p in &c.replay {
         let _ = writeln!(s, "Replay of {}: nrmse {:.2e}, amplitude at the dominant frequency {:.4} of the measured ({}x band-limited{}).", p.column, p.nrmse, p.amplitude_ratio, p.upsampling, p.offset_removed.map_or(String::new(), |o| format!(", mean {o:.3e} removed")));
     }
+    if !c.replay.is_empty() {
+        let _ = writeln!(
+            s,
+            "Replay step {:.3e} s (the scenario's {:.3e} s): the input interpolated between communication points loses {:.3} % of its amplitude at the dominant frequency.",
+            c.step,
+            c.step_scenario,
+            100.0 * c.input_interpolation_loss
+        );
+    }
     let polarity: Vec<String> = r
         .layer_after
         .iter()
