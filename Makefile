@@ -3,8 +3,9 @@
 #   make demo   build every unit into dist/*.fmu, then run the demo (out/demo/)
 #   make test   build, then the Rust tests and the Python (fmpy, libcosim) tests
 #
-# Everything it needs is in this repository; `setup` installs libclang (apt) when
-# missing and the Python tools of tests/requirements.txt into $(VENV).
+# Everything it needs is in this repository; `setup` installs libclang and
+# libtbb12 (apt) when missing and the Python tools of tests/requirements.txt
+# into $(VENV).
 
 SHELL := /bin/bash
 .DEFAULT_GOAL := help
@@ -20,7 +21,7 @@ VENV_STAMP   := $(VENV)/.installed
 # apt-get needs root: use sudo when not root.
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: help setup libclang fonts dist fmus demo demo-diagnose bench bench-diagnose bench-sweep studies test test-long fuzz-long clean distclean
+.PHONY: help setup libclang tbb fonts dist fmus demo demo-diagnose bench bench-diagnose bench-sweep studies test test-long fuzz-long clean distclean
 
 help:
 	@echo "make demo       build the FMUs (dist/) and run the demo (out/demo/)"
@@ -32,13 +33,13 @@ help:
 	@echo "make bench-sweep  a 64-variant sweep on 2 cores: serial, local parallel, Dask (overhead per task)"
 	@echo "make studies    the bundled design studies (harness sweep; about 70 s on 2 cores, out/studies/)"
 	@echo "make bench-diagnose  time the measured-data loop on 10 s records, full vocabulary, 2 threads and 1 (out/bench_diagnose/)"
-	@echo "make setup      install libclang and the plot font if missing, create $(VENV) with $(REQUIREMENTS)"
+	@echo "make setup      install libclang, libtbb12 and the plot font if missing, create $(VENV) with $(REQUIREMENTS)"
 	@echo "make dist       package every unit under fmus/ into $(DIST)/<unit>.fmu"
 	@echo "make fmus       dist, and build the harness"
 	@echo "make clean      remove $(DIST)/, $(OUT)/, Python caches and cargo's target/"
 	@echo "make distclean  clean, and remove $(VENV)"
 
-setup: libclang fonts $(VENV_STAMP)
+setup: libclang tbb fonts $(VENV_STAMP)
 
 # The harness's plots render text with a TrueType font (DejaVu Sans).
 fonts:
@@ -57,6 +58,16 @@ libclang:
 	else \
 		echo "libclang: not found under /usr/lib, installing libclang-dev"; \
 		$(SUDO) apt-get update && $(SUDO) apt-get install -y libclang-dev; \
+	fi
+
+# Ecos (ecospy, tests/requirements.txt), the third FMI master of the tests,
+# links against oneTBB's runtime, libtbb.so.12.
+tbb:
+	@if find /usr/lib \( -name 'libtbb.so.12' -o -name 'libtbb.so.12.*' \) -print -quit 2>/dev/null | grep -q .; then \
+		echo "tbb: libtbb.so.12 found under /usr/lib"; \
+	else \
+		echo "tbb: libtbb.so.12 not found under /usr/lib, installing libtbb12"; \
+		$(SUDO) apt-get update && $(SUDO) apt-get install -y libtbb12; \
 	fi
 
 # The venv is rebuilt when the requirements change (the stamp is older than them).

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import argparse
 import csv
+import xml.etree.ElementTree as ET
+import zipfile
 from pathlib import Path
 
 import matplotlib
@@ -18,7 +20,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from fmpy import read_model_description, simulate_fmu  # noqa: E402
+from fmpy import simulate_fmu  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 STEP = 1e-3  # communication step [s]
@@ -35,9 +37,12 @@ OUTPUTS = ["y", "y_dot", "y_ddot", "distance"]
 
 
 def profile_values(fmu: Path) -> dict[str, int]:
-    md = read_model_description(str(fmu))
-    var = next(v for v in md.modelVariables if v.name == "profile")
-    return {item.name: int(item.value) for item in var.declaredType.items}
+    """The items of the road's mode switch `profile` (an Integer; its items in
+    the harvesting annotation's <Mode>, docs/annotations.md)."""
+    with zipfile.ZipFile(fmu) as z:
+        root = ET.fromstring(z.read("modelDescription.xml"))
+    mode = next(m for m in root.iter("Mode") if m.get("variable") == "profile")
+    return {item.get("name"): int(item.get("value")) for item in mode.iter("Item")}
 
 
 def main() -> None:

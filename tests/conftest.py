@@ -107,12 +107,13 @@ def output_names(path: Path) -> list[str]:
 
 
 def enum_value(path: Path, variable: str, item: str) -> int:
-    """The integer value of enumeration item `item` of `variable` (e.g. road's profile 'chirp')."""
-    v = next(v for v in variables(path) if v.name == variable)
-    for i in v.declaredType.items:
-        if i.name == item:
-            return int(i.value)
-    raise KeyError(f"{variable} has no item {item!r}: {[i.name for i in v.declaredType.items]}")
+    """The integer value of item `item` of the mode switch `variable` (e.g. road's profile 'chirp')."""
+    from modes import mode_items
+
+    items = mode_items(path, variable)
+    if item not in items:
+        raise KeyError(f"{variable} has no item {item!r}: {list(items)}")
+    return items[item]
 
 
 def default_experiment(path: Path) -> tuple[float, float]:
@@ -265,8 +266,8 @@ def simulate_libcosim(
     Returns {'time': s, 'time_ns': ns, 'step': step numbers, <output>: values}
     for every output (Real and Integer from t = 0; Booleans as 0/1 with NaN at
     t = 0, which libcosim does not expose). Start values are set by name
-    through libcosim's initial values (Enumerations cannot be: libcosim 0.0.6
-    ignores them). Runs in a subprocess (see libcosim_run.py); a failure
+    through libcosim's initial values (FMI Enumerations cannot be: libcosim
+    0.0.6 ignores them; the units' mode switches are Integers for that). Runs in a subprocess (see libcosim_run.py); a failure
     raises RuntimeError with the child's stderr.
     """
     d_step, d_stop = default_experiment(path)

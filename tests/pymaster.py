@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
+from modes import mode_items
 
 
 class Node:
@@ -18,6 +19,7 @@ class Node:
 
     def __init__(self, name, fmu_path):
         self.name = name
+        self.path = fmu_path
         self.md = read_model_description(str(fmu_path))
         self.dir = extract(str(fmu_path))
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
@@ -124,6 +126,8 @@ def python_jacobi(scenario_path, stop, step, order, timing=None):
             v = node.vars[var]
             if v.type == "Enumeration" and isinstance(value, str):
                 value = next(i.value for i in v.declaredType.items if i.name == value)
+            elif v.type == "Integer" and isinstance(value, str):
+                value = mode_items(node.path, var)[value]
             if v.type == "String":
                 node.fmu.setString([v.valueReference], [value])
             else:

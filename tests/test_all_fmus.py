@@ -131,7 +131,9 @@ def test_harvesting_annotations_name_real_variables(dist_fmu: Path):
     parser: every effect parameter is a Real parameter of the unit with an
     increasing box (positive on a log scale); a box relative to another
     variable names a Real variable of the same unit; every switch is a
-    Boolean parameter; every ledger variable is an energy in J."""
+    Boolean parameter; every ledger variable is an energy in J; every mode
+    switch is an Integer parameter whose min..max are its items' values 1..n,
+    each named in its description."""
     import xml.etree.ElementTree as ET
     with zipfile.ZipFile(dist_fmu) as z:
         root = ET.fromstring(z.read("modelDescription.xml"))
@@ -139,9 +141,19 @@ def test_harvesting_annotations_name_real_variables(dist_fmu: Path):
     for sv in root.iter("ScalarVariable"):
         kind = next(c for c in sv if c.tag in ("Real", "Integer", "Boolean", "String", "Enumeration"))
         by_name[sv.get("name")] = (sv.get("causality", "local"), kind.tag, kind.get("unit"))
+        assert kind.tag != "Enumeration", f"{sv.get('name')}: a mode switch is an Integer (docs/interfaces.md)"
     tools = [t for t in root.iter("Tool") if t.get("name") == "org.vehicle-harvesting"]
-    # Every unit but the controller (a signal processor) declares effects or a ledger.
-    assert len(tools) == (0 if dist_fmu.stem == "controller" else 1), dist_fmu.name
+    # Every unit declares effects, a ledger or a mode switch (the controller: its mode).
+    assert len(tools) == 1, dist_fmu.name
+    for mode in tools[0].iter("Mode"):
+        sv = next(v for v in root.iter("ScalarVariable") if v.get("name") == mode.get("variable"))
+        integer = sv.find("Integer")
+        values = [int(i.get("value")) for i in mode.iter("Item")]
+        assert sv.get("causality") == "parameter" and integer is not None, mode.attrib
+        assert values == list(range(1, len(values) + 1)), (mode.get("variable"), values)
+        assert (int(integer.get("min")), int(integer.get("max"))) == (1, len(values)), mode.get("variable")
+        for i in mode.iter("Item"):
+            assert f"{i.get('value')} = {i.get('name')}" in sv.get("description"), (sv.get("description"), i.attrib)
     for tool in tools:
         for eff in tool.iter("Effect"):
             for p in eff.iter("Parameter"):

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
+from modes import mode_items
 
 DIST = Path(__file__).resolve().parent.parent / 'dist'
 ROAD = DIST / 'road.fmu'
@@ -28,6 +29,7 @@ R_LOAD = 122e3  # Ohm, Lafarge's optimum, the beam's default
 class Unit:
     def __init__(self, path: Path, name: str):
         assert path.is_file(), f'{path} is missing: build it with `cargo run --release -p fmu-pack -- {path.stem} --out dist`'
+        self.path = path
         self.md = read_model_description(str(path))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.vars = {v.name: v for v in self.md.modelVariables}
@@ -36,10 +38,7 @@ class Unit:
         self.fmu.instantiate()
 
     def enum(self, name: str, item: str) -> int:
-        for i in self.vars[name].declaredType.items:
-            if i.name == item:
-                return int(i.value)
-        raise KeyError(item)
+        return mode_items(self.path, name)[item]
 
     def set(self, **values):
         for k, v in values.items():

@@ -93,16 +93,26 @@ fn build(info: &ModelInfo, d: &Declarations) -> md::ModelDescription {
             Kind::String { start } => {
                 md::VariableKind::String(md::StringVariable { start: start.clone(), ..Default::default() })
             }
-            Kind::Enumeration { type_name, start } => md::VariableKind::Enumeration(md::EnumerationVariable {
-                declared_type: type_name.clone(),
+            // A mode switch is written as an Integer 1..n, its items in the
+            // description and in a <Mode> annotation (see `annotations`):
+            // libcosim 0.0.6 and Ecos 0.7.2 cannot set an FMI Enumeration.
+            Kind::Enumeration { type_name, start } => md::VariableKind::Integer(md::IntegerVariable {
                 start: *start,
+                min: Some(1),
+                max: Some(enum_type(d, type_name).items.len() as i32),
                 ..Default::default()
             }),
+        };
+        let description = match &decl.kind {
+            Kind::Enumeration { type_name, .. } => {
+                format!("{} ({})", decl.description, items_text(enum_type(d, type_name)))
+            }
+            _ => decl.description.clone(),
         };
         variables.push(md::ScalarVariable {
             name: decl.name.clone(),
             value_reference: decl.value_reference,
-            description: (!decl.description.is_empty()).then(|| decl.description.clone()),
+            description: (!description.is_empty()).then_some(description),
             causality: decl.causality,
             variability: Some(decl.variability),
             initial: decl.initial,
@@ -175,29 +185,6 @@ fn build(info: &ModelInfo, d: &Declarations) -> md::ModelDescription {
                 })
                 .collect(),
         }),
-        type_definitions: (!d.enum_types.is_empty()).then(|| md::TypeDefinitions {
-            simple_types: d
-                .enum_types
-                .iter()
-                .map(|e| md::SimpleType {
-                    name: e.name.clone(),
-                    description: Some(e.description.clone()),
-                    kind: md::SimpleTypeKind::Enumeration(md::EnumerationType {
-                        quantity: None,
-                        items: e
-                            .items
-                            .iter()
-                            .enumerate()
-                            .map(|(i, (n, desc))| md::EnumerationItem {
-                                name: n.clone(),
-                                value: i as i32 + 1,
-                                description: Some(desc.clone()),
-                            })
-                            .collect(),
-                    }),
-                })
-                .collect(),
-        }),
         log_categories: Some(md::LogCategories {
             categories: crate::logger::CATEGORIES
                 .iter()
@@ -267,10 +254,40 @@ fn annotations(d: &Declarations) -> Option<md::VendorAnnotations> {
                 .collect(),
         });
     }
-    let empty = tool.effects.is_empty() && tool.ledger.is_empty() && tool.replay.is_none();
+    for decl in &d.variables {
+        if let Kind::Enumeration { type_name, .. } = &decl.kind {
+            let et = enum_type(d, type_name);
+            tool.modes.push(md::ModeAnnotation {
+                variable: decl.name.clone(),
+                type_name: Some(et.name.clone()),
+                description: Some(et.description.clone()),
+                items: et
+                    .items
+                    .iter()
+                    .enumerate()
+                    .map(|(i, (n, desc))| md::EnumerationItem {
+                        name: n.clone(),
+                        value: i as i32 + 1,
+                        description: Some(desc.clone()),
+                    })
+                    .collect(),
+            });
+        }
+    }
+    let empty = tool.effects.is_empty() && tool.ledger.is_empty() && tool.replay.is_none() && tool.modes.is_empty();
     (!empty).then(|| md::VendorAnnotations {
         tools: vec![md::Tool { name: md::HARVEST_TOOL.to_string(), harvesting: Some(tool) }],
     })
+}
+
+/// The declared enumeration type of a mode switch.
+fn enum_type<'d>(d: &'d Declarations, name: &str) -> &'d crate::declare::EnumType {
+    d.enum_types.iter().find(|e| e.name == name).unwrap_or_else(|| panic!("enumeration type '{name}' is not declared"))
+}
+
+/// A mode switch's items as its description lists them: `1 = resistive, 2 = seh`.
+fn items_text(et: &crate::declare::EnumType) -> String {
+    et.items.iter().enumerate().map(|(i, (n, _))| format!("{} = {n}", i + 1)).collect::<Vec<_>>().join(", ")
 }
 
 /// SI base-unit exponents of a unit written as factors joined by '.', with

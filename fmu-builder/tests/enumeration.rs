@@ -103,3 +103,28 @@ fn the_unit_sees_the_variant_set_and_nothing_outside_the_type() {
     r.init(0.0).unwrap();
     assert_eq!(r.get("code").unwrap(), 10.0);
 }
+
+/// The model description writes the switch as an Integer 1..3 (a type every
+/// master sets), its items in the description and in a `<Mode>` annotation
+/// that a reader resolves by name (docs/annotations.md).
+#[test]
+fn the_description_writes_an_integer_mode_switch_with_its_items() {
+    let md = fmu_builder::describe::model_description::<Picker>();
+    let xml = model_description::to_xml(&md).unwrap();
+    let back = model_description::from_str(&xml).unwrap();
+    let v = back.model_variables.variables.iter().find(|v| v.name == "colour").expect("declared");
+    let model_description::VariableKind::Integer(i) = &v.kind else { panic!("colour is {:?}", v.kind) };
+    assert_eq!((i.start, i.min, i.max), (Some(2), Some(1), Some(3)));
+    assert_eq!(v.description.as_deref(), Some("Which colour (1 = red, 2 = green, 3 = blue)"));
+    assert!(back.type_definitions.is_none(), "no Enumeration type is written");
+    assert!(!xml.contains("<Enumeration"), "{xml}");
+    let items: Vec<(String, i32)> =
+        back.mode_items(v).expect("a mode").iter().map(|i| (i.name.clone(), i.value)).collect();
+    assert_eq!(items, [("red".to_string(), 1), ("green".to_string(), 2), ("blue".to_string(), 3)]);
+    // The model description rules accept it.
+    let errors: Vec<_> = model_description::check(&back)
+        .into_iter()
+        .filter(|x| x.severity == model_description::Severity::Error)
+        .collect();
+    assert!(errors.is_empty(), "{errors:?}");
+}

@@ -94,6 +94,15 @@ pub fn info(fmu: &Described) -> String {
         }
     }
 
+    let modes: Vec<_> = md.harvest_annotations().map(|h| h.modes.iter().collect()).unwrap_or_default();
+    if !modes.is_empty() {
+        s.push_str("\nMode switches (Integer parameters; a scenario names their items)\n");
+        for m in modes {
+            let items: Vec<String> = m.items.iter().map(|i| format!("{}={}", i.value, i.name)).collect();
+            let _ = writeln!(s, "  {}: {}", m.variable, items.join(", "));
+        }
+    }
+
     if let Some(cats) = &md.log_categories {
         let names: Vec<&str> = cats.categories.iter().map(|c| c.name.as_str()).collect();
         let _ = writeln!(s, "\nLog categories: {}", names.join(", "));

@@ -500,32 +500,44 @@ fn start_value(
         (VariableKind::Integer(_), toml::Value::Integer(x)) => {
             StartValue::Integer(i32::try_from(*x).map_err(|_| bad("a 32-bit Integer"))?)
         }
+        // A mode switch (docs/annotations.md, `Mode`) takes its items by name.
+        (VariableKind::Integer(_), toml::Value::String(item)) if fmu.description.mode_items(v).is_some() => {
+            StartValue::Integer(mode_value(path, entry, fmu, v, item)?)
+        }
         (VariableKind::Integer(_), _) => return Err(bad("an Integer")),
         (VariableKind::Boolean(_), toml::Value::Boolean(b)) => StartValue::Boolean(*b),
         (VariableKind::Boolean(_), _) => return Err(bad("a Boolean")),
         (VariableKind::String(_), toml::Value::String(s)) => StartValue::String(s.clone()),
         (VariableKind::String(_), _) => return Err(bad("a String")),
         (VariableKind::Enumeration(e), toml::Value::String(item)) => {
-            let et = fmu
-                .description
-                .enumeration(&e.declared_type)
-                .ok_or_else(|| err(path, entry, format!("enumeration type '{}' is not defined", e.declared_type)))?;
-            let found = et.items.iter().find(|i| &i.name == item).ok_or_else(|| {
-                err(
-                    path,
-                    entry,
-                    format!(
-                        "'{item}' is not an item of {} (items: {})",
-                        e.declared_type,
-                        et.items.iter().map(|i| i.name.as_str()).collect::<Vec<_>>().join(", ")
-                    ),
-                )
-            })?;
-            StartValue::Integer(found.value)
+            if fmu.description.enumeration(&e.declared_type).is_none() {
+                return Err(err(path, entry, format!("enumeration type '{}' is not defined", e.declared_type)));
+            }
+            StartValue::Integer(mode_value(path, entry, fmu, v, item)?)
         }
         (VariableKind::Enumeration(_), toml::Value::Integer(x)) => StartValue::Integer(*x as i32),
         (VariableKind::Enumeration(_), _) => return Err(bad("an enumeration item name")),
     })
+}
+
+/// The value of item `item` of an Enumeration or of an Integer mode switch.
+pub fn mode_value(path: &Path, entry: &str, fmu: &Fmu, v: &ScalarVariable, item: &str) -> Result<i32, ScenarioError> {
+    let items = fmu
+        .description
+        .mode_items(v)
+        .ok_or_else(|| err(path, entry, format!("'{}' has no named items (it is not a mode switch)", v.name)))?;
+    let found = items.iter().find(|i| i.name == item).ok_or_else(|| {
+        err(
+            path,
+            entry,
+            format!(
+                "'{item}' is not an item of {} (items: {})",
+                v.name,
+                items.iter().map(|i| i.name.as_str()).collect::<Vec<_>>().join(", ")
+            ),
+        )
+    })?;
+    Ok(found.value)
 }
 
 fn resolve(path: &Path, file: ScenarioFile) -> Result<Scenario, ScenarioError> {

@@ -24,9 +24,8 @@ fn road_harmonic_profile_is_a_sine() {
     let path = common::fmu("road");
     let fmu = Fmu::load(&path).unwrap();
     let profile = fmu.variable("profile").unwrap();
-    assert!(matches!(profile.kind, VariableKind::Enumeration(_)), "profile is an enumeration");
-    let harmonic =
-        fmu.description.enumeration("Profile").unwrap().items.iter().find(|i| i.name == "harmonic").unwrap().value;
+    assert!(matches!(profile.kind, VariableKind::Integer(_)), "profile is an Integer mode switch");
+    let harmonic = fmu.description.mode_items(profile).unwrap().iter().find(|i| i.name == "harmonic").unwrap().value;
     assert_eq!(harmonic, 4);
     let (amplitude, frequency) = (real_start(&fmu, "amplitude"), real_start(&fmu, "frequency"));
     let de = fmu.description.default_experiment.clone().unwrap();

@@ -827,6 +827,25 @@ pub struct Harvesting {
     pub ledger: Vec<LedgerAnnotation>,
     #[serde(rename = "Replay", default, skip_serializing_if = "Option::is_none")]
     pub replay: Option<ReplayAnnotation>,
+    #[serde(rename = "Mode", default, skip_serializing_if = "Vec::is_empty")]
+    pub modes: Vec<ModeAnnotation>,
+}
+
+/// The items of a mode switch: an Integer parameter whose values stand for
+/// named choices (what an FMI Enumeration says, written as an Integer so that
+/// every master sets it: libcosim 0.0.6 and Ecos 0.7.2 leave Enumeration
+/// variables at their defaults; docs/annotations.md).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct ModeAnnotation {
+    #[serde(rename = "@variable", default)]
+    pub variable: String,
+    /// The name of the choice's type (the unit's Rust enum), for display.
+    #[serde(rename = "@type", default, skip_serializing_if = "Option::is_none")]
+    pub type_name: Option<String>,
+    #[serde(rename = "@description", default, skip_serializing_if = "Option::is_none")]
+    pub description: Option<String>,
+    #[serde(rename = "Item", default)]
+    pub items: Vec<EnumerationItem>,
 }
 
 /// An effect the unit can switch on: the parameters the measured-data loop
@@ -922,5 +941,21 @@ impl ModelDescription {
     /// The harvesting annotations ([`HARVEST_TOOL`]), if the unit carries them.
     pub fn harvest_annotations(&self) -> Option<&Harvesting> {
         self.vendor_annotations.as_ref()?.tools.iter().find(|t| t.name == HARVEST_TOOL)?.harvesting.as_ref()
+    }
+
+    /// The named choices of a variable: the items of an Enumeration's type,
+    /// or those of an Integer mode switch declared in the harvesting
+    /// annotations (`<Mode variable="...">`); `None` for any other variable.
+    pub fn mode_items(&self, variable: &ScalarVariable) -> Option<&[EnumerationItem]> {
+        match &variable.kind {
+            VariableKind::Enumeration(e) => self.enumeration(&e.declared_type).map(|t| t.items.as_slice()),
+            VariableKind::Integer(_) => self
+                .harvest_annotations()?
+                .modes
+                .iter()
+                .find(|m| m.variable == variable.name)
+                .map(|m| m.items.as_slice()),
+            _ => None,
+        }
     }
 }

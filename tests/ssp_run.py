@@ -1,0 +1,159 @@
+"""Run an SSP archive, or one FMU, in libcosim, Ecos or fmpy; record variables.
+
+Used by tests/test_ssp.py and tests/test_modes.py in a subprocess (libcosim
+and Ecos abort the process on some model errors, and each loads its own copy
+of FMI Library):
+
+    python ssp_run.py TOOL TARGET STEP STOP JSON OUT_NPZ
+
+TOOL is `libcosim`, `ecos` or `fmpy` (an `.ssp` TARGET), or `ecos-fmu` (one
+FMU, JSON {"set": {var: value}, "record": [var...]}). For an SSP, JSON is the
+list of `component.variable` to record. OUT_NPZ gets `time` and one array
+per variable, sampled after each communication step (time = end of the step),
+plus the value after initialization at t = start where the tool shows it.
+
+What each tool does with the archive (docs/ssp.md):
+- libcosim (libcosimpy 0.0.6): `CosimExecution.from_ssp_file(archive)` reads
+  components, connections, the first parameter set of each component and the
+  OSP step annotation; fixed-step Jacobi: every unit steps from the outputs of
+  the last communication point (no input extrapolation).
+- Ecos (ecospy 0.7.2): `EcosSimulation(ssp_path=..., step_size=...)`, then
+  `init(parameter_set="initialValues")` (Ecos applies a parameter set only
+  when named); the same fixed-step Jacobi.
+- fmpy 0.3.32 `fmpy.ssp.simulation.simulate_ssp`: reads components and
+  connections but not the components' ParameterBindings (they are read by
+  `read_ssd` and then left unused); they are passed here as its
+  `parameter_set` argument, with their types converted (its `set_value`
+  would set a Boolean "false" to true). Jacobi as well; its connectors start
+  at 0.0, so the first step sees zero inputs rather than the outputs after
+  initialization, and its rows carry the outputs after the step under the
+  time at its start (shifted here by one step).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+
+
+def libcosim(ssp: str, step: float, stop: float, record: list[str]) -> dict[str, np.ndarray]:
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    from libcosim_run import NS, _samples
+
+    log_output_level(CosimLogLevel.ERROR)
+    step_ns = round(step * NS)
+    n = round(stop / step)
+    ex = CosimExecution.from_ssp_file(ssp, step_ns)
+    index = {i.name.decode(): i.index for i in ex.slave_infos()}
+    series = CosimObserver.create_time_series(buffer_size=n + 1)
+    ex.add_observer(series)
+    plan = []
+    for name in record:
+        inst, var = name.split(".", 1)
+        v = {x.name.decode(): x for x in ex.slave_variables(index[inst])}[var]
+        kind = CosimVariableType(v.type)
+        if kind not in (CosimVariableType.REAL, CosimVariableType.INTEGER):
+            raise ValueError(f"{name}: libcosim's time series hold Reals and Integers only")
+        series.start_time_series(index[inst], v.reference, kind)
+        plan.append((name, index[inst], v.reference, kind == CosimVariableType.INTEGER))
+    for k in range(n):
+        if not ex.step():
+            raise RuntimeError(f"libcosim step {k + 1} failed")
+    out = {}
+    for name, slave, vr, integer in plan:
+        times, _, values = _samples(series, slave, vr, n + 1, integer)
+        out["time"] = times / NS
+        out[name] = values
+    return out
+
+
+def ecos_sim(sim, step: float, stop: float, record: list[str], parameter_set: str) -> dict[str, np.ndarray]:
+    from ecospy import SimulationListener
+
+    ids = [r.replace(".", "::", 1) for r in record]
+    rows, times = [], []
+
+    def sample():
+        times.append(sim.get_time())
+        rows.append([sim.get_real(i) for i in ids])
+
+    class Recorder(SimulationListener):
+        def post(self, info):
+            sample()
+
+    sim.add_listener("recorder", Recorder())
+    if not sim.init(parameter_set=parameter_set):
+        raise RuntimeError("Ecos: init failed")
+    sample()
+    # step(n), not step_until: Ecos adds the step to its time, and
+    # step_until(stop) stops one step short when the sum rounds below stop.
+    sim.step(round(stop / step))
+    sim.terminate()
+    data = np.array(rows)
+    out = {"time": np.array(times)}
+    for k, name in enumerate(record):
+        out[name] = data[:, k]
+    return out
+
+
+def ecos(ssp: str, step: float, stop: float, record: list[str]) -> dict[str, np.ndarray]:
+    from ecospy import EcosLib, EcosSimulation
+
+    EcosLib.set_log_level("err")
+    with EcosSimulation(ssp_path=ssp, step_size=step) as sim:
+        return ecos_sim(sim, step, stop, record, "initialValues")
+
+
+def ecos_fmu(fmu: str, step: float, stop: float, spec: dict) -> dict[str, np.ndarray]:
+    from ecospy import EcosLib, EcosSimulation, EcosSimulationStructure
+
+    EcosLib.set_log_level("err")
+    with EcosSimulationStructure() as s:
+        s.add_model("unit", fmu)
+        s.add_parameter_set("start", {f"unit::{k}": v for k, v in spec["set"].items()})
+        with EcosSimulation(structure=s, step_size=step) as sim:
+            return ecos_sim(sim, step, stop, [f"unit.{r}" for r in spec["record"]], "start")
+
+
+def fmpy(ssp: str, step: float, stop: float, record: list[str]) -> dict[str, np.ndarray]:
+    from fmpy.ssp.simulation import simulate_ssp
+    from fmpy.ssp.ssd import Parameter, ParameterSet, find_components, read_ssd
+
+    ssd = read_ssd(ssp)  # validates SystemStructure.ssd against the SSP 1.0 schema
+    ps = ParameterSet(name="initialValues")
+    convert = {"Real": float, "Integer": int, "Boolean": lambda v: 1.0 if v in ("true", "1") else 0.0}
+    for c in find_components(ssd.system):
+        for b in c.parameterBindings:
+            for s in b.parameterValues:
+                for p in s.parameters:
+                    q = Parameter(name=f"{c.name}.{p.name}")
+                    q.type, q.value = p.type, convert.get(p.type, str)(p.value)
+                    ps.parameters.append(q)
+    n = round(stop / step)
+    # simulate_ssp loops `while time < stop_time` with time += step: stop half
+    # a step early so that it takes exactly n steps.
+    r = simulate_ssp(ssp, stop_time=(n - 0.5) * step, step_size=step, parameter_set=ps)
+    if len(r) != n:
+        raise RuntimeError(f"fmpy took {len(r)} steps, not {n}")
+    out = {"time": (np.arange(n) + 1) * step}
+    for name in record:
+        out[name] = np.asarray(r[name], dtype=float)
+    return out
+
+
+def main(argv: list[str]) -> int:
+    tool, target, step, stop, spec, out = argv[1:7]
+    step, stop, spec = float(step), float(stop), json.loads(spec)
+    run = {"libcosim": libcosim, "ecos": ecos, "fmpy": fmpy, "ecos-fmu": ecos_fmu}[tool]
+    np.savez(out, **run(target, step, stop, spec))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))
