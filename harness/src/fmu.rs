@@ -417,7 +417,7 @@ pub(crate) fn check_sizes<R: std::io::Read + std::io::Seek>(
 
 /// Copies an entry into `out`, at most its declared size: more is refused
 /// (a header that understates the size).
-fn copy_bounded(
+pub(crate) fn copy_bounded(
     entry: &mut zip::read::ZipFile<'_, impl std::io::Read>,
     out: &mut impl std::io::Write,
 ) -> Result<u64, String> {

@@ -10,6 +10,7 @@ pub mod reference;
 pub mod repack;
 pub mod results;
 pub mod scenario;
+pub mod ssp;
 pub mod sweep;
 pub mod validate;
 pub mod weighting;

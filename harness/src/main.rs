@@ -17,9 +17,10 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run a scenario (.toml) or a single FMU (.fmu).
+    /// Run a scenario (.toml), an SSP system (.ssp) or a single FMU (.fmu).
     Run {
-        /// Scenario file, or an FMU to run alone with its DefaultExperiment.
+        /// Scenario file, SSP 1.0 archive (ours or another tool's: docs/ssp.md),
+        /// or an FMU to run alone with its DefaultExperiment.
         target: PathBuf,
         /// Folder for results.csv, summary.json and the plots.
         #[arg(long, default_value = "out")]
@@ -94,6 +95,15 @@ enum Command {
     /// seeds and FMU swaps, run in parallel (child processes), collected into
     /// one table (CSV, Parquet), plots and a Pareto front (docs/sweeps.md).
     Sweep(harness::sweep::SweepArgs),
+    /// Write a scenario as an SSP 1.0 archive (SystemStructure.ssd, the FMUs,
+    /// the parameter connections resolved) that libcosim, Ecos and fmpy run
+    /// (docs/ssp.md).
+    ExportSsp {
+        scenario: PathBuf,
+        /// The archive to write (SYSTEM.ssp).
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Variables, units and capabilities of an FMU.
     Info { fmu: PathBuf },
     /// The FMI 2.0 rule check, the archive layout, the exported symbols, and a
@@ -174,6 +184,7 @@ fn main() {
             harness::sweep::Error::BadInput(e) => bad(anyhow::anyhow!(e)),
             harness::sweep::Error::Failed(e) => Failure::Failed(anyhow::anyhow!(e)),
         }),
+        Command::ExportSsp { scenario, out } => export_ssp(&scenario, &out),
         Command::Info { fmu } => {
             harness::fmu::Described::read(&fmu).map_err(bad).map(|f| print!("{}", harness::info::info(&f)))
         }
@@ -200,6 +211,24 @@ fn main() {
             std::process::exit(1);
         }
     }
+}
+
+/// `export-ssp`: the scenario as it is loaded, written as an SSP archive.
+fn export_ssp(scenario: &Path, out: &Path) -> Result<(), Failure> {
+    if scenario.extension().is_some_and(|e| e.eq_ignore_ascii_case("ssp")) {
+        return Err(bad(anyhow::anyhow!("{}: export-ssp takes a scenario .toml", scenario.display())));
+    }
+    let s = Scenario::load(scenario, &Overrides::default()).map_err(bad)?;
+    let e = harness::ssp::export(&s, out).map_err(|e| Failure::Failed(anyhow::anyhow!(e)))?;
+    println!(
+        "{}: {} components, {} connections, {} parameter values, FMUs {}",
+        out.display(),
+        e.components,
+        e.connections,
+        e.parameters,
+        e.fmus.join(", ")
+    );
+    Ok(())
 }
 
 fn load(target: &Path, overrides: &Overrides) -> Result<Scenario, Failure> {

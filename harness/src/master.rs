@@ -635,13 +635,17 @@ pub struct Master<'s> {
     loop_max_iterations: u64,
     /// The instance whose fmi2Discard ended the last step.
     discarded_by: Option<usize>,
+    /// The value each parameter connection set, in the scenario's order.
+    parameter_values: Vec<StartValue>,
 }
 
-/// Reads one variable of one instance and sets it as another's (a parameter connection).
-fn copy_value<T: FmiValue>(nodes: &mut [Node], from: &Port, to: &Port) -> Result<(), FmiError> {
+/// Reads one variable of one instance and sets it as another's (a parameter
+/// connection); returns the value copied.
+fn copy_value<T: FmiValue>(nodes: &mut [Node], from: &Port, to: &Port) -> Result<T, FmiError> {
     let mut v = [T::default()];
     T::get(&mut nodes[from.instance].inst, &[from.vr], &mut v)?;
-    T::set(&mut nodes[to.instance].inst, &[to.vr], &v)
+    T::set(&mut nodes[to.instance].inst, &[to.vr], &v)?;
+    Ok(v[0])
 }
 
 /// An instance's ledger: its name, and the observed slots of what is
@@ -1052,6 +1056,7 @@ impl<'s> Master<'s> {
             loop_iterations: 0,
             loop_max_iterations: 0,
             discarded_by: None,
+            parameter_values: Vec::new(),
             scenario,
             nodes,
             gs_order,
@@ -1089,17 +1094,18 @@ impl<'s> Master<'s> {
         // in initialization mode and set as the other's parameter.
         for c in &s.parameter_connections {
             let nodes = &mut self.nodes;
-            match c.from.ty {
-                BaseType::Real => copy_value::<f64>(nodes, &c.from, &c.to)?,
-                BaseType::Integer => copy_value::<i32>(nodes, &c.from, &c.to)?,
-                BaseType::Boolean => copy_value::<bool>(nodes, &c.from, &c.to)?,
+            let value = match c.from.ty {
+                BaseType::Real => StartValue::Real(copy_value::<f64>(nodes, &c.from, &c.to)?),
+                BaseType::Integer => StartValue::Integer(copy_value::<i32>(nodes, &c.from, &c.to)?),
+                BaseType::Boolean => StartValue::Boolean(copy_value::<bool>(nodes, &c.from, &c.to)?),
                 BaseType::String => {
                     return Err(MasterError::Coupling(format!(
                         "{}: String parameter connections are not supported",
                         c.text
                     )))
                 }
-            }
+            };
+            self.parameter_values.push(value);
         }
         // Initial values along the connections, in order, before exit; a
         // loop is solved where its last member comes (no FMU states here:
@@ -1281,6 +1287,13 @@ impl<'s> Master<'s> {
         }
         self.propagate_feedthrough(t + h)?;
         Ok(StepResult::Ok)
+    }
+
+    /// The value each of the scenario's parameter connections set in
+    /// initialization, in its order (what an SSP export writes as the
+    /// receiving parameter's value: docs/ssp.md).
+    pub fn parameter_values(&self) -> &[StartValue] {
+        &self.parameter_values
     }
 
     fn all_can_state(&self) -> bool {

@@ -90,6 +90,24 @@ pub struct ExperimentFile {
 pub const DEFAULT_MAX_STEPS: u64 = 2_000_000;
 
 impl ExperimentFile {
+    /// A fixed-step experiment with every other key at its default (an SSP's
+    /// DefaultExperiment).
+    pub fn fixed(start: f64, stop: f64, step: f64) -> ExperimentFile {
+        ExperimentFile {
+            start,
+            stop,
+            step,
+            algorithm: default_algorithm(),
+            parallel: false,
+            extrapolate_inputs: yes(),
+            energy_tolerance: default_energy_tolerance(),
+            min_step: None,
+            max_step: None,
+            reference_tolerance: None,
+            max_steps: None,
+        }
+    }
+
     /// The step limit in force.
     pub fn max_steps(&self) -> u64 {
         self.max_steps.unwrap_or(DEFAULT_MAX_STEPS)
@@ -304,6 +322,9 @@ pub struct Scenario {
     pub record: Vec<Port>,
     pub figures: Vec<Figure>,
     pub uncertain: Vec<(Port, f64, f64)>,
+    /// The folder an SSP archive's FMUs were extracted to (`harness run
+    /// SYSTEM.ssp`), removed when the last holder drops it.
+    pub extracted: Option<crate::ssp::Extracted>,
 }
 
 /// Changes asked for on the command line, applied before resolution.
@@ -326,13 +347,17 @@ pub struct Overrides {
     pub max_steps: Option<u64>,
 }
 
-fn err(file: &Path, entry: impl Into<String>, message: impl Into<String>) -> ScenarioError {
+pub(crate) fn err(file: &Path, entry: impl Into<String>, message: impl Into<String>) -> ScenarioError {
     ScenarioError { file: file.display().to_string(), entry: entry.into(), message: message.into() }
 }
 
 impl Scenario {
-    /// Reads, overrides, resolves and checks a scenario file.
+    /// Reads, overrides, resolves and checks a scenario file, or an SSP
+    /// archive (`.ssp`: [`crate::ssp::load`]).
     pub fn load(path: &Path, overrides: &Overrides) -> Result<Scenario, ScenarioError> {
+        if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("ssp")) {
+            return crate::ssp::load(path, overrides);
+        }
         let text = std::fs::read_to_string(path).map_err(|e| err(path, "file", format!("cannot read: {e}")))?;
         let mut file: ScenarioFile = toml::from_str(&text).map_err(|e| {
             let entry = match e.span() {
@@ -733,7 +758,15 @@ fn resolve(path: &Path, file: ScenarioFile) -> Result<Scenario, ScenarioError> {
         record,
         figures,
         uncertain,
+        extracted: None,
     })
+}
+
+/// A scenario built in memory (an SSP archive's), with the command line's
+/// overrides, resolved as a file's is.
+pub(crate) fn resolve_file(path: &Path, mut file: ScenarioFile, o: &Overrides) -> Result<Scenario, ScenarioError> {
+    apply_overrides(path, &mut file, o)?;
+    resolve(path, file)
 }
 
 /// Prints the errors of the FMI 2.0 rule check that the harness can run

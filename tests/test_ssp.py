@@ -1,0 +1,312 @@
+"""SSP 1.0 out of the harness and into it (docs/ssp.md).
+
+`harness export-ssp` writes three bundled scenarios as SSP archives; libcosim,
+Ecos and fmpy run them (tests/ssp_run.py, a child process each) and chosen
+outputs are compared with the harness's run of the scenario at the same
+step. The harness runs the scenario's algorithm (Gauss-Seidel, inputs
+extrapolated in speed_bump_storage and full_vehicle_stack, held in
+seat_regenerative); the three tools run fixed-step Jacobi with inputs held
+over the step (zero-order hold), a first-order coupling whose error against
+the harness is O(h) and largest where a coupled signal moves fastest: each
+tolerance below is about three times the distance measured here, per signal
+(docs/ssp.md gives the table). `harness run` reads each archive back with the
+same results as the scenario, and reads an SSP written by hand
+(tests/data/ssp/shaker: another file layout, an .ssv file, no annotation of
+ours) as a hand-written scenario of the same system.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import DIST, TESTS
+
+ROOT = TESTS.parent
+HARNESS = ROOT / "target" / "release" / "harness"
+HAND = TESTS / "data" / "ssp" / "shaker"
+
+
+def harness(*args, check=True) -> subprocess.CompletedProcess:
+    if not HARNESS.exists():
+        pytest.fail(f"{HARNESS} is missing: run `make fmus` (it builds the harness too)")
+    r = subprocess.run([str(HARNESS), *map(str, args)], capture_output=True, text=True)
+    if check and r.returncode != 0:
+        raise AssertionError(f"harness {' '.join(map(str, args))} failed ({r.returncode}):\n{r.stdout}\n{r.stderr}")
+    return r
+
+
+def read_results(path: Path) -> dict[str, np.ndarray]:
+    with open(path) as f:
+        rows = list(csv.reader(f))
+    data = np.array([[float(x) for x in row] for row in rows[1:]])
+    return {h.split(" ")[0]: data[:, i] for i, h in enumerate(rows[0])}
+
+
+def run_tool(tool: str, ssp: Path, step: float, stop: float, record: list[str], out: Path) -> dict[str, np.ndarray]:
+    r = subprocess.run(
+        [sys.executable, str(TESTS / "ssp_run.py"), tool, str(ssp), repr(step), repr(stop), json.dumps(record), str(out)],
+        capture_output=True,
+        text=True,
+        cwd=TESTS,
+    )
+    assert r.returncode == 0, f"{tool} run of {ssp.name} failed (exit {r.returncode}):\n{r.stderr[-4000:]}"
+    with np.load(out) as d:
+        return {k: d[k] for k in d.files}
+
+
+def scenario_step(name: str) -> float:
+    import tomllib
+
+    return tomllib.loads((ROOT / "scenarios" / f"{name}.toml").read_text())["experiment"]["step"]
+
+
+def rel_rms(tool: dict, ours: dict, v: str) -> float:
+    """RMS of the tool's signal minus the harness's (at the tool's sample times) over the harness's RMS."""
+    t = tool["time"]
+    ref = np.interp(t, ours["time"], ours[v])
+    return float(np.sqrt(np.mean((tool[v] - ref) ** 2)) / np.sqrt(np.mean(ref**2)))
+
+
+def rel_final(tool: dict, ours: dict, v: str) -> float:
+    return float(abs(tool[v][-1] - ours[v][-1]) / abs(ours[v][-1]))
+
+
+def rel_stat(tool: dict, ours: dict, v: str, after: float) -> float:
+    """The RMS after `after` seconds, relative: for a system whose trajectory
+    the coupling reshuffles (the seat's stick-slip), what a design reads."""
+    a = np.sqrt(np.mean(tool[v][tool["time"] > after] ** 2))
+    b = np.sqrt(np.mean(ours[v][ours["time"] > after] ** 2))
+    return float(abs(a - b) / b)
+
+
+# Per scenario: the stop time of the comparison and, per (measure, signal),
+# the tolerance for libcosim, Ecos and fmpy. None: not compared, with the
+# reason in docs/ssp.md (Ecos and the stack's electrode current).
+CASES = {
+    "speed_bump_storage": (
+        0.6,
+        {
+            ("rms", "suspension.z_u"): (3e-3, 3e-3, 3e-3),
+            ("rms", "suspension.e_road"): (1e-3, 1e-3, 1e-3),
+            ("rms", "piezo_beam.w_tip"): (2e-2, 2e-2, 2e-2),
+            ("rms", "power_electronics.v_p"): (5e-2, 5e-2, 5e-2),
+            ("final", "power_electronics.e_harvested"): (6e-3, 6e-3, 6e-3),
+            ("final", "power_electronics.e_load"): (1.5e-2, 1.5e-2, 1.5e-2),
+        },
+    ),
+    # fmpy's first step sees zero inputs (its connectors start at 0.0), which
+    # the seat's friction and controller carry on: a wider band for it.
+    "seat_regenerative": (
+        2.0,
+        {
+            ("stat", "seat.travel"): (1e-2, 3e-2, 0.12),
+            ("stat", "bldc_actuator.f_act"): (2e-2, 2e-2, 3e-2),
+            ("final", "bldc_actuator.e_consumed"): (5e-2, 5e-2, 0.12),
+        },
+    ),
+    # The rear wheels reach the road's start 0.56 s in (delay = wheelbase /
+    # speed): their circuits have harvested for 40 ms, a small number whose
+    # relative distance is the larger.
+    "full_vehicle_stack": (
+        0.6,
+        {
+            ("rms", "full_vehicle.z_s"): (3e-3, 3e-3, 3e-3),
+            ("rms", "full_vehicle.theta"): (3e-3, 3e-3, 3e-3),
+            ("rms", "full_vehicle.phi"): (3e-3, 3e-3, 3e-3),
+            ("rms", "full_vehicle.defl_fl"): (1.2e-2, 1.2e-2, 1.2e-2),
+            ("final", "power_electronics_fl.e_harvested"): (6e-2, None, 6e-2),
+            ("final", "power_electronics_rr.e_harvested"): (0.2, None, 0.2),
+        },
+    ),
+}
+TOOLS = ("libcosim", "ecos", "fmpy")
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """Per scenario: the archive, the harness's run of the scenario and of the
+    archive, and each tool's run of the archive."""
+    tmp = tmp_path_factory.mktemp("ssp")
+    out = {}
+    for name, (stop, checks) in CASES.items():
+        record = sorted({v for _, v in checks})
+        ssp = tmp / f"{name}.ssp"
+        harness("export-ssp", ROOT / "scenarios" / f"{name}.toml", "--out", ssp)
+        common = ["--stop", stop, "--record", ",".join(record)]
+        harness("run", ROOT / "scenarios" / f"{name}.toml", "--out", tmp / f"{name}_toml", *common)
+        harness("run", ssp, "--out", tmp / f"{name}_ssp", *common)
+        step = scenario_step(name)
+        tools = {t: run_tool(t, ssp, step, stop, record, tmp / f"{name}_{t}.npz") for t in TOOLS}
+        out[name] = (ssp, tmp / f"{name}_toml" / "results.csv", tmp / f"{name}_ssp" / "results.csv", tools)
+    return out
+
+
+def test_archive_layout_and_schema(runs):
+    """SystemStructure.ssd at the root, valid against the SSP 1.0 schema
+    (fmpy's copy, read with lxml); a component per instance with its FMU under
+    resources/; the parameter connections resolved into parameter values."""
+    from lxml import etree
+    import fmpy.ssp
+
+    schema = etree.XMLSchema(file=str(Path(fmpy.ssp.__file__).parent / "schema" / "SystemStructureDescription.xsd"))
+    ssp = runs["speed_bump_storage"][0]
+    with zipfile.ZipFile(ssp) as z:
+        names = set(z.namelist())
+        ssd = etree.fromstring(z.read("SystemStructure.ssd"))
+    assert schema.validate(ssd), schema.error_log
+    assert {"SystemStructure.ssd", "resources/org.vehicle-harvesting/scenario.toml"} <= names
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription", "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
+    comps = {c.get("name"): c for c in ssd.iterfind("ssd:System/ssd:Elements/ssd:Component", ns)}
+    assert set(comps) == {"road", "suspension", "piezo_beam", "power_electronics"}
+    for name, c in comps.items():
+        assert c.get("source") == f"resources/{name}.fmu" and c.get("source") in names
+    # power_electronics.c_p <- piezo_beam.c_p (a calculated parameter): the
+    # value the beam computes, read here from the beam FMU through fmpy.
+    from fmpy import extract, instantiate_fmu, read_model_description
+
+    beam = DIST / "piezo_beam.fmu"
+    md = read_model_description(str(beam))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmu = instantiate_fmu(extract(str(beam)), md)
+    fmu.setupExperiment(startTime=0.0)
+    fmu.setInteger([vr["load"]], [2])
+    fmu.setReal([vr["m_tip"], vr["zeta"]], [0.01, 0.08])
+    fmu.enterInitializationMode()
+    c_p, m_rigid = fmu.getReal([vr["c_p"], vr["m_rigid"]])
+    fmu.exitInitializationMode()
+    fmu.terminate()
+    fmu.freeInstance()
+    values = {
+        (c.get("name"), p.get("name")): p[0].get("value")
+        for c in comps.values()
+        for p in c.iterfind(".//ssv:Parameter", ns)
+    }
+    assert float(values[("power_electronics", "c_p")]) == c_p
+    assert float(values[("suspension", "m_attached")]) == m_rigid
+    # The mode switches as their numbers (topology ltc3588 = 3, load external = 2).
+    assert values[("power_electronics", "topology")] == "3" and values[("piezo_beam", "load")] == "2"
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_harness_reads_its_export_back(runs, name):
+    """`harness run SYSTEM.ssp` on the export: the same results as the scenario
+    (the side file carries the record list, the algorithm and the bonds)."""
+    _, toml_csv, ssp_csv, _ = runs[name]
+    assert toml_csv.read_text() == ssp_csv.read_text()
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_tools_run_the_export_with_the_harness_results(runs, name):
+    _, toml_csv, _, tools = runs[name]
+    ours = read_results(toml_csv)
+    _, checks = CASES[name]
+    for (measure, v), tols in checks.items():
+        for tool, tol in zip(TOOLS, tols):
+            if tol is None:
+                continue
+            got = {"rms": rel_rms, "final": rel_final, "stat": lambda a, b, v: rel_stat(a, b, v, 0.5)}[measure](tools[tool], ours, v)
+            assert got <= tol, f"{name}: {tool}: {measure} of {v} is {got:.2e} from the harness's (tolerance {tol:.0e})"
+
+
+def test_ecos_reads_the_stack_current_before_its_input_moves(runs):
+    """The one comparison left out above, held as measured (docs/ssp.md):
+    Ecos transfers a connection right after the step and sets the new inputs
+    afterwards, without a second transfer; the stack's electrode current
+    depends directly on its force input (the charge still to deliver), so the
+    circuit receives the current before the force moved: about nothing."""
+    _, toml_csv, _, tools = runs["full_vehicle_stack"]
+    ours = read_results(toml_csv)
+    v = "power_electronics_fl.e_harvested"
+    assert tools["ecos"][v][-1] < 1e-3 * ours[v][-1] < tools["libcosim"][v][-1]
+
+
+def _hand_archive(tmp: Path, ssd_text: str | None = None, drop: str | None = None) -> Path:
+    """tests/data/ssp/shaker zipped with dist's FMUs (optionally another SSD text, an entry left out)."""
+    out = tmp / "hand.ssp"
+    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("SystemStructure.ssd", ssd_text if ssd_text is not None else (HAND / "SystemStructure.ssd").read_text())
+        z.write(HAND / "parameters" / "shaker.ssv", "parameters/shaker.ssv")
+        for unit in ("road", "piezo_beam"):
+            if f"resources/{unit}.fmu" != drop:
+                z.write(DIST / f"{unit}.fmu", f"resources/{unit}.fmu")
+    return out
+
+
+def test_harness_runs_a_hand_written_ssp(tmp_path):
+    """The hand-written system against a hand-written scenario of the same
+    system (not our export): identical results, every output recorded; and
+    the beam's voltage as fmpy steps the same archive. (libcosim and Ecos
+    look elements up by the literal prefixes `ssd:`, `ssc:`, `ssv:`, not by
+    namespace, so they cannot read this file, whose SSD namespace is the
+    default one: docs/ssp.md.)"""
+    from lxml import etree
+    import fmpy.ssp
+
+    schema = etree.XMLSchema(file=str(Path(fmpy.ssp.__file__).parent / "schema" / "SystemStructureDescription.xsd"))
+    assert schema.validate(etree.parse(str(HAND / "SystemStructure.ssd"))), schema.error_log
+    ssp = _hand_archive(tmp_path)
+    harness("run", ssp, "--out", tmp_path / "ssp")
+    scenario = tmp_path / "shaker.toml"
+    scenario.write_text(
+        f"""connections = ["shaker.y_ddot -> beam.a_base"]
+record_all = true
+[experiment]
+stop = 0.2
+step = 1e-4
+[instances.shaker]
+fmu = "{DIST / 'road.fmu'}"
+parameters = {{ profile = "harmonic", amplitude = 2.5, frequency = 40.0 }}
+[instances.beam]
+fmu = "{DIST / 'piezo_beam.fmu'}"
+parameters = {{ m_tip = 0.005, load = "internal", r_load = 122e3 }}
+"""
+    )
+    harness("run", scenario, "--out", tmp_path / "toml")
+    a, b = read_results(tmp_path / "ssp" / "results.csv"), read_results(tmp_path / "toml" / "results.csv")
+    assert sorted(a) == sorted(b) and "beam.v" in a and "shaker.y_ddot" in a
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    # The beam rings up at 40 Hz: a voltage of volts, not zero.
+    assert np.max(np.abs(a["beam.v"])) > 0.1
+    got = run_tool("fmpy", ssp, 1e-4, 0.2, ["beam.v", "beam.w_tip"], tmp_path / "fmpy.npz")
+    # fmpy holds the base acceleration over each step, the harness
+    # extrapolates it: fmpy's beam lags by half a step, phi = 2 pi f h / 2 at
+    # f = 40 Hz, and a sinusoid shifted by phi is |1 - exp(i phi)| ~ phi off
+    # in relative RMS. Measured 1.28e-2 (v) and 1.257e-2 (w_tip) for 1.257e-2.
+    phi = 2 * np.pi * 40.0 * 1e-4 / 2
+    for v in ("beam.v", "beam.w_tip"):
+        assert abs(rel_rms(got, a, v) / phi - 1) < 0.05, (v, rel_rms(got, a, v), phi)
+
+
+@pytest.mark.parametrize(
+    "edit,message",
+    [
+        (
+            lambda s: s.replace(
+                'endConnector="a_base"/>',
+                'endConnector="a_base"><c:LinearTransformation factor="2"/></Connection>',
+            ),
+            "SystemStructure.ssd line 47: Connection shaker.y_ddot -> beam.a_base: a connection with a transformation is not supported",
+        ),
+        (lambda s: s.replace('endConnector="a_base"', 'endConnector="a_bas"'), "has no variable 'a_bas'"),
+        (lambda s: s.replace('baseStepSize="1e-4"', ""), "give --step SECONDS"),
+        (lambda s: s.replace('<v:Integer value="1"/>', '<v:Integer value="one"/>'), '"one" is not an Integer'),
+        (lambda s: s.replace("resources/road.fmu", "resources/rod.fmu"), 'source "resources/rod.fmu" is not in the archive'),
+    ],
+    ids=["transformation", "unknown-connector", "no-step", "bad-integer", "missing-fmu"],
+)
+def test_bad_ssp_is_refused_naming_the_place(tmp_path, edit, message):
+    text = (HAND / "SystemStructure.ssd").read_text()
+    changed = edit(text)
+    assert changed != text
+    r = harness("run", _hand_archive(tmp_path, changed), "--out", tmp_path / "out", check=False)
+    assert r.returncode == 2, r.stderr
+    assert message in r.stderr and "hand.ssp" in r.stderr, r.stderr
