@@ -172,6 +172,7 @@ def test_harvesting_annotations_name_real_variables(dist_fmu: Path):
 
 _README_ROW = re.compile(r"^\|\s*`?([A-Za-z_][A-Za-z0-9_]*)`?\s*\|\s*([-+]?[0-9][0-9.]*(?:e[-+]?[0-9]+)?)\s*\|")
 _DOCS_ROW = re.compile(r"^\|\s*`([A-Za-z_][A-Za-z0-9_<>]*)`\s*\|[^|]*\|\s*([-+]?[0-9][0-9.]*(?:e[-+]?[0-9]+)?)\s*\|")
+_DOCS_MODE_ROW = re.compile(r"^\|\s*`([A-Za-z_][A-Za-z0-9_]*)`\s*\|\s*mode\s*\|\s*`([A-Za-z_0-9]+)`\s*\|")
 # The conventions' table of the framework's integrator tolerances, per unit.
 _TOLERANCE_ROW = re.compile(r"^\|\s*`(\w+)`\s*\|[^|]*\|\s*([0-9.e+-]+)\s*\|\s*([0-9.e+-]+)\s*\|")
 
@@ -192,7 +193,8 @@ def test_documented_defaults_are_the_shipped_ones(dist_fmu: Path):
     """Every numeric parameter's start value in the packaged FMU is the
     default docs/interfaces.md gives in the unit's section (each must be
     there; full_vehicle's per-corner parameters as `name_<c>`, the
-    integrator tolerances in the conventions' table), and the one its
+    integrator tolerances in the conventions' table; a mode switch's default
+    by its item's name), and the one its
     README's tables give where they list it (to the digits printed: 1e-3
     relative). The controller's k2 was once 0 in the code and 2000 in its
     README."""
@@ -200,6 +202,15 @@ def test_documented_defaults_are_the_shipped_ones(dist_fmu: Path):
     text = (REPO_ROOT / "docs" / "interfaces.md").read_text()
     section = next(s for s in text.split("\n### ") if s.startswith(f"{dist_fmu.stem}:")).split("\n## ")[0]
     documented = {m.group(1): float(m.group(2)) for line in section.splitlines() if (m := _DOCS_ROW.match(line))}
+    # A mode switch's row gives its default item by name (unit column "mode").
+    from modes import all_modes
+
+    modes = all_modes(dist_fmu)
+    for line in section.splitlines():
+        if (m := _DOCS_MODE_ROW.match(line)) and m.group(1) in modes:
+            items = modes[m.group(1)]
+            assert m.group(2) in items, f"{m.group(1)}: docs/interfaces.md's default '{m.group(2)}' is no item of {list(items)}"
+            documented[m.group(1)] = float(items[m.group(2)])
     for line in text.splitlines():
         if (m := _TOLERANCE_ROW.match(line)) and m.group(1) == dist_fmu.stem:
             documented.update(rel_tol=float(m.group(2)), abs_tol=float(m.group(3)))
