@@ -137,8 +137,16 @@ def fmpy(ssp: str, step: float, stop: float, record: list[str]) -> dict[str, np.
                     ps.parameters.append(q)
     n = round(stop / step)
     # simulate_ssp loops `while time < stop_time` with time += step: stop half
-    # a step early so that it takes exactly n steps.
-    r = simulate_ssp(ssp, stop_time=(n - 0.5) * step, step_size=step, parameter_set=ps)
+    # a step early so that it takes exactly n steps. It extracts the archive
+    # into a temporary folder it never removes: make that one ours.
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as scratch:
+        tempfile.tempdir = scratch
+        try:
+            r = simulate_ssp(ssp, stop_time=(n - 0.5) * step, step_size=step, parameter_set=ps)
+        finally:
+            tempfile.tempdir = None
     if len(r) != n:
         raise RuntimeError(f"fmpy took {len(r)} steps, not {n}")
     out = {"time": (np.arange(n) + 1) * step}
