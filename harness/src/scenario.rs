@@ -90,6 +90,24 @@ pub struct ExperimentFile {
 pub const DEFAULT_MAX_STEPS: u64 = 2_000_000;
 
 impl ExperimentFile {
+    /// A fixed-step experiment with every other key at its default (an SSP's
+    /// DefaultExperiment).
+    pub fn fixed(start: f64, stop: f64, step: f64) -> ExperimentFile {
+        ExperimentFile {
+            start,
+            stop,
+            step,
+            algorithm: default_algorithm(),
+            parallel: false,
+            extrapolate_inputs: yes(),
+            energy_tolerance: default_energy_tolerance(),
+            min_step: None,
+            max_step: None,
+            reference_tolerance: None,
+            max_steps: None,
+        }
+    }
+
     /// The step limit in force.
     pub fn max_steps(&self) -> u64 {
         self.max_steps.unwrap_or(DEFAULT_MAX_STEPS)
@@ -304,6 +322,9 @@ pub struct Scenario {
     pub record: Vec<Port>,
     pub figures: Vec<Figure>,
     pub uncertain: Vec<(Port, f64, f64)>,
+    /// The folder an SSP archive's FMUs were extracted to (`harness run
+    /// SYSTEM.ssp`), removed when the last holder drops it.
+    pub extracted: Option<crate::ssp::Extracted>,
 }
 
 /// Changes asked for on the command line, applied before resolution.
@@ -326,13 +347,17 @@ pub struct Overrides {
     pub max_steps: Option<u64>,
 }
 
-fn err(file: &Path, entry: impl Into<String>, message: impl Into<String>) -> ScenarioError {
+pub(crate) fn err(file: &Path, entry: impl Into<String>, message: impl Into<String>) -> ScenarioError {
     ScenarioError { file: file.display().to_string(), entry: entry.into(), message: message.into() }
 }
 
 impl Scenario {
-    /// Reads, overrides, resolves and checks a scenario file.
+    /// Reads, overrides, resolves and checks a scenario file, or an SSP
+    /// archive (`.ssp`: [`crate::ssp::load`]).
     pub fn load(path: &Path, overrides: &Overrides) -> Result<Scenario, ScenarioError> {
+        if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("ssp")) {
+            return crate::ssp::load(path, overrides);
+        }
         let text = std::fs::read_to_string(path).map_err(|e| err(path, "file", format!("cannot read: {e}")))?;
         let mut file: ScenarioFile = toml::from_str(&text).map_err(|e| {
             let entry = match e.span() {
@@ -500,32 +525,44 @@ fn start_value(
         (VariableKind::Integer(_), toml::Value::Integer(x)) => {
             StartValue::Integer(i32::try_from(*x).map_err(|_| bad("a 32-bit Integer"))?)
         }
+        // A mode switch (docs/annotations.md, `Mode`) takes its items by name.
+        (VariableKind::Integer(_), toml::Value::String(item)) if fmu.description.mode_items(v).is_some() => {
+            StartValue::Integer(mode_value(path, entry, fmu, v, item)?)
+        }
         (VariableKind::Integer(_), _) => return Err(bad("an Integer")),
         (VariableKind::Boolean(_), toml::Value::Boolean(b)) => StartValue::Boolean(*b),
         (VariableKind::Boolean(_), _) => return Err(bad("a Boolean")),
         (VariableKind::String(_), toml::Value::String(s)) => StartValue::String(s.clone()),
         (VariableKind::String(_), _) => return Err(bad("a String")),
         (VariableKind::Enumeration(e), toml::Value::String(item)) => {
-            let et = fmu
-                .description
-                .enumeration(&e.declared_type)
-                .ok_or_else(|| err(path, entry, format!("enumeration type '{}' is not defined", e.declared_type)))?;
-            let found = et.items.iter().find(|i| &i.name == item).ok_or_else(|| {
-                err(
-                    path,
-                    entry,
-                    format!(
-                        "'{item}' is not an item of {} (items: {})",
-                        e.declared_type,
-                        et.items.iter().map(|i| i.name.as_str()).collect::<Vec<_>>().join(", ")
-                    ),
-                )
-            })?;
-            StartValue::Integer(found.value)
+            if fmu.description.enumeration(&e.declared_type).is_none() {
+                return Err(err(path, entry, format!("enumeration type '{}' is not defined", e.declared_type)));
+            }
+            StartValue::Integer(mode_value(path, entry, fmu, v, item)?)
         }
         (VariableKind::Enumeration(_), toml::Value::Integer(x)) => StartValue::Integer(*x as i32),
         (VariableKind::Enumeration(_), _) => return Err(bad("an enumeration item name")),
     })
+}
+
+/// The value of item `item` of an Enumeration or of an Integer mode switch.
+pub fn mode_value(path: &Path, entry: &str, fmu: &Fmu, v: &ScalarVariable, item: &str) -> Result<i32, ScenarioError> {
+    let items = fmu
+        .description
+        .mode_items(v)
+        .ok_or_else(|| err(path, entry, format!("'{}' has no named items (it is not a mode switch)", v.name)))?;
+    let found = items.iter().find(|i| i.name == item).ok_or_else(|| {
+        err(
+            path,
+            entry,
+            format!(
+                "'{item}' is not an item of {} (items: {})",
+                v.name,
+                items.iter().map(|i| i.name.as_str()).collect::<Vec<_>>().join(", ")
+            ),
+        )
+    })?;
+    Ok(found.value)
 }
 
 fn resolve(path: &Path, file: ScenarioFile) -> Result<Scenario, ScenarioError> {
@@ -721,7 +758,15 @@ fn resolve(path: &Path, file: ScenarioFile) -> Result<Scenario, ScenarioError> {
         record,
         figures,
         uncertain,
+        extracted: None,
     })
+}
+
+/// A scenario built in memory (an SSP archive's), with the command line's
+/// overrides, resolved as a file's is.
+pub(crate) fn resolve_file(path: &Path, mut file: ScenarioFile, o: &Overrides) -> Result<Scenario, ScenarioError> {
+    apply_overrides(path, &mut file, o)?;
+    resolve(path, file)
 }
 
 /// Prints the errors of the FMI 2.0 rule check that the harness can run
