@@ -3,8 +3,9 @@
 #   make demo   build every unit into dist/*.fmu, then run the demo (out/demo/)
 #   make test   build, then the Rust tests and the Python (fmpy, libcosim) tests
 #
-# Everything it needs is in this repository; `setup` installs libclang (apt) when
-# missing and the Python tools of tests/requirements.txt into $(VENV).
+# Everything it needs is in this repository; `setup` installs libclang and the
+# win64 cross-build (apt) when missing and the Python tools of
+# tests/requirements.txt into $(VENV).
 
 SHELL := /bin/bash
 .DEFAULT_GOAL := help
@@ -17,10 +18,13 @@ DIST   ?= dist
 OUT    ?= out
 REQUIREMENTS := tests/requirements.txt
 VENV_STAMP   := $(VENV)/.installed
+# The rustc that cross-builds binaries/win64 (Debian's rustc-web, whose
+# sysroot holds the std source of rust-web-src; see fmu-pack's build_win64).
+WIN64_RUSTC ?= /usr/bin/rustc
 # apt-get needs root: use sudo when not root.
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: help setup libclang fonts dist fmus demo demo-diagnose bench bench-diagnose bench-sweep studies test test-long fuzz-long clean distclean
+.PHONY: help setup libclang fonts win64-toolchain wine-check dist fmus demo demo-diagnose bench bench-diagnose bench-sweep studies test test-long fuzz-long clean distclean
 
 help:
 	@echo "make demo       build the FMUs (dist/) and run the demo (out/demo/)"
@@ -32,13 +36,25 @@ help:
 	@echo "make bench-sweep  a 64-variant sweep on 2 cores: serial, local parallel, Dask (overhead per task)"
 	@echo "make studies    the bundled design studies (harness sweep; about 70 s on 2 cores, out/studies/)"
 	@echo "make bench-diagnose  time the measured-data loop on 10 s records, full vocabulary, 2 threads and 1 (out/bench_diagnose/)"
-	@echo "make setup      install libclang and the plot font if missing, create $(VENV) with $(REQUIREMENTS)"
-	@echo "make dist       package every unit under fmus/ into $(DIST)/<unit>.fmu"
+	@echo "make setup      install libclang, the plot font and the win64 cross-build if missing, create $(VENV) with $(REQUIREMENTS)"
+	@echo "make dist       package every unit under fmus/ into $(DIST)/<unit>.fmu (binaries/linux64 and win64)"
+	@echo "make wine-check run the road unit's win64 DLL under wine beside its linux64 binary (needs wine64)"
 	@echo "make fmus       dist, and build the harness"
 	@echo "make clean      remove $(DIST)/, $(OUT)/, Python caches and cargo's target/"
 	@echo "make distclean  clean, and remove $(VENV)"
 
-setup: libclang fonts $(VENV_STAMP)
+setup: libclang fonts win64-toolchain $(VENV_STAMP)
+
+# binaries/win64: rustup's toolchain has no std for x86_64-pc-windows-gnu and
+# cannot download one without its network, so fmu-pack builds std from the
+# source of Debian's rustc-web (rust-web-src), linked by mingw-w64's gcc.
+win64-toolchain:
+	@if [ -x $(WIN64_RUSTC) ] && [ -d "$$($(WIN64_RUSTC) --print sysroot)/lib/rustlib/src/rust/library/std" ] && command -v x86_64-w64-mingw32-gcc >/dev/null; then \
+		echo "win64: $$($(WIN64_RUSTC) --version) with its std source, and mingw-w64 found"; \
+	else \
+		echo "win64: installing rustc-web, rust-web-src, gcc-mingw-w64-x86-64"; \
+		$(SUDO) apt-get update && $(SUDO) apt-get install -y --no-install-recommends rustc-web rust-web-src gcc-mingw-w64-x86-64; \
+	fi
 
 # The harness's plots render text with a TrueType font (DejaVu Sans).
 fonts:
@@ -65,9 +81,16 @@ $(VENV_STAMP): $(REQUIREMENTS)
 	$(VPY) -m pip install --quiet -r $(REQUIREMENTS)
 	@touch $@
 
-# The packaged units.
+# The packaged units: binaries/linux64 and binaries/win64 in each.
 dist: setup
-	$(CARGO) run --release -p fmu-pack -- --out $(DIST)
+	$(CARGO) run --release -p fmu-pack -- --out $(DIST) --win64-rustc $(WIN64_RUSTC)
+
+# The road unit's binaries/win64 DLL stepped under wine by a C driver, beside
+# its binaries/linux64 library stepped natively by the same driver; every
+# Real output compared (scripts/win64/wine_check.py). Not part of make test:
+# wine is a large install; `apt-get install wine64` first.
+wine-check: dist
+	$(VPY) scripts/win64/wine_check.py --dist $(DIST) road
 
 # The units and the harness binary (target/release/harness).
 fmus: dist

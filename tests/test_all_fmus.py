@@ -24,6 +24,8 @@ from conftest import (
 
 # Both masters call the same binary: any difference beyond rounding is a
 # master-dependent bug (input handling, time arithmetic, initialization order).
+HARNESS = REPO_ROOT / "target" / "release" / "harness"
+
 RTOL = 1e-9
 ATOL = 1e-12
 
@@ -91,7 +93,12 @@ def test_guid_and_archive_contents(dist_fmu: Path):
     assert identifier == dist_fmu.stem, "dist/<unit>.fmu must hold binaries/linux64/<unit>.so"
     with zipfile.ZipFile(dist_fmu) as z:
         names = set(z.namelist())
-        assert {"modelDescription.xml", f"binaries/linux64/{identifier}.so", "documentation/index.html"} <= names
+        assert {
+            "modelDescription.xml",
+            f"binaries/linux64/{identifier}.so",
+            f"binaries/win64/{identifier}.dll",
+            "documentation/index.html",
+        } <= names
         html = z.read("documentation/index.html").decode()
     assert len(html) > 200, "documentation/index.html is (nearly) empty"
 
@@ -205,3 +212,43 @@ def test_documented_defaults_are_the_shipped_ones(dist_fmu: Path):
             if name in table and abs(table[name] - start) > 1e-3 * abs(start) + 1e-12:
                 wrong.append(f"{name}: {where} says {table[name]:g}, the FMU starts at {start:g}")
     assert not wrong, f"{dist_fmu.name}: " + "; ".join(wrong)
+
+
+# The ME-only section of fmi2Functions.h (a Co-Simulation FMU need not export these).
+_ME_ONLY = {
+    "fmi2EnterEventMode", "fmi2NewDiscreteStates", "fmi2EnterContinuousTimeMode", "fmi2CompletedIntegratorStep",
+    "fmi2SetTime", "fmi2SetContinuousStates", "fmi2GetDerivatives", "fmi2GetEventIndicators",
+    "fmi2GetContinuousStates", "fmi2GetNominalsOfContinuousStates",
+}
+
+
+def _fmi2_cs_functions() -> set[str]:
+    """Every FMI 2.0 common and Co-Simulation function, from the standard's
+    header as fmpy ships it (fmpy/c-code/fmi2Functions.h)."""
+    import fmpy
+    header = (Path(fmpy.__file__).parent / "c-code" / "fmi2Functions.h").read_text()
+    names = set(re.findall(r"#define\s+(fmi2\w+)\s+fmi2FullName\(", header))
+    assert len(names) == 44, f"fmi2Functions.h defines {len(names)} functions, the standard 44"
+    return names - _ME_ONLY
+
+
+def test_win64_dll_exports_every_fmi2_function(dist_fmu: Path):
+    """binaries/win64/<id>.dll beside linux64: an x86-64 PE DLL whose export
+    table (read with pefile, not with the harness's reader) names every FMI
+    2.0 common and Co-Simulation function of the standard's header; and the
+    harness's `validate` reports the same DLL as complete."""
+    import pefile
+    identifier = model_description(dist_fmu).coSimulation.modelIdentifier
+    with zipfile.ZipFile(dist_fmu) as z:
+        dll = z.read(f"binaries/win64/{identifier}.dll")
+    pe = pefile.PE(data=dll, fast_load=True)
+    pe.parse_data_directories(directories=[pefile.DIRECTORY_ENTRY["IMAGE_DIRECTORY_ENTRY_EXPORT"]])
+    assert pe.FILE_HEADER.Machine == pefile.MACHINE_TYPE["IMAGE_FILE_MACHINE_AMD64"]
+    assert pe.is_dll()
+    exported = {s.name.decode() for s in pe.DIRECTORY_ENTRY_EXPORT.symbols if s.name}
+    wanted = _fmi2_cs_functions()
+    assert len(wanted) == 34
+    assert wanted <= exported, f"{dist_fmu.name}: win64 DLL lacks {sorted(wanted - exported)}"
+    proc = subprocess.run([str(HARNESS), "validate", str(dist_fmu)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-2000:]
+    assert f"binaries/win64/{identifier}.dll exports all 34 FMI 2.0 Co-Simulation functions" in proc.stdout

@@ -8,7 +8,9 @@
 //!   of `model-description` (every violation, with its severity);
 //! - it is a Co-Simulation FMU; `binaries/<platform>/<modelIdentifier>.<ext>`
 //!   for each platform folder (unknown platform names reported), and
-//!   `binaries/linux64/<id>.so` present.
+//!   `binaries/linux64/<id>.so` present; a `binaries/win64/<id>.dll` (or
+//!   win32) must be a PE DLL of that machine whose export table names every
+//!   mandatory FMI 2.0 function (read from the file, not loaded).
 //!
 //! Dynamic checks, in a child process (the "probe"): loading the binary,
 //! the exported symbols (all mandatory FMI 2.0 common and Co-Simulation
@@ -251,7 +253,82 @@ fn static_checks(path: &Path, r: &mut Report) -> bool {
     for v in &blocking {
         r.push(Severity::Error, "harness", format!("the harness cannot run this FMU: {}: {}", v.subject, v.message));
     }
-    binary_checks(&names, &id, r) && layout_ok && blocking.is_empty()
+    let runnable = binary_checks(&names, &id, r);
+    for platform in ["win32", "win64"] {
+        let entry = format!("binaries/{platform}/{id}.dll");
+        if names.iter().any(|(n, dir)| *n == entry && !dir) {
+            windows_exports(&mut archive, &entry, platform, r);
+        }
+    }
+    runnable && layout_ok && blocking.is_empty()
+}
+
+/// A Windows binary, read without loading it (the harness runs on Linux):
+/// its PE header must be of the platform's machine (x86-64 for win64, i386
+/// for win32) and a DLL, and its export table must name every mandatory FMI
+/// 2.0 function ([`MANDATORY_FUNCTIONS`]), as a Windows importer requires.
+fn windows_exports<R: std::io::Read + std::io::Seek>(
+    archive: &mut zip::ZipArchive<R>,
+    entry: &str,
+    platform: &str,
+    r: &mut Report,
+) {
+    use object::{Object, ObjectKind};
+    let mut bytes = Vec::new();
+    if let Err(e) = archive
+        .by_name(entry)
+        .map_err(|e| e.to_string())
+        .and_then(|mut f| std::io::Read::read_to_end(&mut f, &mut bytes).map_err(|e| e.to_string()))
+    {
+        r.push(Severity::Error, "binary", format!("{entry} cannot be read from the archive: {e}"));
+        return;
+    }
+    let file = match object::File::parse(&*bytes) {
+        Ok(f @ (object::File::Pe32(_) | object::File::Pe64(_))) => f,
+        Ok(other) => {
+            r.push(Severity::Error, "binary", format!("{entry} is not a Windows PE file ({:?})", other.format()));
+            return;
+        }
+        Err(e) => {
+            r.push(Severity::Error, "binary", format!("{entry} is not a Windows PE file: {e}"));
+            return;
+        }
+    };
+    let machine = if platform == "win64" { object::Architecture::X86_64 } else { object::Architecture::I386 };
+    if file.architecture() != machine {
+        r.push(
+            Severity::Error,
+            "binary",
+            format!("{entry} is built for {:?}, not for {platform} ({machine:?})", file.architecture()),
+        );
+        return;
+    }
+    if file.kind() != ObjectKind::Dynamic {
+        r.push(Severity::Error, "binary", format!("{entry} is not a DLL ({:?})", file.kind()));
+        return;
+    }
+    let exports = match file.exports() {
+        Ok(e) => e,
+        Err(e) => {
+            r.push(Severity::Error, "binary", format!("{entry}: the export table cannot be read: {e}"));
+            return;
+        }
+    };
+    let names: std::collections::HashSet<&[u8]> = exports.iter().map(|e| e.name()).collect();
+    let missing: Vec<&str> = MANDATORY_FUNCTIONS.iter().copied().filter(|f| !names.contains(f.as_bytes())).collect();
+    if missing.is_empty() {
+        r.push(
+            Severity::Info,
+            "binary",
+            format!("{entry} exports all {} FMI 2.0 Co-Simulation functions", MANDATORY_FUNCTIONS.len()),
+        );
+    } else {
+        r.push(
+            Severity::Error,
+            "binary",
+            format!("{entry} does not export {} (a Windows importer cannot load it)", missing.join(", ")),
+        );
+    }
 }
 
 fn binary_checks(names: &[(String, bool)], id: &str, r: &mut Report) -> bool {

@@ -354,3 +354,63 @@ fn rows_go_to_the_sink_as_they_come_and_not_to_memory() {
     harness::results::read_rows(&out.join("results.csv"), &mut back).unwrap();
     assert_eq!((back.times, back.rows), (kept.times, kept.rows));
 }
+
+/// The entries of an FMU, with `name`'s bytes replaced by `bytes`.
+fn entries_with(fmu: &Path, name: &str, bytes: &[u8]) -> Vec<(String, Vec<u8>)> {
+    let mut a = zip::ZipArchive::new(std::fs::File::open(fmu).unwrap()).unwrap();
+    (0..a.len())
+        .map(|i| {
+            let mut e = a.by_index(i).unwrap();
+            let n = e.name().unwrap().to_string();
+            let mut data = Vec::new();
+            std::io::Read::read_to_end(&mut e, &mut data).unwrap();
+            let data = if n == name { bytes.to_vec() } else { data };
+            (n, data)
+        })
+        .collect()
+}
+
+#[test]
+fn validate_reads_the_win64_dlls_export_table() {
+    let fmu = common::fmu("road");
+    let tmp = tempfile::tempdir().unwrap();
+    let dll_name = "binaries/win64/road.dll";
+    let original = entries_with(&fmu, "", b"");
+    let dll = &original.iter().find(|(n, _)| n == dll_name).expect("dist/road.fmu has a win64 DLL").1;
+    let so = &original.iter().find(|(n, _)| n == "binaries/linux64/road.so").unwrap().1;
+    let errors = |entries: Vec<(String, Vec<u8>)>, file: &str| {
+        let path = tmp.path().join(file);
+        let refs: Vec<(&str, &[u8])> = entries.iter().map(|(n, d)| (n.as_str(), d.as_slice())).collect();
+        zip_with(&path, &refs, false);
+        let report = validate::validate_with(&path, Probe::Skip);
+        report.errors().map(|f| f.message.clone()).collect::<Vec<_>>()
+    };
+    // As packaged: no error, and the export check ran.
+    let report = validate::validate_with(&fmu, Probe::Skip);
+    assert!(report.ok(), "{report}");
+    assert!(report
+        .findings
+        .iter()
+        .any(|f| f.message == format!("{dll_name} exports all 34 FMI 2.0 Co-Simulation functions")));
+    // One export renamed in the DLL's name table (same length, so the file stays a valid PE).
+    let needle = b"fmi2CancelStep\0";
+    // Only in the export section (.edata): .rdata and the symbol table hold the name too.
+    let edata = {
+        use object::{Object, ObjectSection};
+        let file = object::File::parse(dll.as_slice()).unwrap();
+        let (offset, size) = file.section_by_name(".edata").unwrap().file_range().unwrap();
+        offset as usize..(offset + size) as usize
+    };
+    let at = edata.start
+        + dll[edata]
+            .windows(needle.len())
+            .position(|w| w == needle)
+            .expect("the export name table holds fmi2CancelStep");
+    let mut renamed = dll.clone();
+    renamed[at..at + needle.len()].copy_from_slice(b"fmi2CancelStop\0");
+    let e = errors(entries_with(&fmu, dll_name, &renamed), "renamed.fmu");
+    assert_eq!(e, vec![format!("{dll_name} does not export fmi2CancelStep (a Windows importer cannot load it)")]);
+    // The Linux library under the DLL's name.
+    let e = errors(entries_with(&fmu, dll_name, so), "elf.fmu");
+    assert!(e.len() == 1 && e[0].starts_with(&format!("{dll_name} is not a Windows PE file")), "{e:?}");
+}

@@ -1,11 +1,12 @@
 //! fmu-pack: builds units' cdylibs and writes `dist/<unit>.fmu`.
 //!
-//! For each unit: `cargo build --release` of its crate, then the model
-//! description is read from the library through its C-ABI entry point
-//! `fmu_builder_model_description` (no Rust ABI across dlopen), checked with
-//! the standard's rules, and written with the binary and the generated
-//! documentation into a ZIP with fixed timestamps and order, so the same
-//! sources give a byte-identical FMU.
+//! For each unit: `cargo build --release` of its crate for linux64, and a
+//! cross-build of the same crate for win64 (`x86_64-pc-windows-gnu`, see
+//! [`build_win64`]); then the model description is read from the linux64
+//! library through its C-ABI entry point `fmu_builder_model_description` (no
+//! Rust ABI across dlopen), checked with the standard's rules, and written
+//! with both binaries and the generated documentation into a ZIP with fixed
+//! timestamps and order, so the same sources give a byte-identical FMU.
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
@@ -26,7 +27,18 @@ struct Args {
     /// Workspace root.
     #[arg(long, default_value = ".")]
     workspace: PathBuf,
+    /// The rustc that cross-builds binaries/win64: one whose sysroot holds the
+    /// standard library's source (Debian's rustc-web with rust-web-src, which
+    /// `make setup` installs); std is built from it for x86_64-pc-windows-gnu.
+    #[arg(long, default_value = "/usr/bin/rustc")]
+    win64_rustc: PathBuf,
 }
+
+/// The Rust target of binaries/win64.
+const WIN64_TARGET: &str = "x86_64-pc-windows-gnu";
+/// The mingw-w64 C compiler (Debian's gcc-mingw-w64-x86-64): the linker of
+/// the win64 build, and the C headers bindgen reads for that target.
+const MINGW_GCC: &str = "x86_64-w64-mingw32-gcc";
 
 fn main() {
     if let Err(e) = run(Args::parse()) {
@@ -40,28 +52,86 @@ fn run(args: Args) -> Result<()> {
     if units.is_empty() {
         bail!("no units found under {}", args.workspace.join("fmus").display());
     }
-    let mut cargo = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
-    cargo.current_dir(&args.workspace).args(["build", "--release", "--lib"]);
-    for u in &units {
-        cargo.args(["-p", u]);
-    }
-    // The FMI symbols are behind each unit's `fmi-export` feature.
-    let features: Vec<String> = units.iter().map(|u| format!("{u}/fmi-export")).collect();
-    cargo.args(["--features", &features.join(",")]);
-    let status = cargo.status().context("running cargo build")?;
+    let status = unit_build(&args.workspace, &units).status().context("running cargo build")?;
     if !status.success() {
         bail!("cargo build of {} failed", units.join(", "));
     }
     let target =
         std::env::var_os("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|| args.workspace.join("target"));
+    let win64_dir = build_win64(&args, &units, &target)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     for unit in &units {
         let lib = target.join("release").join(format!("lib{unit}.so"));
+        let dll = win64_dir.join(format!("{unit}.dll"));
         let fmu = args.out.join(format!("{unit}.fmu"));
-        package(&lib, &fmu).with_context(|| format!("packaging {unit}"))?;
+        package(&lib, &dll, &fmu).with_context(|| format!("packaging {unit}"))?;
         println!("fmu-pack: wrote {}", fmu.display());
     }
     Ok(())
+}
+
+/// `cargo build --release --lib -p <unit>...` with each unit's `fmi-export`
+/// feature (the FMI symbols are behind it).
+fn unit_build(workspace: &Path, units: &[String]) -> Command {
+    let mut cargo = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
+    cargo.current_dir(workspace).args(["build", "--release", "--lib"]);
+    for u in units {
+        cargo.args(["-p", u]);
+    }
+    let features: Vec<String> = units.iter().map(|u| format!("{u}/fmi-export")).collect();
+    cargo.args(["--features", &features.join(",")]);
+    cargo
+}
+
+/// Cross-builds the units for win64 and returns the folder of the DLLs.
+///
+/// rustup's toolchain here has no std for x86_64-pc-windows-gnu (and
+/// `rustup target add` needs a network CI does not have), so std is built
+/// from source (`-Zbuild-std`, allowed on a stable compiler by
+/// `RUSTC_BOOTSTRAP=1`) with a rustc whose sysroot holds that source:
+/// Debian's rustc-web and rust-web-src, whose versions match; std's own
+/// dependencies come from crates.io. The build has its own target folder
+/// (`<target>/win64`): another compiler would otherwise invalidate the
+/// linux64 build's artifacts. Linker: mingw-w64's gcc (the target's
+/// default); bindgen (in fmi-sys) gets the mingw gcc's own header folder,
+/// which clang does not search for this target.
+fn build_win64(args: &Args, units: &[String], target: &Path) -> Result<PathBuf> {
+    let rustc = &args.win64_rustc;
+    let setup = "`make setup` installs rustc-web, rust-web-src and gcc-mingw-w64-x86-64";
+    let sysroot = Command::new(rustc)
+        .args(["--print", "sysroot"])
+        .output()
+        .with_context(|| format!("running {} (the win64 rustc; {setup})", rustc.display()))?;
+    if !sysroot.status.success() {
+        bail!("{} --print sysroot failed ({setup})", rustc.display());
+    }
+    let sysroot = PathBuf::from(String::from_utf8_lossy(&sysroot.stdout).trim());
+    let library = sysroot.join("lib/rustlib/src/rust/library");
+    if !library.join("std").is_dir() {
+        bail!(
+            "{} has no standard library source ({} is missing), which the win64 build compiles; {setup}",
+            rustc.display(),
+            library.display()
+        );
+    }
+    let include = Command::new(MINGW_GCC)
+        .arg("-print-file-name=include")
+        .output()
+        .with_context(|| format!("running {MINGW_GCC} (the win64 linker; {setup})"))?;
+    let include = String::from_utf8_lossy(&include.stdout).trim().to_string();
+    let dir = target.join("win64");
+    let mut cargo = unit_build(&args.workspace, units);
+    cargo
+        .args(["--target", WIN64_TARGET, "-Zbuild-std=std,panic_unwind"])
+        .env("RUSTC", rustc)
+        .env("RUSTC_BOOTSTRAP", "1")
+        .env("CARGO_TARGET_DIR", &dir)
+        .env("BINDGEN_EXTRA_CLANG_ARGS_x86_64_pc_windows_gnu", format!("-isystem {include}"));
+    let status = cargo.status().context("running cargo build for win64")?;
+    if !status.success() {
+        bail!("cargo build of {} for {WIN64_TARGET} failed", units.join(", "));
+    }
+    Ok(dir.join(WIN64_TARGET).join("release"))
 }
 
 fn all_units(root: &Path) -> Result<Vec<String>> {
@@ -93,7 +163,7 @@ fn c_string(lib: &libloading::Library, symbol: &[u8]) -> Result<String> {
     }
 }
 
-fn package(lib_path: &Path, fmu_path: &Path) -> Result<()> {
+fn package(lib_path: &Path, dll_path: &Path, fmu_path: &Path) -> Result<()> {
     // SAFETY: loading our own unit library; its initializers are Rust statics only.
     let lib =
         unsafe { libloading::Library::new(lib_path) }.with_context(|| format!("loading {}", lib_path.display()))?;
@@ -110,6 +180,7 @@ fn package(lib_path: &Path, fmu_path: &Path) -> Result<()> {
     let identifier =
         desc.co_simulation.as_ref().map(|c| c.model_identifier.clone()).context("no CoSimulation element")?;
     let binary = std::fs::read(lib_path)?;
+    let dll = std::fs::read(dll_path).with_context(|| format!("reading {}", dll_path.display()))?;
     let html = documentation_html(&desc, &doc);
 
     let file = std::fs::File::create(fmu_path).with_context(|| format!("creating {}", fmu_path.display()))?;
@@ -120,9 +191,10 @@ fn package(lib_path: &Path, fmu_path: &Path) -> Result<()> {
             .last_modified_time(zip::DateTime::default())
             .unix_permissions(mode)
     };
-    let entries: [(String, &[u8], u32); 3] = [
+    let entries: [(String, &[u8], u32); 4] = [
         ("modelDescription.xml".into(), xml.as_bytes(), 0o644),
         (format!("binaries/linux64/{identifier}.so"), &binary, 0o755),
+        (format!("binaries/win64/{identifier}.dll"), &dll, 0o755),
         ("documentation/index.html".into(), html.as_bytes(), 0o644),
     ];
     for (name, data, mode) in entries {
