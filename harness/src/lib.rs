@@ -4,6 +4,7 @@
 pub mod diagnose;
 pub mod fmu;
 pub mod info;
+pub mod input_table;
 pub mod master;
 pub mod plot;
 pub mod reference;

@@ -38,13 +38,34 @@ enum Command {
         step: Option<f64>,
         /// Refuse (fixed step) or stop (adaptive) a run beyond N communication
         /// steps (default 2000000; also experiment.max_steps).
-        #[arg(long, value_name = "N")]
+        #[arg(long, value_name = "N", allow_negative_numbers = true, value_parser = max_steps)]
         max_steps: Option<u64>,
+        /// Master algorithm (default: the scenario's experiment.algorithm, else gauss-seidel).
         #[arg(long, value_enum)]
         algorithm: Option<Algorithm>,
-        /// Record these instead of the scenario's list: inst.var,...
-        #[arg(long, value_delimiter = ',', conflicts_with = "record_all")]
+        /// Record these instead of the scenario's list: inst.var,... (a single
+        /// FMU: its variable names). Repeatable; fmusim's --output-variable.
+        /// A scenario's figures add the columns they are computed from.
+        #[arg(
+            long,
+            visible_alias = "output-variable",
+            value_name = "VARS",
+            value_delimiter = ',',
+            conflicts_with = "record_all"
+        )]
         record: Option<Vec<String>>,
+        /// Record a row every SECONDS of simulated time (a whole multiple of
+        /// the step; adaptive: the first communication point after each
+        /// multiple) instead of at every communication point; the start and
+        /// the stop are always recorded (also experiment.output_interval).
+        #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
+        output_interval: Option<f64>,
+        /// Inputs from a CSV table, by fmusim's rules: first column time,
+        /// the others named by unconnected inputs (var, or inst.var in a
+        /// scenario); continuous Reals interpolated linearly, discrete
+        /// inputs step-wise.
+        #[arg(long, value_name = "TABLE.csv")]
+        input_file: Option<PathBuf>,
         /// Record every output of every instance.
         #[arg(long)]
         record_all: bool,
@@ -55,18 +76,21 @@ enum Command {
     },
     /// Run a scenario and variants of it, and set their figures side by side.
     Compare {
+        /// The base scenario (.toml).
         scenario: PathBuf,
         /// NAME:inst=FILE.fmu[,inst.var=value]... (an instance swapped, or
         /// re-parameterised), or NAME:scenario=FILE.toml[,inst.var=value]...
         /// (another design of the same system)
         #[arg(long = "variant", required = true)]
         variants: Vec<String>,
+        /// Folder for each variant's run, compare.json and compare.txt.
         #[arg(long, default_value = "out/compare")]
         out: PathBuf,
     },
     /// The measured-data loop: replay a record through a scenario, trace the
     /// residual to an effect, and report the error before and after.
     Diagnose {
+        /// The scenario whose model is diagnosed (.toml).
         scenario: PathBuf,
         /// The measured record (CSV: time, then instance.variable columns).
         #[arg(long)]
@@ -78,16 +102,16 @@ enum Command {
         #[arg(long = "uncertain", value_name = "INST.PARAM=LO..HI")]
         uncertain: Vec<String>,
         /// Worker threads for fitting the candidate effects (at least 1).
-        #[arg(long, value_name = "N", default_value_t = 2, value_parser = threads)]
+        #[arg(long, value_name = "N", default_value_t = 2, value_parser = threads, allow_negative_numbers = true)]
         threads: usize,
         /// Skip this start-up window [s]; 0 says the record starts at rest, as
         /// the model does (default: nothing for a record that starts at rest,
         /// else as long as the model's own transient stays above the noise).
-        #[arg(long, value_name = "SECONDS")]
+        #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
         skip: Option<f64>,
         /// Search sensor delays up to this [s] (default: a tenth of the
         /// record's dominant period).
-        #[arg(long, value_name = "SECONDS")]
+        #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
         max_delay: Option<f64>,
     },
     /// A design study: a grid, Latin hypercube or Monte Carlo samples, road
@@ -95,10 +119,14 @@ enum Command {
     /// one table (CSV, Parquet), plots and a Pareto front (docs/sweeps.md).
     Sweep(harness::sweep::SweepArgs),
     /// Variables, units and capabilities of an FMU.
-    Info { fmu: PathBuf },
+    Info {
+        /// The FMU (.fmu).
+        fmu: PathBuf,
+    },
     /// The FMI 2.0 rule check, the archive layout, the exported symbols, and a
     /// dynamic probe of the state machine.
     Validate {
+        /// The FMU (.fmu).
         fmu: PathBuf,
         /// Set a start value before the probe's initialization: var=value
         /// (enumerations by number). The FMU state round trips then run with
@@ -109,10 +137,12 @@ enum Command {
     /// Write a copy of one of this project's FMUs whose parameters start at
     /// other values (a calibrated FMU, for any FMI tool).
     Repack {
+        /// One of this project's FMUs (.fmu).
         fmu: PathBuf,
         /// var=value (enumerations by item name)
         #[arg(long = "set", value_name = "VAR=VALUE", required = true)]
         set: Vec<String>,
+        /// The FMU to write.
         #[arg(long)]
         out: PathBuf,
     },
@@ -145,6 +175,15 @@ fn threads(text: &str) -> Result<usize, String> {
     }
 }
 
+/// `--max-steps N`: a whole number of at least 1.
+fn max_steps(text: &str) -> Result<u64, String> {
+    match text.trim().parse::<i128>() {
+        Ok(n) if n >= 1 && n <= u64::MAX as i128 => Ok(n as u64),
+        Ok(n) if n < 1 => Err(format!("{n} steps: must be at least 1")),
+        _ => Err(format!("'{text}' is not a whole number of steps (at least 1)")),
+    }
+}
+
 fn main() {
     harness::fmu::install_logger(false);
     let cli = Cli::parse();
@@ -153,8 +192,34 @@ fn main() {
         harness::fmu::install_signal_cleanup();
     }
     let result = match cli.command {
-        Command::Run { target, out, set, swap, stop, step, max_steps, algorithm, record, record_all, reference } => {
-            let overrides = Overrides { set, swap, start: None, stop, step, algorithm, record, record_all, max_steps };
+        Command::Run {
+            target,
+            out,
+            set,
+            swap,
+            stop,
+            step,
+            max_steps,
+            algorithm,
+            record,
+            record_all,
+            output_interval,
+            input_file,
+            reference,
+        } => {
+            let overrides = Overrides {
+                set,
+                swap,
+                start: None,
+                stop,
+                step,
+                algorithm,
+                record,
+                record_all,
+                max_steps,
+                output_interval,
+                input_file,
+            };
             run(&target, &out, &overrides, reference).map(|_| ())
         }
         Command::Compare { scenario, variants, out } => compare(&scenario, &variants, &out),
@@ -252,6 +317,11 @@ fn simulate(s: &Scenario, csv: &Path, names: &[String]) -> Result<RunResult, Fai
 
 fn run(target: &Path, out: &Path, overrides: &Overrides, reference: bool) -> Result<(Scenario, RunResult), Failure> {
     let s = load(target, overrides)?;
+    if reference && (s.inputs.is_some() || s.experiment.output_interval.is_some()) {
+        return Err(bad(anyhow::anyhow!(
+            "--reference runs the composed ODE without the master: it takes no --input-file and records at every step (no --output-interval)"
+        )));
+    }
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let csv = out.join("results.csv");
     // One FMU alone: columns are the variables' names, as fmusim writes them.
@@ -359,4 +429,40 @@ fn compare(scenario: &Path, variants: &[String], out: &Path) -> Result<(), Failu
     std::fs::write(out.join("compare.json"), serde_json::to_string_pretty(&json)? + "\n")?;
     std::fs::write(out.join("compare.txt"), &table)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Cli;
+    use clap::CommandFactory;
+
+    /// Every option and argument of every subcommand says what it is for in
+    /// `--help` (hidden ones, for the harness's own child processes, aside).
+    #[test]
+    fn every_option_has_help_text() {
+        let mut missing = Vec::new();
+        let cli = Cli::command();
+        for sub in cli.get_subcommands().filter(|s| !s.is_hide_set()) {
+            for arg in sub.get_arguments().filter(|a| !a.is_hide_set()) {
+                let id = arg.get_id().as_str();
+                if id == "help" || id == "version" {
+                    continue;
+                }
+                if arg.get_help().is_none_or(|h| h.to_string().trim().is_empty()) {
+                    missing.push(format!("harness {} {}", sub.get_name(), arg.get_long().unwrap_or(id)));
+                }
+            }
+        }
+        assert!(missing.is_empty(), "options without help text: {missing:?}");
+        // And the fmusim spellings are there.
+        let run = cli.find_subcommand("run").unwrap();
+        let longs: Vec<String> = run
+            .get_arguments()
+            .flat_map(|a| a.get_long().into_iter().chain(a.get_visible_aliases().into_iter().flatten()))
+            .map(str::to_string)
+            .collect();
+        for name in ["output-interval", "input-file", "output-variable", "stop", "step"] {
+            assert!(longs.iter().any(|l| l == name), "harness run has no --{name}");
+        }
+    }
 }

@@ -1085,6 +1085,7 @@ impl<'s> Master<'s> {
             inst.setup_experiment(None, e.start, Some(e.stop))?;
             inst.enter_initialization_mode()?;
         }
+        self.apply_inputs(e.start)?;
         // Parameter connections, in file order: a calculated parameter is read
         // in initialization mode and set as the other's parameter.
         for c in &s.parameter_connections {
@@ -1283,6 +1284,23 @@ impl<'s> Master<'s> {
         Ok(StepResult::Ok)
     }
 
+    /// Sets the inputs of the `--input-file` table at time `t`
+    /// (crate::input_table: interpolated or step-wise, held over the step).
+    fn apply_inputs(&mut self, t: f64) -> Result<(), MasterError> {
+        let Some(table) = &self.scenario.inputs else { return Ok(()) };
+        for (c, col) in table.columns.iter().enumerate() {
+            let v = table.value(c, t);
+            let inst = &mut self.nodes[col.port.instance].inst;
+            match col.port.ty {
+                BaseType::Real => inst.set_real(&[col.port.vr], &[v])?,
+                BaseType::Integer => inst.set_integer(&[col.port.vr], &[v as i32])?,
+                BaseType::Boolean => inst.set_boolean(&[col.port.vr], &[v != 0.0])?,
+                BaseType::String => {}
+            }
+        }
+        Ok(())
+    }
+
     fn all_can_state(&self) -> bool {
         self.nodes.iter().all(|n| n.can_state)
     }
@@ -1363,6 +1381,8 @@ impl<'s> Master<'s> {
         // grid intervals are crossed in the halved sub-steps from then on.
         let mut grid_k: u64 = 0;
         let mut retry_limit = f64::INFINITY;
+        // The next multiple of --output-interval to record at.
+        let mut out_k: u64 = 1;
         let max_steps = e.max_steps();
         while t < e.stop - eps {
             if result.steps + result.rejected + result.retried >= max_steps {
@@ -1378,6 +1398,7 @@ impl<'s> Master<'s> {
                 sig_saved.clone_from(&self.sig);
             }
             self.obs_prev.clone_from(&self.obs);
+            self.apply_inputs(t)?;
             match self.step(t, h_try, h_prev, jacobi)? {
                 StepResult::Discard => {
                     if !rollback {
@@ -1448,7 +1469,22 @@ impl<'s> Master<'s> {
             }
             h_prev = h_try;
             result.steps += 1;
-            record_row(self, &mut result, t)?;
+            // --output-interval: a row at each multiple of it (the first
+            // communication point at or after it) and at the stop.
+            let due = match e.output_interval {
+                None => true,
+                Some(dt) => {
+                    let tol = 1e-9 * dt;
+                    let due = t >= e.start + out_k as f64 * dt - tol || t >= e.stop - eps;
+                    while e.start + out_k as f64 * dt <= t + tol {
+                        out_k += 1;
+                    }
+                    due
+                }
+            };
+            if due {
+                record_row(self, &mut result, t)?;
+            }
             progress((t - e.start) / (e.stop - e.start));
         }
         for n in &mut self.nodes {

@@ -81,6 +81,13 @@ pub struct ExperimentFile {
     /// [`DEFAULT_MAX_STEPS`]; `harness run --max-steps N` sets it).
     #[serde(default)]
     pub max_steps: Option<u64>,
+    /// Record a row every this many seconds of simulated time instead of at
+    /// every communication point (`harness run --output-interval`): a
+    /// whole multiple of `step` for the fixed-step algorithms; with
+    /// `adaptive`, the first communication point at or after each multiple.
+    /// The start and the stop are always recorded.
+    #[serde(default)]
+    pub output_interval: Option<f64>,
 }
 
 /// The most communication steps a run takes unless told otherwise
@@ -304,6 +311,8 @@ pub struct Scenario {
     pub record: Vec<Port>,
     pub figures: Vec<Figure>,
     pub uncertain: Vec<(Port, f64, f64)>,
+    /// Inputs from a table (`harness run --input-file`).
+    pub inputs: Option<crate::input_table::InputTable>,
 }
 
 /// Changes asked for on the command line, applied before resolution.
@@ -324,6 +333,10 @@ pub struct Overrides {
     pub record_all: bool,
     /// The step limit (`--max-steps`).
     pub max_steps: Option<u64>,
+    /// `--output-interval` [s] (experiment.output_interval).
+    pub output_interval: Option<f64>,
+    /// `--input-file`: a CSV table of inputs (see [`crate::input_table`]).
+    pub input_file: Option<PathBuf>,
 }
 
 fn err(file: &Path, entry: impl Into<String>, message: impl Into<String>) -> ScenarioError {
@@ -342,7 +355,9 @@ impl Scenario {
             err(path, entry, e.message().to_string())
         })?;
         apply_overrides(path, &mut file, overrides)?;
-        resolve(path, file)
+        let mut s = resolve(path, file)?;
+        s.inputs = input_table(&s, overrides, "")?;
+        Ok(s)
     }
 }
 
@@ -397,6 +412,9 @@ fn apply_overrides(path: &Path, file: &mut ScenarioFile, o: &Overrides) -> Resul
     if let Some(n) = o.max_steps {
         file.experiment.max_steps = Some(n);
     }
+    if let Some(dt) = o.output_interval {
+        file.experiment.output_interval = Some(dt);
+    }
     if let Some(a) = o.algorithm {
         file.experiment.algorithm = a;
     }
@@ -407,6 +425,16 @@ fn apply_overrides(path: &Path, file: &mut ScenarioFile, o: &Overrides) -> Resul
         file.record_all = true;
     }
     Ok(())
+}
+
+/// The `--input-file` table, bound to the scenario's inputs.
+fn input_table(
+    s: &Scenario,
+    o: &Overrides,
+    prefix: &str,
+) -> Result<Option<crate::input_table::InputTable>, ScenarioError> {
+    let Some(file) = &o.input_file else { return Ok(None) };
+    crate::input_table::InputTable::read(file, s, prefix).map(Some).map_err(|m| err(&s.path, "--input-file", m))
 }
 
 fn names<V>(m: &BTreeMap<String, V>) -> String {
@@ -721,6 +749,7 @@ fn resolve(path: &Path, file: ScenarioFile) -> Result<Scenario, ScenarioError> {
         record,
         figures,
         uncertain,
+        inputs: None,
     })
 }
 
@@ -744,19 +773,38 @@ fn warn_rule_errors(fmu_path: &Path, violations: &[model_description::Violation]
     }
 }
 
+/// A number of seconds as people write it: plain between 1e-4 and 1e7,
+/// else in exponent form with at most 7 significant digits (`1e300`, not
+/// three hundred digits; `1e291`, not `1.0000000000000001e291`).
+pub fn secs(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() || (1e-4..1e7).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        let text = format!("{v:.6e}");
+        let (mantissa, exponent) = text.split_once('e').expect("exponent form");
+        let mantissa =
+            if mantissa.contains('.') { mantissa.trim_end_matches('0').trim_end_matches('.') } else { mantissa };
+        format!("{mantissa}e{exponent}")
+    }
+}
+
 /// The experiment's times: finite, in order, a step the times can resolve,
 /// and no more steps than the limit.
 fn check_times(path: &Path, e: &ExperimentFile) -> Result<(), ScenarioError> {
     for (entry, v) in [("experiment.start", e.start), ("experiment.stop", e.stop)] {
         if !v.is_finite() {
-            return Err(err(path, entry, format!("{v} is not a finite number of seconds")));
+            return Err(err(path, entry, format!("{} is not a finite number of seconds", secs(v))));
         }
     }
     if !(e.step > 0.0 && e.step.is_finite()) {
-        return Err(err(path, "experiment.step", format!("{} must be a positive number of seconds", e.step)));
+        return Err(err(path, "experiment.step", format!("{} must be a positive number of seconds", secs(e.step))));
     }
     if !(e.stop > e.start) {
-        return Err(err(path, "experiment.stop", format!("stop = {} s is not after start = {} s", e.stop, e.start)));
+        return Err(err(
+            path,
+            "experiment.stop",
+            format!("stop = {} s is not after start = {} s", secs(e.stop), secs(e.start)),
+        ));
     }
     // Times near t carry about 16 digits: a step below 1e-9 of them is lost
     // in rounding (t + step == t, or a step of a few ulps).
@@ -767,11 +815,11 @@ fn check_times(path: &Path, e: &ExperimentFile) -> Result<(), ScenarioError> {
             path,
             "experiment.step",
             format!(
-                "step = {} s is below the resolution of the times from {} s to {} s (at least {:e} s)",
-                e.step,
-                e.start,
-                e.stop,
-                1e-9 * scale
+                "step = {} s is below the resolution of the times from {} s to {} s (at least {} s)",
+                secs(e.step),
+                secs(e.start),
+                secs(e.stop),
+                secs(1e-9 * scale)
             ),
         ));
     }
@@ -780,7 +828,36 @@ fn check_times(path: &Path, e: &ExperimentFile) -> Result<(), ScenarioError> {
             return Err(err(
                 path,
                 "experiment.min_step",
-                format!("{h} s is not a positive step the times can resolve"),
+                format!("{} s is not a positive step the times can resolve", secs(h)),
+            ));
+        }
+    }
+    if let Some(dt) = e.output_interval {
+        let entry = "experiment.output_interval";
+        if !(dt > 0.0 && dt.is_finite()) {
+            return Err(err(path, entry, format!("{} must be a positive number of seconds", secs(dt))));
+        }
+        if dt < e.step * (1.0 - 1e-9) {
+            return Err(err(
+                path,
+                entry,
+                format!(
+                    "{} s is shorter than the communication step of {} s; rows are recorded at communication points",
+                    secs(dt),
+                    secs(e.step)
+                ),
+            ));
+        }
+        let n = dt / e.step;
+        if e.algorithm != Algorithm::Adaptive && (n - n.round()).abs() > 1e-9 * n {
+            return Err(err(
+                path,
+                entry,
+                format!(
+                    "{} s is not a whole multiple of the communication step of {} s (rows are recorded at communication points)",
+                    secs(dt),
+                    secs(e.step)
+                ),
             ));
         }
     }
@@ -794,8 +871,11 @@ fn check_times(path: &Path, e: &ExperimentFile) -> Result<(), ScenarioError> {
             path,
             "experiment.step",
             format!(
-                "{} s to {} s at {} s is {steps:.0} steps, more than the limit of {max} (raise it with --max-steps N or experiment.max_steps)",
-                e.start, e.stop, e.step
+                "{} s to {} s at {} s is {} steps, more than the limit of {max} (raise it with --max-steps N or experiment.max_steps)",
+                secs(e.start),
+                secs(e.stop),
+                secs(e.step),
+                if steps < 1e15 { format!("{steps:.0}") } else { format!("{steps:e}") }
             ),
         ));
     }
@@ -833,6 +913,7 @@ impl Scenario {
                 max_step: None,
                 reference_tolerance: None,
                 max_steps: None,
+                output_interval: None,
             },
             instances: BTreeMap::from([(
                 name.clone(),
@@ -862,6 +943,7 @@ impl Scenario {
         apply_overrides(path, &mut file, &o)?;
         let mut s = resolve(&abs, file)?;
         s.path = path.to_path_buf();
+        s.inputs = input_table(&s, overrides, &format!("{name}."))?;
         Ok(s)
     }
 }

@@ -1191,6 +1191,16 @@ pub fn diagnose(
     out: &Path,
     options: &Options,
 ) -> Result<Report, DiagnoseError> {
+    for (flag, v) in [("--skip", options.skip), ("--max-delay", options.max_delay)] {
+        if let Some(v) = v {
+            if !(v >= 0.0 && v.is_finite()) {
+                return Err(DiagnoseError::Bad(format!(
+                    "{flag} {}: must be a finite number of seconds, 0 or more",
+                    crate::scenario::secs(v)
+                )));
+            }
+        }
+    }
     // 1. Condition.
     let rec = record::read(record_path)?;
     let plain = Scenario::load(scenario_path, &Overrides::default())?;

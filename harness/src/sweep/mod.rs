@@ -47,9 +47,11 @@ pub struct SweepArgs {
     /// Seed of the Latin hypercube / Monte Carlo samples (ChaCha20).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    #[arg(long)]
+    /// Stop time [s] of every variant (the harness checks the range).
+    #[arg(long, allow_negative_numbers = true)]
     pub stop: Option<f64>,
-    #[arg(long)]
+    /// Communication step [s] of every variant.
+    #[arg(long, allow_negative_numbers = true)]
     pub step: Option<f64>,
     /// Variants run at once (default: the number of cores).
     #[arg(long, value_name = "N")]
@@ -57,6 +59,7 @@ pub struct SweepArgs {
     /// Seconds a variant may take before it is killed (recorded as timeout).
     #[arg(long, default_value_t = 1800.0)]
     pub timeout: f64,
+    /// Folder for the plan, the variants' runs, table.csv, table.parquet and the plots.
     #[arg(long, default_value = "out/sweep")]
     pub out: PathBuf,
     /// Two figures for the Pareto front, each with the direction that is
