@@ -88,6 +88,11 @@ pub enum Kind {
         below_max: bool,
         /// Index (0-based, in the state vector) of the state this is the derivative of.
         derivative_of: Option<usize>,
+        /// The typical magnitude (FMI `nominal`): required of every state.
+        nominal: Option<f64>,
+        /// The unit tools show the value in by default (FMI `displayUnit`),
+        /// one of the unit's display units (describe::DISPLAY_UNITS).
+        display: Option<&'static str>,
     },
     Integer {
         start: Option<i32>,
@@ -248,6 +253,8 @@ fn real_kind(unit: &str, start: Option<f64>) -> Kind {
         positive: false,
         below_max: false,
         derivative_of: None,
+        nominal: None,
+        display: None,
     }
 }
 
@@ -360,6 +367,22 @@ impl Var<kind::Real> {
     pub fn max(mut self, value: f64) -> Self {
         if let Kind::Real { max, .. } = &mut self.decl.kind {
             *max = Some(value);
+        }
+        self
+    }
+    /// The typical magnitude of the variable (FMI `nominal`, which tools and
+    /// solvers scale by); every continuous state declares one.
+    pub fn nominal(mut self, value: f64) -> Self {
+        if let Kind::Real { nominal, .. } = &mut self.decl.kind {
+            *nominal = Some(value);
+        }
+        self
+    }
+    /// The display unit tools show the value in by default (`"mm"` for a
+    /// variable in m): one of describe::DISPLAY_UNITS for its unit.
+    pub fn display(mut self, unit: &'static str) -> Self {
+        if let Kind::Real { display, .. } = &mut self.decl.kind {
+            *display = Some(unit);
         }
         self
     }

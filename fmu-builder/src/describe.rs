@@ -68,15 +68,30 @@ fn build(info: &ModelInfo, d: &Declarations) -> md::ModelDescription {
     let mut units: Vec<String> = Vec::new();
     for decl in &d.variables {
         let kind = match &decl.kind {
-            Kind::Real { unit, start, min, max, derivative_of, .. } => {
+            Kind::Real { unit, start, min, max, derivative_of, nominal, display, .. } => {
                 if !unit.is_empty() && !units.contains(unit) {
                     units.push(unit.clone());
                 }
+                if let Some(du) = display {
+                    assert!(
+                        display_units(unit).iter().any(|x| x.name == *du),
+                        "'{}': \"{du}\" is not a display unit of \"{unit}\" (describe::DISPLAY_UNITS)",
+                        decl.name
+                    );
+                }
+                let is_state = d.states.iter().any(|&(s, _)| d.variables[s].name == decl.name);
+                assert!(
+                    !is_state || nominal.is_some_and(|n| n > 0.0 && n.is_finite()),
+                    "state '{}' declares no positive nominal: add .nominal(its typical magnitude)",
+                    decl.name
+                );
                 md::VariableKind::Real(md::RealVariable {
                     unit: (!unit.is_empty()).then(|| unit.clone()),
+                    display_unit: display.map(str::to_string),
                     start: *start,
                     min: *min,
                     max: *max,
+                    nominal: *nominal,
                     derivative: derivative_of.map(|s| d.states[s].0 as u32 + 1),
                     ..Default::default()
                 })
@@ -171,7 +186,7 @@ fn build(info: &ModelInfo, d: &Declarations) -> md::ModelDescription {
                 .map(|u| md::Unit {
                     name: u.clone(),
                     base_unit: Some(si_base(u).unwrap_or_else(|e| panic!("{e}"))),
-                    display_units: Vec::new(),
+                    display_units: display_units(u),
                 })
                 .collect(),
         }),
@@ -271,6 +286,41 @@ fn annotations(d: &Declarations) -> Option<md::VendorAnnotations> {
     (!empty).then(|| md::VendorAnnotations {
         tools: vec![md::Tool { name: md::HARVEST_TOOL.to_string(), harvesting: Some(tool) }],
     })
+}
+
+/// The display units tools offer for a unit (FMI 2.0, 2.2.2: the value in
+/// the display unit is `factor * value + offset`), by unit name; every
+/// `<Unit>` of a description lists those of its name.
+pub const DISPLAY_UNITS: &[(&str, &str, f64)] = &[
+    ("m", "mm", 1e3),
+    ("m", "um", 1e6),
+    ("m/s", "km/h", 3.6),
+    ("m/s", "mm/s", 1e3),
+    ("m/s2", "g", 1.0 / 9.80665),
+    ("W", "mW", 1e3),
+    ("W", "uW", 1e6),
+    ("J", "mJ", 1e3),
+    ("J", "uJ", 1e6),
+    ("N", "kN", 1e-3),
+    ("kg", "g", 1e3),
+    ("s", "ms", 1e3),
+    ("V", "mV", 1e3),
+    ("A", "mA", 1e3),
+    ("C", "uC", 1e6),
+    ("F", "nF", 1e9),
+    ("F", "uF", 1e6),
+    ("rad", "deg", 180.0 / std::f64::consts::PI),
+    ("rad/s", "rpm", 30.0 / std::f64::consts::PI),
+    ("Pa", "MPa", 1e-6),
+];
+
+/// The `<DisplayUnit>`s of `unit`, from [`DISPLAY_UNITS`].
+fn display_units(unit: &str) -> Vec<md::DisplayUnit> {
+    DISPLAY_UNITS
+        .iter()
+        .filter(|(u, _, _)| *u == unit)
+        .map(|&(_, name, factor)| md::DisplayUnit { name: name.to_string(), factor: Some(factor), offset: None })
+        .collect()
 }
 
 /// SI base-unit exponents of a unit written as factors joined by '.', with

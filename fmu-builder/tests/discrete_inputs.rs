@@ -34,7 +34,7 @@ macro_rules! switched {
             fn declare(d: &mut Declarations) -> Self {
                 let rate = d.add(Var::parameter("rate", "1/s", 3.0, "Rate while on"));
                 let on = d.add(Var::bool_input("on", false, "Integrate"));
-                let x = d.state(Var::output("x", "1", "The integral"));
+                let x = d.state(Var::output("x", "1", "The integral").nominal(1.0));
                 $name { rate, on, x }
             }
             fn initialize(&mut self, _v: &mut Values) -> Result<(), String> {

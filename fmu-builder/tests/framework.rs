@@ -40,8 +40,8 @@ impl Model for Oscillator {
 
     fn declare(d: &mut Declarations) -> Self {
         let f = d.add(Var::input("f", "N", 0.0, "External force"));
-        let x = d.state(Var::output("x", "m", "Position"));
-        let v = d.state(Var::output("v", "m/s", "Velocity"));
+        let x = d.state(Var::output("x", "m", "Position").nominal(1.0));
+        let v = d.state(Var::output("v", "m/s", "Velocity").nominal(1.0));
         let n = d.event_indicators(1);
         assert_eq!(n, 0);
         Oscillator {

@@ -99,6 +99,20 @@ pub fn info(fmu: &Described) -> String {
         let _ = writeln!(s, "\nLog categories: {}", names.join(", "));
     }
 
+    if let Some(u) = &md.unit_definitions {
+        let _ = writeln!(s, "\nUnits (display units: value shown = factor * value + offset)");
+        for unit in &u.units {
+            let shown: Vec<String> = unit
+                .display_units
+                .iter()
+                .map(|d| match d.offset {
+                    Some(o) if o != 0.0 => format!("{} (x {}, + {})", d.name, num(d.factor.unwrap_or(1.0)), num(o)),
+                    _ => format!("{} (x {})", d.name, num(d.factor.unwrap_or(1.0))),
+                })
+                .collect();
+            let _ = writeln!(s, "  {:<10} {}", unit.name, if shown.is_empty() { "-".into() } else { shown.join(", ") });
+        }
+    }
     let _ = writeln!(s, "\nVariables ({})", md.model_variables.variables.len());
     s.push_str(&variable_table(md));
 
@@ -147,8 +161,9 @@ fn type_text(v: &ScalarVariable) -> String {
     }
 }
 
-/// Unit, start, min and max, with the declared type's unit/min/max where the variable has none.
-fn value_columns(md: &ModelDescription, v: &ScalarVariable) -> [String; 4] {
+/// Unit, display unit, start, min, max and nominal, with the declared
+/// type's where the variable has none.
+fn value_columns(md: &ModelDescription, v: &ScalarVariable) -> [String; 6] {
     let text = |x: Option<String>| x.unwrap_or_default();
     let declared = v.kind.declared_type().and_then(|t| md.simple_type(t)).map(|t| &t.kind);
     match &v.kind {
@@ -158,9 +173,18 @@ fn value_columns(md: &ModelDescription, v: &ScalarVariable) -> [String; 4] {
                 _ => None,
             };
             let unit = r.unit.clone().or_else(|| base.and_then(|b| b.unit.clone()));
+            let display = r.display_unit.clone().or_else(|| base.and_then(|b| b.display_unit.clone()));
             let min = r.min.or_else(|| base.and_then(|b| b.min));
             let max = r.max.or_else(|| base.and_then(|b| b.max));
-            [text(unit), text(r.start.map(num)), text(min.map(num)), text(max.map(num))]
+            let nominal = r.nominal.or_else(|| base.and_then(|b| b.nominal));
+            [
+                text(unit),
+                text(display),
+                text(r.start.map(num)),
+                text(min.map(num)),
+                text(max.map(num)),
+                text(nominal.map(num)),
+            ]
         }
         VariableKind::Integer(i) => {
             let base = match declared {
@@ -171,14 +195,20 @@ fn value_columns(md: &ModelDescription, v: &ScalarVariable) -> [String; 4] {
             let max = i.max.or_else(|| base.and_then(|b| b.max));
             [
                 String::new(),
+                String::new(),
                 text(i.start.map(|x| x.to_string())),
                 text(min.map(|x| x.to_string())),
                 text(max.map(|x| x.to_string())),
+                String::new(),
             ]
         }
-        VariableKind::Boolean(b) => [String::new(), text(b.start.map(|x| x.to_string())), String::new(), String::new()],
+        VariableKind::Boolean(b) => {
+            let start = text(b.start.map(|x| x.to_string()));
+            [String::new(), String::new(), start, String::new(), String::new(), String::new()]
+        }
         VariableKind::String(st) => {
-            [String::new(), text(st.start.as_ref().map(|x| format!("\"{x}\""))), String::new(), String::new()]
+            let start = text(st.start.as_ref().map(|x| format!("\"{x}\"")));
+            [String::new(), String::new(), start, String::new(), String::new(), String::new()]
         }
         VariableKind::Enumeration(e) => {
             let items = md.enumeration(&e.declared_type);
@@ -186,16 +216,36 @@ fn value_columns(md: &ModelDescription, v: &ScalarVariable) -> [String; 4] {
                 Some(item) => format!("{x} ({})", item.name),
                 None => x.to_string(),
             });
-            [String::new(), text(start), text(e.min.map(|x| x.to_string())), text(e.max.map(|x| x.to_string()))]
+            [
+                String::new(),
+                String::new(),
+                text(start),
+                text(e.min.map(|x| x.to_string())),
+                text(e.max.map(|x| x.to_string())),
+                String::new(),
+            ]
         }
     }
 }
 
 fn variable_table(md: &ModelDescription) -> String {
-    let header = ["name", "vr", "causality", "variability", "type", "unit", "start", "min", "max", "description"];
-    let mut rows: Vec<[String; 10]> = Vec::new();
+    let header = [
+        "name",
+        "vr",
+        "causality",
+        "variability",
+        "type",
+        "unit",
+        "display",
+        "start",
+        "min",
+        "max",
+        "nominal",
+        "description",
+    ];
+    let mut rows: Vec<[String; 12]> = Vec::new();
     for v in &md.model_variables.variables {
-        let [unit, start, min, max] = value_columns(md, v);
+        let [unit, display, start, min, max, nominal] = value_columns(md, v);
         rows.push([
             v.name.clone(),
             v.value_reference.to_string(),
@@ -203,9 +253,11 @@ fn variable_table(md: &ModelDescription) -> String {
             v.variability().as_str().to_string(),
             type_text(v),
             unit,
+            display,
             start,
             min,
             max,
+            nominal,
             v.description.clone().unwrap_or_default(),
         ]);
     }

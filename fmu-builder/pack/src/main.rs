@@ -5,7 +5,8 @@
 //! [`build_win64`]); then the model description is read from the linux64
 //! library through its C-ABI entry point `fmu_builder_model_description` (no
 //! Rust ABI across dlopen), checked with the standard's rules, and written
-//! with both binaries and the generated documentation into a ZIP with fixed
+//! with both binaries, the unit's icon (`fmus/<unit>/model.png`, drawn by
+//! scripts/make_icons.py) and the generated documentation into a ZIP with fixed
 //! timestamps and order, so the same sources give a byte-identical FMU.
 
 use anyhow::{bail, Context, Result};
@@ -63,8 +64,9 @@ fn run(args: Args) -> Result<()> {
     for unit in &units {
         let lib = target.join("release").join(format!("lib{unit}.so"));
         let dll = win64_dir.join(format!("{unit}.dll"));
+        let icon = args.workspace.join("fmus").join(unit).join("model.png");
         let fmu = args.out.join(format!("{unit}.fmu"));
-        package(&lib, &dll, &fmu).with_context(|| format!("packaging {unit}"))?;
+        package(&lib, &dll, &icon, &fmu).with_context(|| format!("packaging {unit}"))?;
         println!("fmu-pack: wrote {}", fmu.display());
     }
     Ok(())
@@ -163,7 +165,7 @@ fn c_string(lib: &libloading::Library, symbol: &[u8]) -> Result<String> {
     }
 }
 
-fn package(lib_path: &Path, dll_path: &Path, fmu_path: &Path) -> Result<()> {
+fn package(lib_path: &Path, dll_path: &Path, icon_path: &Path, fmu_path: &Path) -> Result<()> {
     // SAFETY: loading our own unit library; its initializers are Rust statics only.
     let lib =
         unsafe { libloading::Library::new(lib_path) }.with_context(|| format!("loading {}", lib_path.display()))?;
@@ -181,6 +183,11 @@ fn package(lib_path: &Path, dll_path: &Path, fmu_path: &Path) -> Result<()> {
         desc.co_simulation.as_ref().map(|c| c.model_identifier.clone()).context("no CoSimulation element")?;
     let binary = std::fs::read(lib_path)?;
     let dll = std::fs::read(dll_path).with_context(|| format!("reading {}", dll_path.display()))?;
+    let icon = std::fs::read(icon_path)
+        .with_context(|| format!("reading the icon {} (scripts/make_icons.py draws it)", icon_path.display()))?;
+    if !icon.starts_with(b"\x89PNG\r\n\x1a\n") {
+        bail!("{} is not a PNG file", icon_path.display());
+    }
     let html = documentation_html(&desc, &doc);
 
     let file = std::fs::File::create(fmu_path).with_context(|| format!("creating {}", fmu_path.display()))?;
@@ -191,8 +198,9 @@ fn package(lib_path: &Path, dll_path: &Path, fmu_path: &Path) -> Result<()> {
             .last_modified_time(zip::DateTime::default())
             .unix_permissions(mode)
     };
-    let entries: [(String, &[u8], u32); 4] = [
+    let entries: [(String, &[u8], u32); 5] = [
         ("modelDescription.xml".into(), xml.as_bytes(), 0o644),
+        ("model.png".into(), &icon, 0o644),
         (format!("binaries/linux64/{identifier}.so"), &binary, 0o755),
         (format!("binaries/win64/{identifier}.dll"), &dll, 0o755),
         ("documentation/index.html".into(), html.as_bytes(), 0o644),

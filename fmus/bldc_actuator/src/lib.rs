@@ -374,13 +374,17 @@ impl Model for Bldc {
         let r_set = d.add(Var::input("r_set", "Ohm", 1e6, "Braking resistance per phase (braking; >= r_open: open)"));
         let motoring =
             d.add(Var::bool_input("motoring", false, "true: current-controlled drive; false: braking through r_set"));
-        let i_a = d.state(Var::output("i_a", "A", "Phase a current"));
-        let i_b = d.state(Var::output("i_b", "A", "Phase b current"));
-        let e_consumed = d.state(Var::output("e_consumed", "J", "Net energy from the supply, integral of p_elec"));
-        let e_regen = d.state(Var::output("e_regen", "J", "Energy into the braking resistors, integral of p_regen"));
-        let e_copper = d.state(Var::output("e_copper", "J", "Copper loss in the windings"));
-        let e_mech =
-            d.state(Var::output("e_mech", "J", "Mechanical work into the motor, integral of -f_act travel_dot"));
+        let i_a = d.state(Var::output("i_a", "A", "Phase a current").nominal(100.0));
+        let i_b = d.state(Var::output("i_b", "A", "Phase b current").nominal(100.0));
+        let e_consumed =
+            d.state(Var::output("e_consumed", "J", "Net energy from the supply, integral of p_elec").nominal(10000.0));
+        let e_regen = d.state(
+            Var::output("e_regen", "J", "Energy into the braking resistors, integral of p_regen").nominal(0.001),
+        );
+        let e_copper = d.state(Var::output("e_copper", "J", "Copper loss in the windings").nominal(10000.0));
+        let e_mech = d.state(
+            Var::output("e_mech", "J", "Mechanical work into the motor, integral of -f_act travel_dot").nominal(100.0),
+        );
         // travel: the rotor angle; travel_dot, motoring, f_cmd: the contact and
         // the rotor's side in the play (backlash > 0).
         let tr: Vec<fmu_builder::VarRef> = vec![travel.into(), travel_dot.into(), f_cmd.into(), motoring.into()];

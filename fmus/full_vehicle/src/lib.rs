@@ -236,7 +236,8 @@ impl Model for FullVehicle {
         let c_t = d.add(
             Var::parameter("c_t", "N.s/m", 14.6, &format!("Tire vertical damping, every wheel, {SOURCE_CAR}")).min(0.0),
         );
-        let g = d.add(Var::parameter("g", "m/s2", 9.81, "Gravity, for the static strut loads only").positive());
+        let g = d
+            .add(Var::parameter("g", "m/s2", 9.81, "Gravity, for the static strut loads only").display("g").positive());
         let wheelbase = d.add(Var::calculated("wheelbase", "m", "Wheelbase a + b"));
         let f_static_front = d.add(Var::calculated(
             "f_static_front",
@@ -282,19 +283,22 @@ impl Model for FullVehicle {
             corners.push((c, m_attached, m_wheel, y_road, y_road_dot, f_unsprung, f_strut));
         }
 
-        let z = d.state(Var::output("z_s", "m", "Body heave at the CG from static equilibrium, + up"));
-        let v = d.state(Var::output("v_s", "m/s", "Body heave velocity at the CG"));
-        let theta = d.state(Var::output("theta", "rad", "Body pitch angle, + nose up (front rises)"));
-        let theta_dot = d.state(Var::output("theta_dot", "rad/s", "Body pitch rate"));
-        let phi = d.state(Var::output("phi", "rad", "Body roll angle, + left side up"));
-        let phi_dot = d.state(Var::output("phi_dot", "rad/s", "Body roll rate"));
+        let z = d.state(
+            Var::output("z_s", "m", "Body heave at the CG from static equilibrium, + up").display("mm").nominal(0.01),
+        );
+        let v = d.state(Var::output("v_s", "m/s", "Body heave velocity at the CG").nominal(0.1));
+        let theta = d.state(Var::output("theta", "rad", "Body pitch angle, + nose up (front rises)").nominal(0.01));
+        let theta_dot = d.state(Var::output("theta_dot", "rad/s", "Body pitch rate").nominal(0.1));
+        let phi = d.state(Var::output("phi", "rad", "Body roll angle, + left side up").nominal(0.01));
+        let phi_dot = d.state(Var::output("phi_dot", "rad/s", "Body roll rate").nominal(0.1));
         let e_road = d.state(
             Var::output(
                 "e_road",
                 "J",
                 "Work done by the road on the four tires, integral of sum f_tire_i * y_road_dot_i",
             )
-            .ledger(LedgerRole::Injected),
+            .ledger(LedgerRole::Injected)
+            .nominal(100.0),
         );
         let e_ext = d.state(
             Var::output(
@@ -302,30 +306,34 @@ impl Model for FullVehicle {
                 "J",
                 "Work of the external forces, integral of sum (f_unsprung_i*v_u_i + f_strut_i*defl_dot_i)",
             )
-            .ledger(LedgerRole::Injected),
+            .ledger(LedgerRole::Injected)
+            .nominal(1.0),
         );
         let e_dissipated = d.state(
             Var::output("e_dissipated", "J", "Energy dissipated in the four dampers and tires")
-                .ledger(LedgerRole::Dissipated),
+                .ledger(LedgerRole::Dissipated)
+                .nominal(100.0),
         );
 
         let struts: Vec<_> = corners.iter().map(|c| c.6.into()).collect();
-        let a_s = d.add(Var::output("a_s", "m/s2", "Body heave acceleration at the CG").depends_on(&struts));
+        let a_s =
+            d.add(Var::output("a_s", "m/s2", "Body heave acceleration at the CG").display("g").depends_on(&struts));
 
         let corners: [Corner; 4] = std::array::from_fn(|i| {
             let (c, m_attached, m_wheel, y_road, y_road_dot, f_unsprung, f_strut) = corners[i];
-            let z_u = d.state(Var::output(
-                &format!("z_u_{c}"),
-                "m",
-                &format!("Wheel {c} displacement from static equilibrium, + up"),
-            ));
-            let v_u = d.state(Var::output(&format!("v_u_{c}"), "m/s", &format!("Wheel {c} velocity")));
+            let z_u = d.state(
+                Var::output(&format!("z_u_{c}"), "m", &format!("Wheel {c} displacement from static equilibrium, + up"))
+                    .display("mm")
+                    .nominal(0.01),
+            );
+            let v_u = d.state(Var::output(&format!("v_u_{c}"), "m/s", &format!("Wheel {c} velocity")).nominal(0.1));
             let a_u = d.add(
                 Var::output(
                     &format!("a_u_{c}"),
                     "m/s2",
                     &format!("Wheel {c} acceleration (absolute: the beam's clamp acceleration)"),
                 )
+                .display("g")
                 .depends_on(&[y_road.into(), y_road_dot.into(), f_unsprung.into(), f_strut.into()]),
             );
             let defl = d.add(Var::output(
@@ -355,6 +363,7 @@ impl Model for FullVehicle {
             let v_s = d.add(Var::output(&format!("v_s_{c}"), "m/s", &format!("Body vertical velocity at strut {c}")));
             let a_s = d.add(
                 Var::output(&format!("a_s_{c}"), "m/s2", &format!("Body vertical acceleration at strut {c}"))
+                    .display("g")
                     .depends_on(&struts),
             );
             Corner {
@@ -383,6 +392,7 @@ impl Model for FullVehicle {
                 "J",
                 "Kinetic energy: body heave, pitch, roll and the four wheels (m_attached included)",
             )
+            .min(0.0)
             .ledger(LedgerRole::Stored),
         );
         let e_potential = d.add(

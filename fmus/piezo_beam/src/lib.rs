@@ -472,31 +472,47 @@ impl Model for PiezoBeam {
         let m_beam = d.add(Var::calculated("m_beam", "kg", "Mass of the beam without tip mass (lumped: 0, not known)"));
         let r_opt = d.add(Var::calculated("r_opt", "Ohm", "Closed-form optimal resistor at f_sc (single mode)"));
 
-        let a_base =
-            d.add(Var::input("a_base", "m/s2", 0.0, "Absolute acceleration of the clamp, + up (suspension.a_u)"));
+        let a_base = d.add(
+            Var::input("a_base", "m/s2", 0.0, "Absolute acceleration of the clamp, + up (suspension.a_u)").display("g"),
+        );
         let v_p = d.add(Var::input("v_p", "V", 0.0, "Electrode voltage from the circuit (used when load = external)"));
 
         let names = ["1", "2", "3", "4"];
-        let q =
-            names.map(|k| d.state(Var::local(&format!("q_{k}"), "m", &format!("Tip deflection carried by mode {k}"))));
-        let q_dot = names.map(|k| d.state(Var::local(&format!("q_{k}_dot"), "m/s", &format!("Rate of q_{k}"))));
-        let v_int = d.state(Var::local("v_int", "V", "Electrode voltage across C_p and r_load (internal load)"));
-        let v_clamp =
-            d.state(Var::local("v_clamp", "m/s", "Clamp velocity, integral of a_base (clamp at rest at the start)"));
+        let q = names.map(|k| {
+            d.state(Var::local(&format!("q_{k}"), "m", &format!("Tip deflection carried by mode {k}")).nominal(0.0001))
+        });
+        let q_dot =
+            names.map(|k| d.state(Var::local(&format!("q_{k}_dot"), "m/s", &format!("Rate of q_{k}")).nominal(0.01)));
+        let v_int =
+            d.state(Var::local("v_int", "V", "Electrode voltage across C_p and r_load (internal load)").nominal(10.0));
+        let v_clamp = d.state(
+            Var::local("v_clamp", "m/s", "Clamp velocity, integral of a_base (clamp at rest at the start)")
+                .nominal(0.1),
+        );
         let e_in = d.state(
             Var::output("e_in", "J", "Work done on the beam by the clamp (modal part): integral of -f_base * v_clamp")
-                .ledger(LedgerRole::Injected),
+                .display("mJ")
+                .ledger(LedgerRole::Injected)
+                .nominal(0.01),
         );
         let e_damping = d.state(
             Var::output("e_damping", "J", "Mechanical dissipation: modal damping and tip air drag")
-                .ledger(LedgerRole::Dissipated),
+                .display("mJ")
+                .ledger(LedgerRole::Dissipated)
+                .nominal(0.0001),
         );
         let e_elec = d.state(
             Var::output("e_elec", "J", "Electrical energy delivered by the transducer: integral of i_p * v")
-                .ledger(LedgerRole::Dissipated),
+                .display("mJ")
+                .ledger(LedgerRole::Dissipated)
+                .nominal(0.0001),
         );
-        let e_load = d.state(Var::local("e_load", "J", "Energy dissipated in r_load (internal load)"));
-        let e_leak = d.state(Var::local("e_leak", "J", "Energy dissipated in r_leak (internal load)"));
+        let e_load = d.state(
+            Var::local("e_load", "J", "Energy dissipated in r_load (internal load)").display("mJ").nominal(0.0001),
+        );
+        let e_leak = d.state(
+            Var::local("e_leak", "J", "Energy dissipated in r_leak (internal load)").display("mJ").nominal(1e-6),
+        );
 
         let i_p = d.add(Var::output("i_p", "A", "Source current into the electrode node, sum theta_r eta_r'"));
         let v = d.add(
@@ -519,6 +535,8 @@ impl Model for PiezoBeam {
         ));
         let e_kinetic = d.add(
             Var::output("e_kinetic", "J", "Kinetic energy of the modal part, 0.5 sum (sigma_r v_clamp + eta_r')^2")
+                .display("mJ")
+                .min(0.0)
                 .ledger(LedgerRole::Stored),
         );
         let e_strain = d.add(
@@ -527,12 +545,15 @@ impl Model for PiezoBeam {
                 "J",
                 "Strain energy 0.5 sum omega_r^2 eta_r^2 + k_cubic w^4/4 + k_quad w^3/3 - k_magnet w^2/2",
             )
+            .display("mJ")
             .ledger(LedgerRole::Stored),
         );
-        let e_cap = d.add(Var::local("e_cap", "J", "Energy in C_p (internal load)"));
-        let p_load = d.add(Var::local("p_load", "W", "Power into r_load (internal load)"));
-        let e_balance =
-            d.add(Var::local("e_balance", "J", "Ledger residual e_in - (e_kinetic + e_strain + e_damping + e_elec)"));
+        let e_cap = d.add(Var::local("e_cap", "J", "Energy in C_p (internal load)").display("mJ"));
+        let p_load = d.add(Var::local("p_load", "W", "Power into r_load (internal load)").display("mW"));
+        let e_balance = d.add(
+            Var::local("e_balance", "J", "Ledger residual e_in - (e_kinetic + e_strain + e_damping + e_elec)")
+                .display("mJ"),
+        );
         PiezoBeam {
             parameterization,
             length,

@@ -202,7 +202,9 @@ impl Model for PiezoStack {
                 .depends_on(&[defl.into(), v_p.into()]),
         );
         let e_in = d.add(
-            Var::output("e_in", "J", "Mechanical work done on the stack since the start").ledger(LedgerRole::Injected),
+            Var::output("e_in", "J", "Mechanical work done on the stack since the start")
+                .display("mJ")
+                .ledger(LedgerRole::Injected),
         );
         let e_strain = d.add(
             Var::output(
@@ -210,24 +212,31 @@ impl Model for PiezoStack {
                 "J",
                 "Stored energy of the stack about its initial state (c_p v^2/2 excluded: it is in power_electronics)",
             )
+            .display("mJ")
             .ledger(LedgerRole::Stored),
         );
         let e_dissipated = d.add(
-            Var::output("e_dissipated", "J", "Dissipated energy (lossless model: 0)").ledger(LedgerRole::Dissipated),
+            Var::output("e_dissipated", "J", "Dissipated energy (lossless model: 0)")
+                .display("mJ")
+                .ledger(LedgerRole::Dissipated),
         );
         let e_elec = d.state(
             Var::output("e_elec", "J", "Electrical energy delivered to the electrode node, integral of v_p i_p")
-                .ledger(LedgerRole::Dissipated),
+                .display("mJ")
+                .ledger(LedgerRole::Dissipated)
+                .nominal(0.01),
         );
-        let q_src = d.state(Var::local(
-            "q_src",
-            "C",
-            "Source charge delivered, integral of i_p (series: starts at n d33 f_load)",
-        ));
-        let w_force =
-            d.state(Var::local("w_force", "N.s", "Integral of f_load (recovers the input's slope over a step)"));
-        let e_in_par = d.state(Var::local("e_in_par", "J", "parallel: integral of -f_strut defl_dot"));
-        let u0 = d.state(Var::local("u0", "J", "Series stored energy at the start (constant)"));
+        let q_src = d.state(
+            Var::local("q_src", "C", "Source charge delivered, integral of i_p (series: starts at n d33 f_load)")
+                .nominal(0.0001),
+        );
+        let w_force = d.state(
+            Var::local("w_force", "N.s", "Integral of f_load (recovers the input's slope over a step)").nominal(1000.0),
+        );
+        let e_in_par =
+            d.state(Var::local("e_in_par", "J", "parallel: integral of -f_strut defl_dot").display("mJ").nominal(0.01));
+        let u0 =
+            d.state(Var::local("u0", "J", "Series stored energy at the start (constant)").display("mJ").nominal(0.01));
         let started = d.add(Var::bool_local("started", false, "The step bookkeeping has been initialised"));
         let t_ref = d.add(Var::local("t_ref", "s", "Time of the last communication point").discrete());
         let h_ref = d.add(Var::local("h_ref", "s", "Length of the last communication step").discrete());

@@ -434,6 +434,7 @@ impl Model for PowerElectronics {
                 0.33,
                 "ltc3588: consumer power from v_out while on and PGOOD (Lafarge: 0.33 W)",
             )
+            .display("mW")
             .min(0.0),
         );
         let load_on_time = d.add(
@@ -448,16 +449,20 @@ impl Model for PowerElectronics {
                 .min(0.0)
                 .max(1.0),
         );
-        let v_p = d.state(Var::output("v_p", "V", "Electrode voltage, the voltage of c_p"));
-        let v_c_rect = d.state(Var::local("v_c_rect", "V", "Voltage of c_rect"));
-        let v_store = d.state(Var::local("v_c_store", "V", "Voltage of c_store"));
+        let v_p = d.state(Var::output("v_p", "V", "Electrode voltage, the voltage of c_p").nominal(10.0));
+        let v_c_rect = d.state(Var::local("v_c_rect", "V", "Voltage of c_rect").nominal(10.0));
+        let v_store = d.state(Var::local("v_c_store", "V", "Voltage of c_store").nominal(10.0));
         let e_harvested = d.state(
             Var::output("e_harvested", "J", "Energy delivered by the source current, integral of v_p i_p")
-                .ledger(LedgerRole::Injected),
+                .display("mJ")
+                .ledger(LedgerRole::Injected)
+                .nominal(0.01),
         );
         let e_load = d.state(
             Var::output("e_load", "J", "Energy into the useful load (r_load or the consumer)")
-                .ledger(LedgerRole::Dissipated),
+                .display("mJ")
+                .ledger(LedgerRole::Dissipated)
+                .nominal(0.01),
         );
         let e_dissipated = d.state(
             Var::output(
@@ -465,24 +470,30 @@ impl Model for PowerElectronics {
                 "J",
                 "Energy lost: diodes, leakage, buck, quiescent current, input shunt, SSHI inversions",
             )
-            .ledger(LedgerRole::Dissipated),
+            .display("mJ")
+            .ledger(LedgerRole::Dissipated)
+            .nominal(0.0001),
         );
         let v_rect = d.add(Var::output("v_rect", "V", "Rectified voltage (c_rect); resistive: v_p"));
         let v_out = d.add(Var::output("v_out", "V", "Output voltage: resistive v_p, seh/sshi v_rect, ltc3588 c_store"));
         let pgood = d.add(Var::bool_output("pgood", "ltc3588: output in regulation (PGOOD); false otherwise"));
         let p_harvest = d.add(
-            Var::output("p_harvest", "W", "Power delivered by the source current, v_p i_p").depends_on(&[i_p.into()]),
+            Var::output("p_harvest", "W", "Power delivered by the source current, v_p i_p")
+                .display("mW")
+                .depends_on(&[i_p.into()]),
         );
         let e_stored = d.add(
-            Var::output("e_stored", "J", "Energy in the capacitors (c_p, c_rect, c_store)").ledger(LedgerRole::Stored),
+            Var::output("e_stored", "J", "Energy in the capacitors (c_p, c_rect, c_store)")
+                .min(0.0)
+                .display("mJ")
+                .ledger(LedgerRole::Stored),
         );
         let i_bridge = d.add(Var::local("i_bridge", "A", "Bridge current into c_rect"));
-        let p_load = d.add(Var::local("p_load", "W", "Power into the useful load"));
-        let e_balance = d.add(Var::local(
-            "e_balance",
-            "J",
-            "e_harvested - e_stored - e_load - e_dissipated (0 up to the integrator)",
-        ));
+        let p_load = d.add(Var::local("p_load", "W", "Power into the useful load").display("mW"));
+        let e_balance = d.add(
+            Var::local("e_balance", "J", "e_harvested - e_stored - e_load - e_dissipated (0 up to the integrator)")
+                .display("mJ"),
+        );
         let bridge = d.add(Var::int_local("bridge", 0, "Bridge state: 0 off, 1 conducting on v_p > 0, -1 on v_p < 0"));
         let buck_on = d.add(Var::bool_local("buck_on", false, "ltc3588: out of UVLO"));
         let regulating = d.add(Var::bool_local("regulating", false, "ltc3588: v_out held at v_out_set"));

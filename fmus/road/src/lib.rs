@@ -138,7 +138,9 @@ impl Model for Road {
         d.enumeration_of::<ProfileKind>("Profile", "Road or shaker profile");
         let start = p.kind.name();
         let profile_kind = d.add(Var::enum_parameter("profile", "Profile", start, "Which profile drives the outputs"));
-        let speed = d.add(Var::parameter("speed", "m/s", p.speed, "Vehicle speed (distance = speed * time)").min(0.0));
+        let speed = d.add(
+            Var::parameter("speed", "m/s", p.speed, "Vehicle speed (distance = speed * time)").display("km/h").min(0.0),
+        );
         let bump_height =
             d.add(Var::parameter("bump_height", "m", p.bump_height, "bump: height of the haversine hump").positive());
         let bump_length = d.add(
@@ -168,7 +170,9 @@ impl Model for Road {
             );
         let seed = d.add(Var::int_parameter("seed", p.seed, "iso8608, band_random: seed of the random phases"));
         let amplitude = d.add(
-            Var::parameter("amplitude", "m/s2", p.amplitude, "harmonic, chirp: base acceleration amplitude").min(0.0),
+            Var::parameter("amplitude", "m/s2", p.amplitude, "harmonic, chirp: base acceleration amplitude")
+                .display("g")
+                .min(0.0),
         );
         let frequency = d.add(Var::parameter("frequency", "Hz", p.frequency, "harmonic: frequency").positive());
         let f_start = d.add(Var::parameter("f_start", "Hz", p.f_start, "chirp: start frequency").min(0.0));
@@ -179,17 +183,20 @@ impl Model for Road {
             d.add(Var::parameter("band_f_low", "Hz", p.band_f_low, "band_random: lower band edge").positive());
         let band_f_high =
             d.add(Var::parameter("band_f_high", "Hz", p.band_f_high, "band_random: upper band edge").positive());
-        let band_rms =
-            d.add(Var::parameter("band_rms", "m/s2", p.band_rms, "band_random: RMS base acceleration").min(0.0));
+        let band_rms = d.add(
+            Var::parameter("band_rms", "m/s2", p.band_rms, "band_random: RMS base acceleration").display("g").min(0.0),
+        );
         let table_file =
             d.add(Var::string_parameter("table_file", "", "table: path of a CSV file with columns time [s], y [m]"));
         let delay = d.add(
             Var::parameter("delay", "s", 0.0, "The profile is seen this much later (rear wheels: wheelbase / speed)")
                 .min(0.0),
         );
-        let y = d.add(Var::output("y", "m", "Road displacement under the wheel (shaker: base displacement)"));
+        let y =
+            d.add(Var::output("y", "m", "Road displacement under the wheel (shaker: base displacement)").display("mm"));
         let y_dot = d.add(Var::output("y_dot", "m/s", "Time derivative of y"));
-        let y_ddot = d.add(Var::output("y_ddot", "m/s2", "Second time derivative of y (base acceleration)"));
+        let y_ddot =
+            d.add(Var::output("y_ddot", "m/s2", "Second time derivative of y (base acceleration)").display("g"));
         let distance = d.add(Var::output("distance", "m", "Distance travelled, speed * time"));
         let road = Road {
             profile_kind,

@@ -153,7 +153,7 @@ impl Model for Seat {
             .max(1.0)
             .effect("seat_friction", Search::log(1e-3, 0.5)),
         );
-        let g = d.add(Var::parameter("g", "m/s2", 9.81, "Gravitational acceleration").positive());
+        let g = d.add(Var::parameter("g", "m/s2", 9.81, "Gravitational acceleration").display("g").positive());
         let v_coulomb = d.add(
             Var::parameter(
                 "v_coulomb",
@@ -167,32 +167,42 @@ impl Model for Seat {
         let x_floor = d.add(Var::input("x_floor", "m", 0.0, "Floor (base) displacement x_s"));
         let v_floor = d.add(Var::input("v_floor", "m/s", 0.0, "Floor velocity"));
         let f_act = d.add(Var::input("f_act", "N", 0.0, "Actuator force on m1 (+ in +x; reaction on the floor)"));
-        let x1 = d.state(Var::output("x1", "m", "Absolute displacement of m1 (seat frame + pelvis)"));
-        let v1 = d.state(Var::output("v1", "m/s", "Absolute velocity of m1"));
-        let x2 = d.state(Var::output("x2", "m", "Absolute displacement of m2 (torso)"));
-        let v2 = d.state(Var::output("v2", "m/s", "Absolute velocity of m2"));
-        let x3 = d.state(Var::output("x3", "m", "Absolute displacement of m3 (head)"));
-        let v3 = d.state(Var::output("v3", "m/s", "Absolute velocity of m3"));
-        let e_floor = d.state(Var::output(
-            "e_floor",
-            "J",
-            "Work of the floor (through the mechanism, the backrest and the actuator's stator)",
-        ));
-        let e_act = d.state(Var::output("e_act", "J", "Net work of the actuator, integral of f_act * travel_dot"));
-        let e_dissipated =
-            d.state(Var::output("e_dissipated", "J", "Energy dissipated in all dampers and in friction"));
-        let e_friction = d.state(Var::output("e_friction", "J", "Part of e_dissipated lost in friction"));
-        let all = [x_floor.into(), v_floor.into(), f_act.into()];
-        let a1 = d.add(Var::output("a1", "m/s2", "Absolute acceleration of m1").depends_on(&all));
-        let a2 = d.add(
-            Var::output("a2", "m/s2", "Absolute acceleration of m2").depends_on(&[x_floor.into(), v_floor.into()]),
+        let x1 = d.state(
+            Var::output("x1", "m", "Absolute displacement of m1 (seat frame + pelvis)").display("mm").nominal(0.05),
         );
-        let a3 = d.add(Var::output("a3", "m/s2", "Absolute acceleration of m3"));
+        let v1 = d.state(Var::output("v1", "m/s", "Absolute velocity of m1").nominal(0.5));
+        let x2 = d.state(Var::output("x2", "m", "Absolute displacement of m2 (torso)").display("mm").nominal(0.05));
+        let v2 = d.state(Var::output("v2", "m/s", "Absolute velocity of m2").nominal(0.5));
+        let x3 = d.state(Var::output("x3", "m", "Absolute displacement of m3 (head)").display("mm").nominal(0.05));
+        let v3 = d.state(Var::output("v3", "m/s", "Absolute velocity of m3").nominal(0.5));
+        let e_floor = d.state(
+            Var::output(
+                "e_floor",
+                "J",
+                "Work of the floor (through the mechanism, the backrest and the actuator's stator)",
+            )
+            .nominal(100.0),
+        );
+        let e_act = d.state(
+            Var::output("e_act", "J", "Net work of the actuator, integral of f_act * travel_dot").nominal(100.0),
+        );
+        let e_dissipated = d
+            .state(Var::output("e_dissipated", "J", "Energy dissipated in all dampers and in friction").nominal(100.0));
+        let e_friction =
+            d.state(Var::output("e_friction", "J", "Part of e_dissipated lost in friction").nominal(100.0));
+        let all = [x_floor.into(), v_floor.into(), f_act.into()];
+        let a1 = d.add(Var::output("a1", "m/s2", "Absolute acceleration of m1").display("g").depends_on(&all));
+        let a2 = d.add(
+            Var::output("a2", "m/s2", "Absolute acceleration of m2")
+                .display("g")
+                .depends_on(&[x_floor.into(), v_floor.into()]),
+        );
+        let a3 = d.add(Var::output("a3", "m/s2", "Absolute acceleration of m3").display("g"));
         let travel = d.add(Var::output("travel", "m", "Suspension travel x1 - x_floor").depends_on(&[x_floor.into()]));
         let travel_dot = d
             .add(Var::output("travel_dot", "m/s", "Suspension travel rate v1 - v_floor").depends_on(&[v_floor.into()]));
         let e_kinetic =
-            d.add(Var::output("e_kinetic", "J", "Kinetic energy of the three masses (absolute velocities)"));
+            d.add(Var::output("e_kinetic", "J", "Kinetic energy of the three masses (absolute velocities)").min(0.0));
         let e_potential = d.add(
             Var::output("e_potential", "J", "Energy in the springs c_s, c12, c23, c2").depends_on(&[x_floor.into()]),
         );

@@ -164,7 +164,11 @@ impl Model for Suspension {
             )
             .min(0.0),
         );
-        let g = d.add(Var::parameter("g", "m/s2", 9.81, "Gravity, for the static tire load (tire_liftoff)").positive());
+        let g = d.add(
+            Var::parameter("g", "m/s2", 9.81, "Gravity, for the static tire load (tire_liftoff)")
+                .display("g")
+                .positive(),
+        );
         let f_coulomb = d.add(
             Var::parameter(
                 "f_coulomb",
@@ -240,26 +244,39 @@ impl Model for Suspension {
             "External force between the masses, + pushes them apart (parallel stack or actuator)",
         ));
 
-        let z_s = d.state(Var::output("z_s", "m", "Sprung mass displacement from static equilibrium, + up"));
-        let v_s = d.state(Var::output("v_s", "m/s", "Sprung mass velocity"));
-        let z_u = d.state(Var::output("z_u", "m", "Unsprung mass displacement from static equilibrium, + up"));
-        let v_u = d.state(Var::output("v_u", "m/s", "Unsprung mass velocity"));
+        let z_s = d.state(
+            Var::output("z_s", "m", "Sprung mass displacement from static equilibrium, + up")
+                .display("mm")
+                .nominal(0.05),
+        );
+        let v_s = d.state(Var::output("v_s", "m/s", "Sprung mass velocity").nominal(0.5));
+        let z_u = d.state(
+            Var::output("z_u", "m", "Unsprung mass displacement from static equilibrium, + up")
+                .display("mm")
+                .nominal(0.05),
+        );
+        let v_u = d.state(Var::output("v_u", "m/s", "Unsprung mass velocity").nominal(1.0));
         let e_road = d.state(
             Var::output("e_road", "J", "Work done by the road on the tire, integral of f_tire * y_road_dot")
-                .ledger(LedgerRole::Injected),
+                .ledger(LedgerRole::Injected)
+                .nominal(100.0),
         );
         let e_ext = d.state(
             Var::output("e_ext", "J", "Work of the external forces, integral of f_unsprung*v_u + f_strut*defl_dot")
-                .ledger(LedgerRole::Injected),
+                .ledger(LedgerRole::Injected)
+                .nominal(0.01),
         );
         let e_dissipated = d.state(
             Var::output("e_dissipated", "J", "Energy dissipated in the damper, strut friction and tire")
-                .ledger(LedgerRole::Dissipated),
+                .ledger(LedgerRole::Dissipated)
+                .nominal(100.0),
         );
 
-        let a_s = d.add(Var::output("a_s", "m/s2", "Sprung mass acceleration").depends_on(&[f_strut.into()]));
+        let a_s =
+            d.add(Var::output("a_s", "m/s2", "Sprung mass acceleration").display("g").depends_on(&[f_strut.into()]));
         let a_u = d.add(
             Var::output("a_u", "m/s2", "Unsprung mass acceleration (absolute: the beam's clamp acceleration)")
+                .display("g")
                 .depends_on(&[y_road.into(), y_road_dot.into(), f_unsprung.into(), f_strut.into()]),
         );
         let defl = d.add(Var::output("defl", "m", "Suspension deflection z_s - z_u (+ in extension)"));
@@ -275,6 +292,7 @@ impl Model for Suspension {
         ));
         let e_kinetic = d.add(
             Var::output("e_kinetic", "J", "Kinetic energy of the two masses (m_attached included)")
+                .min(0.0)
                 .ledger(LedgerRole::Stored),
         );
         let e_potential = d.add(
