@@ -378,7 +378,22 @@ pub fn si_base(unit: &str) -> Result<md::BaseUnit, String> {
 
 #[cfg(test)]
 mod tests {
-    use super::si_base;
+    use super::{si_base, DISPLAY_UNITS};
+
+    #[test]
+    fn display_units_are_of_known_units_and_unique() {
+        for (k, &(unit, name, factor)) in DISPLAY_UNITS.iter().enumerate() {
+            assert!(si_base(unit).is_ok(), "{unit}");
+            assert!(factor > 0.0 && factor.is_finite(), "{unit} -> {name}");
+            assert!(DISPLAY_UNITS[..k].iter().all(|&(u, n, _)| (u, n) != (unit, name)), "{unit} -> {name} given twice");
+        }
+        // Spot checks against the definitions: 1 km/h = 1/3.6 m/s, 1 g = 9.80665 m/s2, 360 deg = 2 pi rad.
+        let f = |u: &str, n: &str| DISPLAY_UNITS.iter().find(|&&(a, b, _)| (a, b) == (u, n)).unwrap().2;
+        assert_eq!(f("m/s", "km/h"), 3.6);
+        assert!((f("m/s2", "g") * 9.80665 - 1.0).abs() < 1e-15);
+        assert!((f("rad", "deg") * 2.0 * std::f64::consts::PI - 360.0).abs() < 1e-12);
+        assert!((f("rad/s", "rpm") * 2.0 * std::f64::consts::PI - 60.0).abs() < 1e-12);
+    }
 
     #[test]
     fn si_units_parse() {
