@@ -68,15 +68,30 @@ fn build(info: &ModelInfo, d: &Declarations) -> md::ModelDescription {
     let mut units: Vec<String> = Vec::new();
     for decl in &d.variables {
         let kind = match &decl.kind {
-            Kind::Real { unit, start, min, max, derivative_of, .. } => {
+            Kind::Real { unit, start, min, max, derivative_of, nominal, display, .. } => {
                 if !unit.is_empty() && !units.contains(unit) {
                     units.push(unit.clone());
                 }
+                if let Some(du) = display {
+                    assert!(
+                        display_units(unit).iter().any(|x| x.name == *du),
+                        "'{}': \"{du}\" is not a display unit of \"{unit}\" (describe::DISPLAY_UNITS)",
+                        decl.name
+                    );
+                }
+                let is_state = d.states.iter().any(|&(s, _)| d.variables[s].name == decl.name);
+                assert!(
+                    !is_state || nominal.is_some_and(|n| n > 0.0 && n.is_finite()),
+                    "state '{}' declares no positive nominal: add .nominal(its typical magnitude)",
+                    decl.name
+                );
                 md::VariableKind::Real(md::RealVariable {
                     unit: (!unit.is_empty()).then(|| unit.clone()),
+                    display_unit: display.map(str::to_string),
                     start: *start,
                     min: *min,
                     max: *max,
+                    nominal: *nominal,
                     derivative: derivative_of.map(|s| d.states[s].0 as u32 + 1),
                     ..Default::default()
                 })
@@ -181,7 +196,7 @@ fn build(info: &ModelInfo, d: &Declarations) -> md::ModelDescription {
                 .map(|u| md::Unit {
                     name: u.clone(),
                     base_unit: Some(si_base(u).unwrap_or_else(|e| panic!("{e}"))),
-                    display_units: Vec::new(),
+                    display_units: display_units(u),
                 })
                 .collect(),
         }),
@@ -290,6 +305,41 @@ fn items_text(et: &crate::declare::EnumType) -> String {
     et.items.iter().enumerate().map(|(i, (n, _))| format!("{} = {n}", i + 1)).collect::<Vec<_>>().join(", ")
 }
 
+/// The display units tools offer for a unit (FMI 2.0, 2.2.2: the value in
+/// the display unit is `factor * value + offset`), by unit name; every
+/// `<Unit>` of a description lists those of its name.
+pub const DISPLAY_UNITS: &[(&str, &str, f64)] = &[
+    ("m", "mm", 1e3),
+    ("m", "um", 1e6),
+    ("m/s", "km/h", 3.6),
+    ("m/s", "mm/s", 1e3),
+    ("m/s2", "g", 1.0 / 9.80665),
+    ("W", "mW", 1e3),
+    ("W", "uW", 1e6),
+    ("J", "mJ", 1e3),
+    ("J", "uJ", 1e6),
+    ("N", "kN", 1e-3),
+    ("kg", "g", 1e3),
+    ("s", "ms", 1e3),
+    ("V", "mV", 1e3),
+    ("A", "mA", 1e3),
+    ("C", "uC", 1e6),
+    ("F", "nF", 1e9),
+    ("F", "uF", 1e6),
+    ("rad", "deg", 180.0 / std::f64::consts::PI),
+    ("rad/s", "rpm", 30.0 / std::f64::consts::PI),
+    ("Pa", "MPa", 1e-6),
+];
+
+/// The `<DisplayUnit>`s of `unit`, from [`DISPLAY_UNITS`].
+fn display_units(unit: &str) -> Vec<md::DisplayUnit> {
+    DISPLAY_UNITS
+        .iter()
+        .filter(|(u, _, _)| *u == unit)
+        .map(|&(_, name, factor)| md::DisplayUnit { name: name.to_string(), factor: Some(factor), offset: None })
+        .collect()
+}
+
 /// SI base-unit exponents of a unit written as factors joined by '.', with
 /// at most one '/', each factor a symbol and an optional integer exponent:
 /// `m/s2`, `N.s/m`, `kg.m2`, `F/m`, `1/s`, `cycle/m`.
@@ -345,7 +395,22 @@ pub fn si_base(unit: &str) -> Result<md::BaseUnit, String> {
 
 #[cfg(test)]
 mod tests {
-    use super::si_base;
+    use super::{si_base, DISPLAY_UNITS};
+
+    #[test]
+    fn display_units_are_of_known_units_and_unique() {
+        for (k, &(unit, name, factor)) in DISPLAY_UNITS.iter().enumerate() {
+            assert!(si_base(unit).is_ok(), "{unit}");
+            assert!(factor > 0.0 && factor.is_finite(), "{unit} -> {name}");
+            assert!(DISPLAY_UNITS[..k].iter().all(|&(u, n, _)| (u, n) != (unit, name)), "{unit} -> {name} given twice");
+        }
+        // Spot checks against the definitions: 1 km/h = 1/3.6 m/s, 1 g = 9.80665 m/s2, 360 deg = 2 pi rad.
+        let f = |u: &str, n: &str| DISPLAY_UNITS.iter().find(|&&(a, b, _)| (a, b) == (u, n)).unwrap().2;
+        assert_eq!(f("m/s", "km/h"), 3.6);
+        assert!((f("m/s2", "g") * 9.80665 - 1.0).abs() < 1e-15);
+        assert!((f("rad", "deg") * 2.0 * std::f64::consts::PI - 360.0).abs() < 1e-12);
+        assert!((f("rad/s", "rpm") * 2.0 * std::f64::consts::PI - 60.0).abs() < 1e-12);
+    }
 
     #[test]
     fn si_units_parse() {
