@@ -117,15 +117,17 @@
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha20Rng;
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
 mod chirp;
 mod spline;
+mod table;
 #[cfg(test)]
 mod tests;
 
 use chirp::Chirp;
 use spline::Spline;
+use table::SineTable;
 
 /// The profile kinds; the discriminants are the FMI enumeration values 1..7
 /// (`kind as i32`, `kind as usize - 1` indexes a name table in this order).
@@ -344,10 +346,10 @@ struct Component {
 enum Shape {
     Flat,
     Bump { h: f64, len: f64, start: f64 },
-    Iso { comps: Vec<Component>, offset: f64, band: (f64, f64) },
+    Iso { comps: Vec<Component>, offset: f64, band: (f64, f64), table: SineTable },
     Harmonic { amp: f64, w: f64 },
     Chirp(Chirp),
-    BandRandom { comps: Vec<Component> },
+    BandRandom { comps: Vec<Component>, table: SineTable },
     Table(Spline),
 }
 
@@ -458,7 +460,8 @@ impl Profile {
             offset += amp * phase.cos();
             comps.push(Component { amp, k, phase, a1: amp * k, a2: amp * k * k });
         }
-        Ok(Shape::Iso { comps, offset, band: (n_min, n_max) })
+        let table = SineTable::new(comps.iter().map(|c| (c.amp, c.k, c.phase)));
+        Ok(Shape::Iso { comps, offset, band: (n_min, n_max), table })
     }
 
     fn build_band(p: &RoadParams) -> Result<Shape, String> {
@@ -472,7 +475,7 @@ impl Profile {
         let df = (f_hi - f_lo) / n as f64;
         let amp = rms * (2.0 / n as f64).sqrt();
         let mut rng = rng_for(p.seed);
-        let comps = (0..n)
+        let comps: Vec<Component> = (0..n)
             .map(|i| {
                 let f = f_lo + (i as f64 + uniform(&mut rng)) * df;
                 let phase = TAU * uniform(&mut rng);
@@ -480,7 +483,9 @@ impl Profile {
                 Component { amp, k: w, phase, a1: amp / w, a2: amp / (w * w) }
             })
             .collect();
-        Ok(Shape::BandRandom { comps })
+        // y = −Σ a2·sin θ = Σ a2·cos(θ + π/2).
+        let table = SineTable::new(comps.iter().map(|c| (c.a2, c.k, c.phase + FRAC_PI_2)));
+        Ok(Shape::BandRandom { comps, table })
     }
 
     fn build_chirp(p: &RoadParams) -> Result<Shape, String> {
@@ -514,7 +519,7 @@ impl Profile {
     /// Number of sinusoidal components (iso8608, band_random), else 0.
     pub fn n_components(&self) -> usize {
         match &self.shape {
-            Shape::Iso { comps, .. } | Shape::BandRandom { comps } => comps.len(),
+            Shape::Iso { comps, .. } | Shape::BandRandom { comps, .. } => comps.len(),
             _ => 0,
         }
     }
@@ -551,7 +556,7 @@ impl Profile {
                 self.sample(0.0).y_dot,
                 amp = c.amp
             ),
-            Shape::BandRandom { comps } => {
+            Shape::BandRandom { comps, .. } => {
                 let rms2: f64 = comps.iter().map(|c| c.amp * c.amp / 2.0).sum();
                 format!("band_random: {} components, acceleration RMS {} m/s2", comps.len(), rms2.sqrt())
             }
@@ -564,8 +569,37 @@ impl Profile {
         }
     }
 
-    /// Evaluates the profile at time `t` [s]. Pure: no internal state changes.
+    /// Evaluates the profile at time `t` [s]. Pure: the same t gives the same
+    /// sample whatever was evaluated before (the sums of sinusoids are
+    /// interpolated from tiles that depend on t only: see `table.rs`).
     pub fn sample(&self, t: f64) -> Sample {
+        let v = self.speed;
+        match &self.shape {
+            Shape::Iso { offset, table, .. } => {
+                let x = v * t;
+                let [f, d1, d2] = table.eval(x);
+                Sample { y: f - offset, y_dot: d1 * v, y_ddot: d2 * v * v, distance: x }
+            }
+            Shape::BandRandom { table, .. } => {
+                let [y, y_dot, y_ddot] = table.eval(t);
+                Sample { y, y_dot, y_ddot, distance: v * t }
+            }
+            _ => self.sample_direct(t),
+        }
+    }
+
+    /// The node spacing of the tabulated sums (iso8608: m, band_random: s).
+    pub fn table_spacing(&self) -> Option<f64> {
+        match &self.shape {
+            Shape::Iso { table, .. } | Shape::BandRandom { table, .. } => Some(table.spacing()),
+            _ => None,
+        }
+    }
+
+    /// The profile by its defining formulas: for iso8608 and band_random the
+    /// direct sum of the sinusoids (one sin/cos pair per component), which
+    /// [`Profile::sample`] interpolates.
+    pub fn sample_direct(&self, t: f64) -> Sample {
         let v = self.speed;
         let x = v * t;
         let (y, y_dot, y_ddot) = match &self.shape {
@@ -597,7 +631,7 @@ impl Profile {
                 (-amp / (w * w) * s, -amp / w * c, amp * s)
             }
             Shape::Chirp(c) => c.eval(t),
-            Shape::BandRandom { comps } => {
+            Shape::BandRandom { comps, .. } => {
                 let (mut y, mut d1, mut d2) = (0.0, 0.0, 0.0);
                 for c in comps {
                     let (s, co) = (c.k * t + c.phase).sin_cos();

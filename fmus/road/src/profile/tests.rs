@@ -709,7 +709,7 @@ fn band_random_rms_psd_and_integrals() {
     println!("band_random: max PSD outside the band {:.2e} of the in-band level", outside_max / level);
     assert!(outside_max < 1e-3 * level);
     // y_dot, y: exact integrals (central differences) and zero mean.
-    let Shape::BandRandom { comps } = &prof.shape else { panic!() };
+    let Shape::BandRandom { comps, .. } = &prof.shape else { panic!() };
     let b3: f64 = comps.iter().map(|c| c.amp * c.k).sum();
     let b4: f64 = comps.iter().map(|c| c.amp * c.k * c.k).sum();
     let times: Vec<f64> = (0..200).map(|i| 0.731 * i as f64 + 0.01).collect();
@@ -858,6 +858,73 @@ fn kinds_map_to_fmi_values() {
     assert_traits::<Profile>();
 }
 
+/// The tiled sums (what `sample` returns for iso8608 and band_random) against
+/// the direct sums of today's formulas (`sample_direct`), on 20,000 random times
+/// over 60 s and 6000 s on: the largest error of y, y_dot, y_ddot stays
+/// below 1e-9, 1e-7, 1e-5 of that signal's RMS (the bounds `table.rs` states),
+/// for the point contact (the most high-frequency content) and the 0.2 m patch.
+#[test]
+fn tiled_sum_matches_the_direct_sum() {
+    let mut rng = ChaCha20Rng::seed_from_u64(99);
+    let cases = [
+        params(ProfileKind::Iso8608),
+        RoadParams { contact_length: 0.2, ..params(ProfileKind::Iso8608) },
+        params(ProfileKind::BandRandom),
+    ];
+    for p in cases {
+        let prof = Profile::new(&p).unwrap();
+        let mut err = [0.0f64; 3];
+        let mut sq = [0.0f64; 3];
+        let n = 20_000;
+        // Sorted, so that a tile is filled once for the samples that fall in it.
+        let mut times: Vec<f64> =
+            (0..n).map(|i| if i % 10 == 9 { 6000.0 + uniform(&mut rng) } else { 60.0 * uniform(&mut rng) }).collect();
+        times.sort_by(f64::total_cmp);
+        for &t in &times {
+            let (a, b) = (prof.sample(t), prof.sample_direct(t));
+            for (k, (u, w)) in [(a.y, b.y), (a.y_dot, b.y_dot), (a.y_ddot, b.y_ddot)].into_iter().enumerate() {
+                err[k] = err[k].max((u - w).abs());
+                sq[k] += w * w / n as f64;
+            }
+            assert_eq!(a.distance, b.distance);
+        }
+        let rel: Vec<f64> = (0..3).map(|k| err[k] / sq[k].sqrt()).collect();
+        println!(
+            "{} (patch {} m): max error / RMS: y {:.1e}, y_dot {:.1e}, y_ddot {:.1e}",
+            p.kind.name(),
+            p.contact_length,
+            rel[0],
+            rel[1],
+            rel[2]
+        );
+        assert!(rel[0] < 1e-9 && rel[1] < 1e-7 && rel[2] < 1e-5, "{:?}: {rel:?}", p.kind);
+    }
+}
+
+/// The tiled profile is a pure function of time: the same times evaluated in
+/// another order (backwards, jumping between far tiles as a rollback or a
+/// restored state would) give bit-identical samples.
+#[test]
+fn tiled_sum_does_not_depend_on_the_order_of_evaluation() {
+    for kind in [ProfileKind::Iso8608, ProfileKind::BandRandom] {
+        let a = Profile::new(&params(kind)).unwrap();
+        let b = Profile::new(&params(kind)).unwrap();
+        let times: Vec<f64> = (0..5000).map(|i| i as f64 * 1.3e-3).collect();
+        let forward: Vec<Sample> = times.iter().map(|&t| a.sample(t)).collect();
+        for (i, &t) in times.iter().enumerate().rev() {
+            let _ = b.sample(1e4 - t);
+            let _ = b.sample(-t);
+            let s = b.sample(t);
+            let f = &forward[i];
+            assert_eq!(
+                (s.y.to_bits(), s.y_dot.to_bits(), s.y_ddot.to_bits()),
+                (f.y.to_bits(), f.y_dot.to_bits(), f.y_ddot.to_bits()),
+                "{kind:?} at t = {t}"
+            );
+        }
+    }
+}
+
 /// Timing report, not a check: `cargo test --release -- --ignored --nocapture evaluation_cost`.
 #[test]
 #[ignore]
@@ -871,7 +938,16 @@ fn evaluation_cost() {
             acc += prof.sample(i as f64 * 1e-3).y_ddot;
         }
         let us = t0.elapsed().as_secs_f64() / n as f64 * 1e6;
-        println!("{}: {} components, {us:.2} us per sample ({acc:.3})", kind.name(), prof.n_components());
+        let t0 = std::time::Instant::now();
+        for i in 0..n {
+            acc += prof.sample_direct(i as f64 * 1e-3).y_ddot;
+        }
+        let direct = t0.elapsed().as_secs_f64() / n as f64 * 1e6;
+        println!(
+            "{}: {} components, {us:.3} us per sample, {direct:.2} us by the direct sum ({acc:.3})",
+            kind.name(),
+            prof.n_components()
+        );
         println!("  {}", prof.summary());
     }
 }

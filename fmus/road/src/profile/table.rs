@@ -1,0 +1,187 @@
+//! The sums of sinusoids (iso8608, band_random) tabulated in tiles: O(1) per
+//! evaluation instead of one sin/cos pair per component.
+//!
+//! f(s) = Σ_i B_i·cos(k_i·s + ψ_i) with f' and f'' is tabulated on the nodes
+//! s_m = m·h, h = 1/(NODES_PER_PERIOD·max_i k_i/2π), and interpolated between two
+//! nodes by the quintic Hermite polynomial that matches f, f', f'' at both: the
+//! interpolant is C² (y, y_dot, y_ddot continuous), and its first and second
+//! derivatives are the exact derivatives of the interpolated f. Error of a
+//! quintic Hermite interpolant of cos(ks): ≤ (kh)⁶/46 080 of the amplitude for f
+//! (the remainder f⁽⁶⁾·(u(1−u))³h⁶/6!), and O((kh)⁴) for f''; with 32 nodes per
+//! shortest period (kh ≤ 2π/32 = 0.196) the tests measure the error of y, y_dot,
+//! y_ddot against the direct sum below 1e-9, 1e-7, 1e-5 of each signal's RMS
+//! (`tiled_sum_matches_the_direct_sum` in `tests.rs`).
+//!
+//! The nodes are filled on demand, TILE nodes at a time, into SLOTS tiles
+//! allocated when the profile is built (nothing is allocated afterwards); a
+//! tile's nodes start from one direct sin/cos per component at its first node,
+//! then rotate by (cos k h, sin k h) from node to node (a few flops per
+//! component and node, rounding ≤ TILE·eps of the amplitude). A node's value is
+//! a function of its index only, so the profile stays a pure function of time:
+//! a rollback, a state restored or a clone (which shares the tiles) sees the
+//! same signal. Far outside the tiles' index range (|s/h| > 2⁵²) or for a
+//! non-finite s, the direct sum is evaluated instead.
+
+use std::sync::{Arc, Mutex};
+
+/// Nodes per period of the highest component.
+pub const NODES_PER_PERIOD: f64 = 32.0;
+/// Intervals per tile.
+const TILE: usize = 32;
+/// Tiles kept: the current one, its neighbours, one more for a rollback.
+const SLOTS: usize = 4;
+
+/// One term B·cos(k s + ψ), with the rotation over one node spacing.
+#[derive(Clone, Debug, PartialEq)]
+struct Term {
+    b: f64,
+    bk: f64,
+    bk2: f64,
+    k: f64,
+    psi: f64,
+    cos_kh: f64,
+    sin_kh: f64,
+}
+
+struct Tile {
+    /// Index of the tile (its first node is index·TILE), i64::MIN when empty.
+    index: i64,
+    /// f, f', f'' at the TILE + 1 nodes.
+    nodes: Vec<[f64; 3]>,
+}
+
+struct Tiles {
+    slots: Vec<Tile>,
+    /// The slot the next fill overwrites (round robin).
+    next: usize,
+}
+
+/// f(s) = Σ B_i·cos(k_i s + ψ_i) and its first two derivatives, tabulated.
+#[derive(Clone)]
+pub struct SineTable {
+    terms: Vec<Term>,
+    h: f64,
+    tiles: Arc<Mutex<Tiles>>,
+}
+
+impl std::fmt::Debug for SineTable {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "SineTable({} terms, h = {})", self.terms.len(), self.h)
+    }
+}
+
+impl PartialEq for SineTable {
+    fn eq(&self, other: &Self) -> bool {
+        self.terms == other.terms && self.h == other.h
+    }
+}
+
+impl SineTable {
+    /// From (B, k, ψ) per term; k > 0.
+    pub fn new(terms: impl IntoIterator<Item = (f64, f64, f64)>) -> SineTable {
+        let raw: Vec<(f64, f64, f64)> = terms.into_iter().collect();
+        let k_max = raw.iter().map(|t| t.1.abs()).fold(0.0, f64::max);
+        let h = if k_max > 0.0 { std::f64::consts::TAU / (NODES_PER_PERIOD * k_max) } else { 1.0 };
+        let terms = raw
+            .into_iter()
+            .map(|(b, k, psi)| {
+                let (sin_kh, cos_kh) = (k * h).sin_cos();
+                Term { b, bk: b * k, bk2: b * k * k, k, psi, cos_kh, sin_kh }
+            })
+            .collect();
+        let slots = (0..SLOTS).map(|_| Tile { index: i64::MIN, nodes: vec![[0.0; 3]; TILE + 1] }).collect();
+        SineTable { terms, h, tiles: Arc::new(Mutex::new(Tiles { slots, next: 0 })) }
+    }
+
+    /// Node spacing h.
+    pub fn spacing(&self) -> f64 {
+        self.h
+    }
+
+    /// f, f', f'' by the direct sum (one sin/cos pair per term).
+    pub fn direct(&self, s: f64) -> [f64; 3] {
+        let (mut f, mut d1, mut d2) = (0.0, 0.0, 0.0);
+        for t in &self.terms {
+            let (sn, co) = (t.k * s + t.psi).sin_cos();
+            f += t.b * co;
+            d1 -= t.bk * sn;
+            d2 -= t.bk2 * co;
+        }
+        [f, d1, d2]
+    }
+
+    fn fill(&self, index: i64, nodes: &mut [[f64; 3]]) {
+        nodes.iter_mut().for_each(|n| *n = [0.0; 3]);
+        let s0 = (index as f64 * TILE as f64) * self.h;
+        // Four terms per pass: four independent rotations in flight, each node
+        // still summed in the order of the terms.
+        let mut groups = self.terms.chunks_exact(4);
+        for g in groups.by_ref() {
+            let mut cs: [(f64, f64); 4] = std::array::from_fn(|j| {
+                let (sn, co) = (g[j].k * s0 + g[j].psi).sin_cos();
+                (co, sn)
+            });
+            for n in nodes.iter_mut() {
+                for (t, (co, sn)) in g.iter().zip(cs.iter_mut()) {
+                    n[0] += t.b * *co;
+                    n[1] -= t.bk * *sn;
+                    n[2] -= t.bk2 * *co;
+                    (*co, *sn) = (*co * t.cos_kh - *sn * t.sin_kh, *sn * t.cos_kh + *co * t.sin_kh);
+                }
+            }
+        }
+        for t in groups.remainder() {
+            let (mut sn, mut co) = (t.k * s0 + t.psi).sin_cos();
+            for n in nodes.iter_mut() {
+                n[0] += t.b * co;
+                n[1] -= t.bk * sn;
+                n[2] -= t.bk2 * co;
+                (co, sn) = (co * t.cos_kh - sn * t.sin_kh, sn * t.cos_kh + co * t.sin_kh);
+            }
+        }
+    }
+
+    /// f, f', f'' at s: the quintic Hermite interpolant of the nodes.
+    pub fn eval(&self, s: f64) -> [f64; 3] {
+        let pos = s / self.h;
+        if !(pos.abs() < 4.5e15) {
+            return self.direct(s);
+        }
+        let node = pos.floor();
+        let u = pos - node;
+        let node = node as i64;
+        let (index, m) = (node.div_euclid(TILE as i64), node.rem_euclid(TILE as i64) as usize);
+        let mut tiles = self.tiles.lock().unwrap_or_else(|e| e.into_inner());
+        let slot = match tiles.slots.iter().position(|t| t.index == index) {
+            Some(k) => k,
+            None => {
+                let k = tiles.next;
+                tiles.next = (k + 1) % SLOTS;
+                let tile = &mut tiles.slots[k];
+                tile.index = i64::MIN;
+                self.fill(index, &mut tile.nodes);
+                tile.index = index;
+                k
+            }
+        };
+        let nodes = &tiles.slots[slot].nodes;
+        let (p, q) = (nodes[m], nodes[m + 1]);
+        hermite5(p, q, self.h, u)
+    }
+}
+
+/// The quintic through (f, f', f'') at u = 0 (p) and u = 1 (q), nodes h apart:
+/// f, f', f'' at u ∈ [0, 1).
+fn hermite5(p: [f64; 3], q: [f64; 3], h: f64, u: f64) -> [f64; 3] {
+    let (a0, a1, a2) = (p[0], p[1] * h, 0.5 * p[2] * h * h);
+    let r0 = q[0] - (a0 + a1 + a2);
+    let r1 = q[1] * h - (a1 + 2.0 * a2);
+    let r2 = q[2] * h * h - 2.0 * a2;
+    let a3 = 10.0 * r0 - 4.0 * r1 + 0.5 * r2;
+    let a4 = -15.0 * r0 + 7.0 * r1 - r2;
+    let a5 = 6.0 * r0 - 3.0 * r1 + 0.5 * r2;
+    let f = a0 + u * (a1 + u * (a2 + u * (a3 + u * (a4 + u * a5))));
+    let d1 = a1 + u * (2.0 * a2 + u * (3.0 * a3 + u * (4.0 * a4 + u * 5.0 * a5)));
+    let d2 = 2.0 * a2 + u * (6.0 * a3 + u * (12.0 * a4 + u * 20.0 * a5));
+    [f, d1 / h, d2 / (h * h)]
+}
