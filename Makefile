@@ -20,7 +20,7 @@ VENV_STAMP   := $(VENV)/.installed
 # apt-get needs root: use sudo when not root.
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: help setup libclang fonts dist fmus demo demo-diagnose bench bench-diagnose bench-sweep studies test test-long fuzz-long clean distclean
+.PHONY: help setup libclang fonts dist dist-counting fmus demo demo-diagnose bench bench-diagnose bench-sweep studies test test-long fuzz-long clean distclean
 
 help:
 	@echo "make demo       build the FMUs (dist/) and run the demo (out/demo/)"
@@ -69,6 +69,13 @@ $(VENV_STAMP): $(REQUIREMENTS)
 dist: setup
 	$(CARGO) run --release -p fmu-pack -- --out $(DIST)
 
+# The units built with fmu-builder's count-allocations feature (each library
+# counts its allocations), in their own target folder: for
+# harness/tests/allocations.rs, which proves the stepping loop allocates nothing.
+COUNTING_TARGET := target/count-allocations
+dist-counting: setup
+	CARGO_TARGET_DIR=$(COUNTING_TARGET) $(CARGO) run --release -p fmu-pack -- --count-allocations --out $(COUNTING_TARGET)/dist
+
 # The units and the harness binary (target/release/harness).
 fmus: dist
 	$(CARGO) build --release -p harness
@@ -91,9 +98,10 @@ demo-diagnose: fmus
 	@echo "plots: $(OUT)/diagnose/measured_vs_simulated.png (before/after), $(OUT)/diagnose/residual_spectrum.png"
 
 # The same scenarios stepped by the harness, by fmpy (Python master), by
-# libcosim and by the in-process reference; prints the ratios.
+# libcosim and by the in-process reference; prints the ratios and a sampled
+# profile per scenario (perf, when installed: share per FMU and for the master).
 bench: fmus
-	$(VPY) scripts/bench.py --scenario speed_bump road_30kmh --stop 1.0
+	$(VPY) scripts/bench.py --scenario speed_bump road_30kmh seat_regenerative full_vehicle_stack --stop 1.0
 
 # The measured-data loop timed: two 10 s records that together cover the whole
 # vocabulary (road_30kmh with strut friction; seat_regenerative, cut to 10 s,
@@ -134,7 +142,7 @@ studies: fmus
 # file per worker (module fixtures are computed once).
 # The cases that take minutes each (whole diagnoses with calibration) are
 # marked (Rust: #[ignore], pytest: @pytest.mark.long) and left to test-long.
-test: fmus
+test: fmus dist-counting
 	@status=0; \
 	$(CARGO) fmt --all --check || { echo "make test: cargo fmt --check failed (run cargo fmt --all)"; status=1; }; \
 	$(CARGO) clippy --workspace --all-targets --release -- -D warnings || { echo "make test: clippy failed"; status=1; }; \

@@ -90,7 +90,7 @@ impl<M: Model> Unit for Composed<M> {
         self.inst.set_integers(&[vr], &[v])
     }
     fn set_boolean(&mut self, vr: u32, v: bool) -> Result<(), String> {
-        self.inst.set_booleans(&[vr], &[v])
+        self.inst.set_booleans(&[vr], [v])
     }
     fn set_string(&mut self, vr: u32, v: &str) -> Result<(), String> {
         self.inst.set_strings(&[vr], &[v.to_string()])

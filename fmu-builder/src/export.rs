@@ -1,5 +1,26 @@
 //! `export_fmu!`: the FMI 2.0 Co-Simulation symbols of a unit's library.
 
+/// With fmu-builder's feature `count-allocations`: the library's allocation
+/// count, `fmu_builder_allocations` (see `alloc_count`); without it, nothing.
+#[cfg(feature = "count-allocations")]
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __export_allocation_count {
+    () => {
+        #[no_mangle]
+        pub extern "C" fn fmu_builder_allocations() -> u64 {
+            $crate::alloc_count::count()
+        }
+    };
+}
+
+#[cfg(not(feature = "count-allocations"))]
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __export_allocation_count {
+    () => {};
+}
+
 /// Defines every FMI 2.0 Co-Simulation function (and the common ones) for the
 /// unit type, plus two C-ABI entry points for the packager:
 /// `fmu_builder_model_description` and `fmu_builder_documentation`.
@@ -37,6 +58,8 @@ macro_rules! export_fmu {
             pub extern "C" fn fmu_builder_documentation() -> *const ::std::ffi::c_char {
                 ffi::documentation(&FMU)
             }
+
+            $crate::__export_allocation_count!();
 
             #[no_mangle]
             pub extern "C" fn fmi2GetTypesPlatform() -> *const ::std::ffi::c_char {

@@ -498,8 +498,8 @@ pub unsafe fn set_boolean<M: Model>(
 ) -> fmi2Status {
     unsafe {
         call::<M>(c, "fmi2SetBoolean", instance::SET, |inst| {
-            let vals: Vec<bool> = slice(vals, n, "value")?.iter().map(|&b| b != 0).collect();
-            inst.set_booleans(slice(vr, n, "vr")?, &vals)?;
+            let vals = slice(vals, n, "value")?.iter().map(|&b| b != 0);
+            inst.set_booleans(slice(vr, n, "vr")?, vals)?;
             Ok(OK)
         })
     }

@@ -10,7 +10,7 @@ use crate::values::Values;
 use model_description::{BaseType, Causality, Initial};
 use std::ffi::CString;
 use std::sync::atomic::{AtomicPtr, Ordering};
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 /// The phases of the Co-Simulation state machine (FMI 2.0, section 4.2.4).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -175,17 +175,21 @@ fn base_type(d: &Decl) -> BaseType {
 /// Real inputs as functions of time within a step: the value set at `t_set`,
 /// extrapolated with the slope given by fmi2SetRealInputDerivatives (zero
 /// unless given; a new fmi2SetReal of the input resets it).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, PartialEq)]
 pub struct Inputs {
     pub value: Vec<f64>,
     pub slope: Vec<f64>,
     pub t_set: Vec<f64>,
 }
 
-/// Everything that evolves: what an FMU state saves.
-#[derive(Clone)]
+crate::clone_reusing!(Inputs { value, slope, t_set });
+
+/// Everything that evolves: what an FMU state saves. The model (tables
+/// derived from the parameters, not changed during a simulation) is shared
+/// by the states through an `Arc`; the rest is copied, into the vectors of
+/// the target when it is an earlier state (`clone_from`).
 pub struct Sim<M: Model> {
-    pub model: M,
+    pub model: Arc<M>,
     pub values: Values,
     pub x: Vec<f64>,
     pub t: f64,
@@ -243,9 +247,52 @@ impl<M: Model> OdeSystem for Ode<'_, M> {
     }
 }
 
+/// A unit after a space in a message, or nothing for no unit.
+struct SpacedUnit<'a>(&'a str);
+
+impl std::fmt::Display for SpacedUnit<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.0.is_empty() {
+            Ok(())
+        } else {
+            write!(f, " {}", self.0)
+        }
+    }
+}
+
 /// The most events handled within one communication step before the step is
 /// refused as chattering.
 pub(crate) const MAX_EVENTS_PER_STEP: usize = 100_000;
+
+impl<M: Model> Clone for Sim<M> {
+    fn clone(&self) -> Self {
+        let Sim { model, values, x, t, inputs, integrator, phase, dirty, dx } = self;
+        Sim {
+            model: model.clone(),
+            values: values.clone(),
+            x: x.clone(),
+            t: *t,
+            inputs: inputs.clone(),
+            integrator: integrator.clone(),
+            phase: *phase,
+            dirty: *dirty,
+            dx: dx.clone(),
+        }
+    }
+
+    fn clone_from(&mut self, s: &Self) {
+        let Sim { model, values, x, t, inputs, integrator, phase, dirty, dx } = self;
+        model.clone_from(&s.model);
+        values.clone_from(&s.values);
+        x.clone_from(&s.x);
+        *t = s.t;
+        inputs.clone_from(&s.inputs);
+        integrator.clone_from(&s.integrator);
+        *phase = s.phase;
+        *dirty = s.dirty;
+        dx.clone_from(&s.dx);
+    }
+}
 
 impl<M: Model> Sim<M> {
     pub fn new(stat: &'static Static<M>) -> Self {
@@ -253,7 +300,7 @@ impl<M: Model> Sim<M> {
         let n_in = stat.real_inputs.len();
         let values = Values::from_declarations(&stat.decls);
         Sim {
-            model: stat.prototype.clone(),
+            model: Arc::new(stat.prototype.clone()),
             inputs: Inputs {
                 value: stat.real_inputs.iter().map(|r| values[*r]).collect(),
                 slope: vec![0.0; n_in],
@@ -343,7 +390,8 @@ impl<M: Model> Instance<M> {
             let d = self.decl(BaseType::Real, vr)?;
             self.check_settable(d)?;
             if let Kind::Real { min, max, positive, below_max, unit, .. } = &d.kind {
-                let unit = if unit.is_empty() { String::new() } else { format!(" {unit}") };
+                // Formatted only into an error message: nothing allocated per call.
+                let unit = SpacedUnit(unit);
                 if !value.is_finite() {
                     return Err(format!("'{}' = {value} is not a finite number", d.name));
                 }
@@ -435,13 +483,15 @@ impl<M: Model> Instance<M> {
         Ok(())
     }
 
-    pub fn set_booleans(&mut self, vrs: &[u32], vals: &[bool]) -> Result<(), String> {
+    /// `vals` as an iterator: fmi2SetBoolean's fmi2Booleans are read as they
+    /// are, without a vector of bools per call.
+    pub fn set_booleans(&mut self, vrs: &[u32], vals: impl IntoIterator<Item = bool>) -> Result<(), String> {
         for &vr in vrs {
             let d = self.decl(BaseType::Boolean, vr)?;
             self.check_settable(d)?;
         }
         let mut input_changed = false;
-        for (&vr, &value) in vrs.iter().zip(vals) {
+        for (&vr, value) in vrs.iter().zip(vals) {
             let old = std::mem::replace(&mut self.sim.values.bools[vr as usize], value);
             input_changed |=
                 old != value && self.decl(BaseType::Boolean, vr).is_ok_and(|d| d.causality == Causality::Input);
@@ -483,8 +533,9 @@ impl<M: Model> Instance<M> {
     /// parameters, initial states, outputs.
     fn initialize(&mut self) -> Result<(), String> {
         let sim = &mut self.sim;
-        sim.model = self.stat.prototype.clone();
-        sim.model.initialize(&mut sim.values)?;
+        let mut model = self.stat.prototype.clone();
+        model.initialize(&mut sim.values)?;
+        sim.model = Arc::new(model);
         sim.x.iter_mut().for_each(|x| *x = 0.0);
         sim.model.initial_state(&sim.values, &mut sim.x);
         self.compute_outputs();
@@ -593,7 +644,7 @@ impl<M: Model> Instance<M> {
             let hit = match sim.integrator.as_mut() {
                 Some(integrator) => {
                     let mut ode = Ode {
-                        model: &sim.model,
+                        model: &*sim.model,
                         values: &mut sim.values,
                         inputs: &sim.inputs,
                         real_inputs: &stat.real_inputs,
@@ -607,15 +658,19 @@ impl<M: Model> Instance<M> {
             };
             let is_event = match hit {
                 Advance::Event { indicator } => {
-                    self.logger.log(
-                        Category::Events,
-                        &format!("state event: indicator {indicator} crossed zero at t = {} s", sim.t),
-                    );
+                    if self.logger.enabled(Category::Events) {
+                        self.logger.log(
+                            Category::Events,
+                            &format!("state event: indicator {indicator} crossed zero at t = {} s", sim.t),
+                        );
+                    }
                     true
                 }
                 Advance::Reached if t_event.is_some() => {
                     sim.t = target;
-                    self.logger.log(Category::Events, &format!("time event at t = {} s", sim.t));
+                    if self.logger.enabled(Category::Events) {
+                        self.logger.log(Category::Events, &format!("time event at t = {} s", sim.t));
+                    }
                     true
                 }
                 Advance::Reached => false,
@@ -709,7 +764,7 @@ impl<M: Model> Instance<M> {
             match s {
                 Start::Real(vr, v) => self.set_reals(&[*vr], &[*v])?,
                 Start::Integer(vr, v) => self.set_integers(&[*vr], &[*v])?,
-                Start::Boolean(vr, v) => self.set_booleans(&[*vr], &[*v])?,
+                Start::Boolean(vr, v) => self.set_booleans(&[*vr], [*v])?,
                 Start::String(vr, v) => self.set_strings(&[*vr], std::slice::from_ref(v))?,
             }
         }
@@ -909,7 +964,9 @@ pub mod serial {
             // values at the start of a simulation): it works on a copy, so
             // the saved values, discrete state included, are kept as saved.
             let mut scratch = sim.values.clone();
-            sim.model.initialize(&mut scratch)?;
+            let mut model = inst.stat.prototype.clone();
+            model.initialize(&mut scratch)?;
+            sim.model = Arc::new(model);
             // An integrator like the one that was saved: same tolerances, same
             // next step size; event signs are re-evaluated on the next step.
             let mut tmp = Instance {

@@ -7,6 +7,30 @@
 //! [`export_fmu!`] defines the C symbols. The `fmu-pack` binary packages a
 //! built unit into `dist/<unit>.fmu`.
 
+/// `Clone` whose `clone_from` is field by field, so that copying into an
+/// existing value (an FMU state saved again, `fmi2GetFMUstate` on a state
+/// the master already holds) reuses every vector instead of allocating new
+/// ones; `#[derive(Clone)]`'s `clone_from` clones the whole value. The
+/// destructuring lists every field: a field added to the struct and not here
+/// is a compile error.
+macro_rules! clone_reusing {
+    ($ty:ident { $($f:ident),* $(,)? }) => {
+        impl Clone for $ty {
+            fn clone(&self) -> Self {
+                let Self { $($f),* } = self;
+                Self { $($f: $f.clone()),* }
+            }
+            fn clone_from(&mut self, source: &Self) {
+                let Self { $($f),* } = self;
+                $( $f.clone_from(&source.$f); )*
+            }
+        }
+    };
+}
+pub(crate) use clone_reusing;
+
+#[cfg(feature = "count-allocations")]
+pub mod alloc_count;
 pub mod calibration;
 pub mod composite;
 pub mod declare;

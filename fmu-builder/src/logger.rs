@@ -66,12 +66,18 @@ impl Logger {
         }
     }
 
+    /// Whether a message of `category` goes out (see [`Logger::log`]): for the
+    /// messages of the stepping loop, formatted only when they do.
+    pub fn enabled(&self, category: Category) -> bool {
+        matches!(category, Category::Warning | Category::Error | Category::Fatal)
+            || self.debug && self.enabled[category as usize]
+    }
+
     /// Sends a message. Warnings, errors and fatal errors always go out (a
     /// master must learn why a call failed); events and calls only when debug
     /// logging is on for their category.
     pub fn log(&self, category: Category, message: &str) {
-        let always = matches!(category, Category::Warning | Category::Error | Category::Fatal);
-        if !(always || self.debug && self.enabled[category as usize]) {
+        if !self.enabled(category) {
             return;
         }
         let Some(cb) = self.callback else { return };

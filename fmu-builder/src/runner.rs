@@ -64,7 +64,7 @@ impl<M: Model> Runner<M> {
 
     pub fn set_bool(&mut self, name: &str, value: bool) -> Result<(), String> {
         let vr = self.vr(name, BaseType::Boolean)?;
-        self.inst.set_booleans(&[vr], &[value])
+        self.inst.set_booleans(&[vr], [value])
     }
 
     pub fn set_string(&mut self, name: &str, value: &str) -> Result<(), String> {

@@ -6,13 +6,15 @@ use std::ops::{Index, IndexMut};
 /// Every variable's current value, one vector per FMI base type, indexed by
 /// value reference. Parameters, inputs, outputs and discrete locals all live
 /// here, so an FMU state is this plus the continuous states and the time.
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, PartialEq, Default)]
 pub struct Values {
     pub(crate) reals: Vec<f64>,
     pub(crate) ints: Vec<i32>,
     pub(crate) bools: Vec<bool>,
     pub(crate) strings: Vec<String>,
 }
+
+crate::clone_reusing!(Values { reals, ints, bools, strings });
 
 impl Values {
     /// The start values of the declarations (0 / false / "" where none).

@@ -895,6 +895,14 @@ impl Fmu {
         Described { path: self.path.clone(), description: self.description.clone(), warnings: self.warnings.clone() }
     }
 
+    /// The extracted library (`binaries/linux64/<modelIdentifier>.so`), loaded
+    /// as long as this `Fmu` or one of its instances lives: opened again
+    /// (dlopen of the same file), it is the same library, with the same
+    /// statics (`harness/tests/allocations.rs` reads a counter in it).
+    pub fn library_path(&self) -> PathBuf {
+        self.shared.dir.path().join("binaries").join(PLATFORM).join(format!("{}.so", self.model_identifier()))
+    }
+
     /// The CoSimulation modelIdentifier (the binary's name).
     pub fn model_identifier(&self) -> &str {
         self.description.co_simulation.as_ref().map_or("", |cs| cs.model_identifier.as_str())

@@ -343,8 +343,15 @@ impl Node {
         }
         self.inst.set_real(&real.vr, &real.buf)?;
         self.slopes_applied = true;
-        let o = vec![1; real.vr.len()];
-        self.inst.set_real_input_derivatives(&real.vr, ORDERS_ONE.get(..real.vr.len()).unwrap_or(&o), &r.slope)
+        match ORDERS_ONE.get(..real.vr.len()) {
+            Some(o) => self.inst.set_real_input_derivatives(&real.vr, o, &r.slope),
+            // More inputs than the constant table: a vector (not per step for
+            // the bundled units, whose inputs are fewer).
+            None => {
+                let o = vec![1; real.vr.len()];
+                self.inst.set_real_input_derivatives(&real.vr, &o, &r.slope)
+            }
+        }
     }
 
     fn remember_inputs(&mut self) {
@@ -541,11 +548,25 @@ fn product_integral(e0: f64, e1: f64, f0: f64, f1: f64) -> f64 {
 }
 
 /// The signal table: one slot per connected output, per kind.
-#[derive(Debug, Default, Clone)]
+#[derive(Debug, Default)]
 struct Signals {
     reals: Vec<f64>,
     ints: Vec<i32>,
     bools: Vec<bool>,
+}
+
+/// `clone_from` field by field: saving the table before each step reuses
+/// the saved one's vectors (derive(Clone)'s `clone_from` would allocate).
+impl Clone for Signals {
+    fn clone(&self) -> Self {
+        Signals { reals: self.reals.clone(), ints: self.ints.clone(), bools: self.bools.clone() }
+    }
+
+    fn clone_from(&mut self, s: &Self) {
+        self.reals.clone_from(&s.reals);
+        self.ints.clone_from(&s.ints);
+        self.bools.clone_from(&s.bools);
+    }
 }
 
 /// Where [`Master::run_to`] hands each recorded row: (time, values).
@@ -1194,23 +1215,20 @@ impl<'s> Master<'s> {
     /// Energy into each side of every bond over the step just taken, from what
     /// each side saw: its own outputs varying linearly from the start to the
     /// end of the step, its inputs as the master held (or extrapolated) them.
-    fn bond_energies(&self, h: f64) -> Vec<(f64, f64)> {
+    fn bond_energies(&self, h: f64, out: &mut Vec<(f64, f64)>) {
         let ends = |p: &BondPort| match p.input {
             Some(_) => (p.held, p.held + p.slope * h),
             None => (self.obs_prev[p.obs], self.obs[p.obs]),
         };
-        self.scenario
-            .bonds
-            .iter()
-            .zip(&self.bond_ports)
-            .map(|(b, ports)| {
-                let side = |e: &BondPort, f: &BondPort, sign: f64| {
-                    let ((e0, e1), (f0, f1)) = (ends(e), ends(f));
-                    sign * h * product_integral(e0, e1, f0, f1)
-                };
-                (side(&ports[0], &ports[1], b.a.sign), side(&ports[2], &ports[3], b.b.sign))
-            })
-            .collect()
+        let energies = self.scenario.bonds.iter().zip(&self.bond_ports).map(|(b, ports)| {
+            let side = |e: &BondPort, f: &BondPort, sign: f64| {
+                let ((e0, e1), (f0, f1)) = (ends(e), ends(f));
+                sign * h * product_integral(e0, e1, f0, f1)
+            };
+            (side(&ports[0], &ports[1], b.a.sign), side(&ports[2], &ports[3], b.b.sign))
+        });
+        out.clear();
+        out.extend(energies);
     }
 
     /// One macro step with the scenario's algorithm (Jacobi or Gauss-Seidel).
@@ -1357,6 +1375,8 @@ impl<'s> Master<'s> {
         let mut h = e.step;
         let mut h_prev = 0.0;
         let mut sig_saved = self.sig.clone();
+        // The bonds' energies over the current step (reused: no allocation per step).
+        let mut energies = Vec::with_capacity(s.bonds.len());
         let eps = 1e-12 * e.stop.abs().max(1.0);
         // Fixed steps land on the grid start + k step exactly (no accumulated
         // rounding, no sliver step at the end); after a discarded step the
@@ -1406,7 +1426,7 @@ impl<'s> Master<'s> {
                 StepResult::Ok => {}
             }
             self.observe()?;
-            let energies = self.bond_energies(h_try);
+            self.bond_energies(h_try, &mut energies);
             if adaptive {
                 // The step's defect relative to the energy the bond carried
                 // over it, but no less than the bond's mean power so far
@@ -1432,7 +1452,7 @@ impl<'s> Master<'s> {
                 let factor = if err > 0.0 { (0.9 / err.sqrt()).clamp(0.2, 2.0) } else { 2.0 };
                 h = (h_try * factor).clamp(h_min, h_max);
             }
-            for (k, (ea, eb)) in energies.into_iter().enumerate() {
+            for (k, &(ea, eb)) in energies.iter().enumerate() {
                 bond_defect_abs[k] += (ea + eb).abs();
                 bond_energy[k].0 += ea;
                 bond_energy[k].1 += eb;

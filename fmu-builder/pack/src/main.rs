@@ -26,6 +26,11 @@ struct Args {
     /// Workspace root.
     #[arg(long, default_value = ".")]
     workspace: PathBuf,
+    /// Build the units with fmu-builder's `count-allocations` feature: each
+    /// library counts its allocations and exports the count
+    /// (`fmu_builder_allocations`), for `harness/tests/allocations.rs`.
+    #[arg(long)]
+    count_allocations: bool,
 }
 
 fn main() {
@@ -46,7 +51,10 @@ fn run(args: Args) -> Result<()> {
         cargo.args(["-p", u]);
     }
     // The FMI symbols are behind each unit's `fmi-export` feature.
-    let features: Vec<String> = units.iter().map(|u| format!("{u}/fmi-export")).collect();
+    let mut features: Vec<String> = units.iter().map(|u| format!("{u}/fmi-export")).collect();
+    if args.count_allocations {
+        features.push("fmu-builder/count-allocations".into());
+    }
     cargo.args(["--features", &features.join(",")]);
     let status = cargo.status().context("running cargo build")?;
     if !status.success() {

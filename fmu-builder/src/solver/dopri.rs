@@ -66,12 +66,14 @@ const MAX_NON_FINITE: u32 = 40;
 
 /// The continuous extension of the last accepted step:
 /// `x(t0 + th*h) = r1 + th*(r2 + (1-th)*(r3 + th*(r4 + (1-th)*r5)))`.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 struct Dense {
     t0: f64,
     h: f64,
     r: [Vec<f64>; 5],
 }
+
+crate::clone_reusing!(Dense { t0, h, r });
 
 impl DenseOutput for Dense {
     fn eval(&self, t: f64, out: &mut [f64]) {
@@ -84,7 +86,7 @@ impl DenseOutput for Dense {
     }
 }
 
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct DormandPrince {
     n: usize,
     tol: Tolerances,
@@ -105,6 +107,22 @@ pub struct DormandPrince {
     dense: Dense,
     events: Events,
 }
+
+crate::clone_reusing!(DormandPrince {
+    n,
+    tol,
+    h,
+    have_f0,
+    rejected_last,
+    accepted,
+    rejected,
+    k,
+    y_stage,
+    y_new,
+    err,
+    dense,
+    events
+});
 
 impl DormandPrince {
     pub fn new(n_states: usize, n_events: usize, tol: Tolerances) -> Self {

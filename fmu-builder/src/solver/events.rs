@@ -32,7 +32,7 @@ pub(super) trait DenseOutput {
 /// superlinear, and falls back to bisection, so this is far more than needed).
 const MAX_ILLINOIS: usize = 200;
 
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub(super) struct Events {
     m: usize,
     /// The indicators have been evaluated at the current point.
@@ -55,6 +55,8 @@ pub(super) struct Events {
     /// Crossed at the current point but not yet reported.
     pending: Vec<bool>,
 }
+
+crate::clone_reusing!(Events { m, primed, z_start, z_end, z_try, z_right, z_best, x_try, x_right, x_event, pending });
 
 /// True when an indicator with value `z0` at the step start has crossed zero
 /// by the value `z1`.

@@ -89,10 +89,28 @@ pub enum SolverError {
 }
 
 /// One integrator instance: all work arrays allocated in `new`, none in `advance`.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub enum Integrator {
     DormandPrince(DormandPrince),
     TrBdf2(TrBdf2),
+}
+
+/// Field by field into an integrator of the same method (no allocation).
+impl Clone for Integrator {
+    fn clone(&self) -> Self {
+        match self {
+            Integrator::DormandPrince(a) => Integrator::DormandPrince(a.clone()),
+            Integrator::TrBdf2(a) => Integrator::TrBdf2(a.clone()),
+        }
+    }
+
+    fn clone_from(&mut self, source: &Self) {
+        match (self, source) {
+            (Integrator::DormandPrince(a), Integrator::DormandPrince(b)) => a.clone_from(b),
+            (Integrator::TrBdf2(a), Integrator::TrBdf2(b)) => a.clone_from(b),
+            (a, b) => *a = b.clone(),
+        }
+    }
 }
 
 impl Integrator {

@@ -69,7 +69,7 @@ const MAX_NEWTON_FAILS: u32 = 25;
 const MAX_NON_FINITE: u32 = 40;
 
 /// Cubic Hermite interpolant on [t0, t0 + h] from the end values and slopes.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 struct Hermite {
     t0: f64,
     h: f64,
@@ -78,6 +78,8 @@ struct Hermite {
     y1: Vec<f64>,
     f1: Vec<f64>,
 }
+
+crate::clone_reusing!(Hermite { t0, h, y0, f0, y1, f1 });
 
 impl DenseOutput for Hermite {
     fn eval(&self, t: f64, out: &mut [f64]) {
@@ -163,7 +165,7 @@ enum Newton {
 
 /// Work arrays of the Newton iteration, split from the integrator so that the
 /// stage solver can borrow them next to the stage vectors.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 struct NewtonWork {
     /// Stage argument `base + d z`.
     u: Vec<f64>,
@@ -180,6 +182,8 @@ struct NewtonWork {
     /// used to judge the first iteration of the next solve.
     faccon: f64,
 }
+
+crate::clone_reusing!(NewtonWork { u, fu, delta, sc, lu, piv, faccon });
 
 impl NewtonWork {
     /// Solves `z = h f(tc, base + d z)` for z (initial guess in `z`) by
@@ -238,7 +242,7 @@ impl NewtonWork {
     }
 }
 
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct TrBdf2 {
     n: usize,
     tol: Tolerances,
@@ -276,6 +280,34 @@ pub struct TrBdf2 {
     dense: Hermite,
     events: Events,
 }
+
+crate::clone_reusing!(TrBdf2 {
+    n,
+    tol,
+    h,
+    have_f0,
+    rejected_last,
+    accepted,
+    rejected,
+    f0,
+    jac,
+    jac_valid,
+    jac_current,
+    jac_wanted,
+    lu_h,
+    zn,
+    zg,
+    z,
+    base,
+    y_new,
+    est,
+    x_pert,
+    f_pert,
+    f_base,
+    nw,
+    dense,
+    events
+});
 
 impl TrBdf2 {
     pub fn new(n_states: usize, n_events: usize, tol: Tolerances) -> Self {

@@ -1,0 +1,149 @@
+//! Nothing allocates in the stepping loop: on every bundled scenario, after
+//! the first macro step, neither the harness nor any FMU allocates.
+//!
+//! The harness's allocations are counted by this test binary's global
+//! allocator. Each FMU is a cdylib with its own std and allocator: the units
+//! are built with fmu-builder's `count-allocations` feature (`make test` runs
+//! `fmu-pack --count-allocations` into `target/count-allocations/dist`, or
+//! set `COUNTING_DIST`), whose libraries count their own allocations and
+//! export the count as `fmu_builder_allocations`; the test opens each loaded
+//! library again (the same library, the same counter) to read it. Each
+//! scenario runs 200 communication steps with its own algorithm, FMUs swapped
+//! for the counting builds, rows handed to a sink that only reads counters.
+
+use harness::master::Master;
+use harness::scenario::{Overrides, Scenario};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+static COUNT: AtomicU64 = AtomicU64::new(0);
+
+struct Counting;
+
+// SAFETY: forwards every call to the system allocator unchanged.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        COUNT.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        COUNT.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        COUNT.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: Counting = Counting;
+
+const STEPS: f64 = 200.0;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+fn counting_dist() -> PathBuf {
+    let dir = std::env::var_os("COUNTING_DIST")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root().join("target/count-allocations/dist"));
+    assert!(
+        dir.join("road.fmu").is_file(),
+        "{} has no counting FMUs: build them with `CARGO_TARGET_DIR=target/count-allocations cargo run --release \
+         -p fmu-pack -- --count-allocations --out target/count-allocations/dist` (make test does)",
+        dir.display()
+    );
+    dir
+}
+
+type Counter = unsafe extern "C" fn() -> u64;
+
+/// Allocations per side (the harness, then each instance) between the
+/// first and the last recorded row after the first step.
+fn allocations_after_the_first_step(path: &Path, dist: &Path) -> Vec<(String, u64)> {
+    let plain = Scenario::load(path, &Overrides::default()).unwrap_or_else(|e| panic!("{e}"));
+    let swap = plain
+        .instances
+        .iter()
+        .map(|i| format!("{}={}", i.name, dist.join(i.fmu_path.file_name().unwrap()).display()))
+        .collect();
+    let e = &plain.experiment;
+    let stop = (e.start + STEPS * e.step).min(e.stop);
+    let s = Scenario::load(path, &Overrides { swap, stop: Some(stop), ..Default::default() })
+        .unwrap_or_else(|e| panic!("{e}"));
+    // SAFETY: the libraries are loaded already (by the scenario's Fmu); opening
+    // them again only takes a reference, and the symbol has the declared type.
+    let libs: Vec<libloading::Library> =
+        s.instances.iter().map(|i| unsafe { libloading::Library::new(i.fmu.library_path()) }.unwrap()).collect();
+    let counters: Vec<libloading::Symbol<Counter>> = libs
+        .iter()
+        .zip(&s.instances)
+        .map(|(l, i)| {
+            unsafe { l.get(b"fmu_builder_allocations") }
+                .unwrap_or_else(|e| panic!("{}: not a counting build: {e}", i.fmu_path.display()))
+        })
+        .collect();
+    let n = counters.len() + 1;
+    let mut rows: Vec<u64> = Vec::with_capacity(n * (STEPS as usize + 8));
+    let mut master = Master::new(&s).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut sink = |_t: f64, _row: &[f64]| {
+        if rows.len() + n <= rows.capacity() {
+            rows.push(COUNT.load(Ordering::Relaxed));
+            // SAFETY: the counter only reads an atomic.
+            rows.extend(counters.iter().map(|c| unsafe { c() }));
+        }
+        Ok(())
+    };
+    let r = master.run_to(|_| {}, Some(&mut sink)).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert!(r.steps as f64 >= STEPS.min((stop - e.start) / e.step) - 1.0, "{}: {} steps", path.display(), r.steps);
+    let last = rows.len() / n - 1;
+    assert!(last >= 2, "{}: {} rows", path.display(), last + 1);
+    let names = std::iter::once("harness".to_string()).chain(s.instances.iter().map(|i| i.name.clone()));
+    names.enumerate().map(|(k, name)| (name, rows[last * n + k] - rows[n + k])).collect()
+}
+
+#[test]
+fn no_allocation_per_macro_step_after_the_first_in_any_bundled_scenario() {
+    let dist = counting_dist();
+    let mut scenarios: Vec<PathBuf> = std::fs::read_dir(root().join("scenarios"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    scenarios.sort();
+    assert!(scenarios.len() >= 16, "{scenarios:?}");
+    let mut failures = Vec::new();
+    for path in &scenarios {
+        let sides = allocations_after_the_first_step(path, &dist);
+        let name = path.file_stem().unwrap().to_string_lossy();
+        println!("{name}: {sides:?}");
+        for (side, count) in sides {
+            if count > 0 {
+                failures.push(format!("{name}: {side} allocated {count} times in the steps after the first"));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// The counter counts: a counting FMU's library allocates when an instance
+/// is created, so the zero above is not the reading of a dead counter.
+#[test]
+fn the_counting_builds_count() {
+    let dist = counting_dist();
+    let fmu = harness::fmu::Fmu::load(&dist.join("road.fmu")).unwrap();
+    // SAFETY: as above.
+    let lib = unsafe { libloading::Library::new(fmu.library_path()) }.unwrap();
+    let count: libloading::Symbol<Counter> = unsafe { lib.get(b"fmu_builder_allocations") }.unwrap();
+    let before = unsafe { count() };
+    let inst = fmu.instantiate("probe", false).unwrap();
+    let after = unsafe { count() };
+    assert!(after > before, "instantiating allocated nothing? {before} -> {after}");
+    drop(inst);
+}
