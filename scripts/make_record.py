@@ -9,6 +9,7 @@ effect is in the data.
 """
 
 import argparse
+import re
 import subprocess
 import tempfile
 from pathlib import Path
@@ -29,7 +30,12 @@ def make_record(scenario, sets, stop, noise, drive, measure, out, seed=7, every=
         for s in sets:
             cmd += ["--set", s]
         subprocess.run(cmd, check=True, capture_output=True, text=True)
-        data = np.genfromtxt(Path(tmp) / "results.csv", delimiter=",", names=True, deletechars="")
+        csv = Path(tmp) / "results.csv"
+        # Header cells are `name [unit]` or `name`: the fields are the names.
+        with open(csv) as f:
+            header = f.readline().rstrip("\n").split(",")
+        names = [re.sub(r" \[[^\]]*\]$", "", h) for h in header]
+        data = np.genfromtxt(csv, delimiter=",", names=names, skip_header=1, deletechars="")
     data = data[::every]
     rng = np.random.default_rng(seed)
     cols = [data["time"]] + [data[c] for c in drive]

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import subprocess
 from pathlib import Path
 
@@ -47,7 +48,8 @@ def read_csv(path: Path) -> dict[str, list[float]]:
     with open(path, newline="") as f:
         rows = list(csv.reader(f))
     head, body = rows[0], rows[1:]
-    return {h: [float(r[k]) for r in body] for k, h in enumerate(head)}
+    # Header cells are `name [unit]` or `name`: keyed by the name.
+    return {re.sub(r" \[[^\]]*\]$", "", h): [float(r[k]) for r in body] for k, h in enumerate(head)}
 
 
 class Run:

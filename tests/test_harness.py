@@ -7,6 +7,7 @@ And the calibrated FMUs: re-packaged by `harness repack` or by `harness
 diagnose`, they carry their start values into fmpy."""
 
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -33,9 +34,17 @@ def harness(*args, check=True):
     return r
 
 
+def column_names(path):
+    """The variable names of a results.csv header: each cell `name [unit]`
+    or `name` (docs/architecture.md), the unit dropped."""
+    with open(path) as f:
+        header = f.readline().rstrip("\n").split(",")
+    return [re.sub(r" \[[^\]]*\]$", "", h) for h in header]
+
+
 def read_results(path):
-    data = np.genfromtxt(path, delimiter=",", names=True, deletechars="", dtype=float)
-    return data
+    """results.csv as a structured array with a field per variable name."""
+    return np.genfromtxt(path, delimiter=",", names=column_names(path), skip_header=1, deletechars="", dtype=float)
 
 
 @pytest.mark.parametrize("scenario,stop", [("speed_bump", 0.4), ("speed_bump_storage", 0.5), ("seat_passive", 1.0)])
@@ -71,6 +80,46 @@ def test_energy_ledger_closes_and_bonds_balance(tmp_path):
     for b in s["bonds"]:
         assert b["carried"] > 0, b
         assert abs(b["defect"]) <= 0.05 * b["carried"], b
+
+
+def test_results_csv_carries_the_units_of_the_model_descriptions_and_reads_in_fmpy(tmp_path):
+    """Each header cell is `instance.variable [unit]` with the unit fmpy reads
+    from that FMU's modelDescription.xml (none for a variable without one);
+    fmpy.util.read_csv reads the file to the same numbers; every number is
+    written as short as Python's repr of the same float, or shorter (the
+    exponent form where it is the shorter one), and reads back to it."""
+    from fmpy import read_model_description
+    from fmpy.util import read_csv
+
+    for reference in [False, True]:
+        out = tmp_path / ("ref" if reference else "cosim")
+        harness("run", SCENARIOS / "speed_bump_storage.toml", "--stop", 0.3, *(["--reference"] if reference else []), "--out", out)
+        path = out / "results.csv"
+        with open(path) as f:
+            header = f.readline().rstrip("\n").split(",")
+            cells = [line.rstrip("\n").split(",") for line in f]
+        assert header[0] == "time"
+        with_unit = 0
+        for h in header[1:]:
+            m = re.fullmatch(r"([a-z_0-9]+)\.(\S+)(?: \[(.+)\])?", h)
+            assert m, f"header cell {h!r}"
+            inst, var, unit = m.groups()
+            md = read_model_description(ROOT / "dist" / f"{inst}.fmu")
+            v = next(v for v in md.modelVariables if v.name == var)
+            declared = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
+            assert unit == declared, f"{h}: the model description says {declared!r}"
+            with_unit += unit is not None
+        assert with_unit >= len(header) - 2, f"units missing in {header}"
+        fm = read_csv(path)
+        ours = read_results(path)
+        assert list(fm.dtype.names) == header
+        for h, name in zip(header, column_names(path)):
+            np.testing.assert_array_equal(fm[h], ours[name])
+        for row in cells:
+            for c in row:
+                x = float(c)
+                assert len(c) <= len(repr(x)), f"{c!r} is longer than {x!r}"
+                assert float(repr(x)) == x
 
 
 def test_cosimulation_stays_near_the_in_process_reference(tmp_path):

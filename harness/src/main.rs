@@ -261,11 +261,18 @@ fn run(target: &Path, out: &Path, overrides: &Overrides, reference: bool) -> Res
     let r = if reference {
         let r = harness::reference::run(&s).map_err(|e| Failure::Failed(anyhow::anyhow!(e)))?;
         let mut named = r.clone();
-        named.columns = r.columns.iter().map(csv_name).collect();
+        named.columns = r
+            .columns
+            .iter()
+            .map(|c| match s.record.iter().find(|p| &p.name == c) {
+                Some(p) => results::column_header(&s, p, &csv_name(c)),
+                None => csv_name(c),
+            })
+            .collect();
         results::write_csv(&csv, &named).with_context(|| format!("writing {}", csv.display()))?;
         r
     } else {
-        let names: Vec<String> = s.record.iter().map(|p| csv_name(&p.name)).collect();
+        let names: Vec<String> = s.record.iter().map(|p| results::column_header(&s, p, &csv_name(&p.name))).collect();
         simulate(&s, &csv, &names)?
     };
     let mut csv_result = r.clone();

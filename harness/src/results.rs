@@ -115,32 +115,106 @@ pub fn figures(s: &Scenario, r: &RunResult) -> Vec<FigureValue> {
         .collect()
 }
 
-/// `results.csv` written row by row during a run ([`crate::master::Master::run_to`]).
-/// Flushed after the first row and every 1,024 rows, so that a run an FMU
-/// crashes leaves its rows up to about then.
+/// The header cell of a recorded column: `name [unit]` when the variable
+/// has a unit (its own or its declared type's), as fmpy titles its plots,
+/// else `name`; the time column is `time`, as fmpy and fmusim name it.
+/// Readers that look columns up by variable name strip the ` [unit]`
+/// suffix (docs/architecture.md, "results.csv").
+pub fn column_header(s: &Scenario, port: &crate::scenario::Port, name: &str) -> String {
+    let inst = &s.instances[port.instance];
+    let var = port.name.strip_prefix(&format!("{}.", inst.name)).unwrap_or(&port.name);
+    match real_unit(&inst.fmu.description, var) {
+        Some(u) if !u.is_empty() => format!("{name} [{u}]"),
+        _ => name.to_string(),
+    }
+}
+
+/// The unit of a Real variable, its own or its declared type's.
+fn real_unit(md: &model_description::ModelDescription, var: &str) -> Option<String> {
+    use model_description::{SimpleTypeKind, VariableKind};
+    let v = md.variable(var)?;
+    let VariableKind::Real(r) = &v.kind else { return None };
+    r.unit.clone().or_else(|| {
+        let t = v.kind.declared_type().and_then(|t| md.simple_type(t))?;
+        match &t.kind {
+            SimpleTypeKind::Real(t) => t.unit.clone(),
+            _ => None,
+        }
+    })
+}
+
+/// A number as its shortest text that reads back to the same f64: Rust's
+/// shortest round-trip digits, in positional (`0.25`, `120`) or exponent
+/// (`1.5e-7`) notation, whichever is shorter. Formatted on the stack.
+fn write_number<W: std::io::Write>(w: &mut csv::Writer<W>, v: f64) -> csv::Result<()> {
+    let mut a = [0u8; 400];
+    let mut c = std::io::Cursor::new(&mut a[..]);
+    if write!(c, "{v}").is_err() {
+        return w.write_field(v.to_string());
+    }
+    let la = c.position() as usize;
+    // The exponent form is shorter only where the positional one has a run
+    // of zeros ("0.00012", "1200000"): only then is it written too.
+    if a[..la].windows(2).any(|z| z == b"00") {
+        let mut b = [0u8; 32];
+        let mut c = std::io::Cursor::new(&mut b[..]);
+        if write!(c, "{v:e}").is_ok() && (c.position() as usize) < la {
+            let lb = c.position() as usize;
+            return w.write_field(&b[..lb]);
+        }
+    }
+    w.write_field(&a[..la])
+}
+
+fn csv_writer(path: &Path) -> std::io::Result<csv::Writer<std::fs::File>> {
+    Ok(csv::WriterBuilder::new()
+        .terminator(csv::Terminator::Any(b'\n'))
+        .buffer_capacity(1 << 16)
+        .from_writer(std::fs::File::create(path)?))
+}
+
+fn write_header<W: std::io::Write>(w: &mut csv::Writer<W>, columns: &[String]) -> csv::Result<()> {
+    w.write_field("time")?;
+    for c in columns {
+        w.write_field(c)?;
+    }
+    w.write_record(None::<&[u8]>)
+}
+
+fn write_row<W: std::io::Write>(w: &mut csv::Writer<W>, t: f64, values: &[f64]) -> csv::Result<()> {
+    write_number(w, t)?;
+    for &v in values {
+        write_number(w, v)?;
+    }
+    w.write_record(None::<&[u8]>)
+}
+
+fn io(e: csv::Error) -> std::io::Error {
+    match e.into_kind() {
+        csv::ErrorKind::Io(e) => e,
+        k => std::io::Error::other(format!("{k:?}")),
+    }
+}
+
+/// `results.csv` written row by row during a run ([`crate::master::Master::run_to`]),
+/// through the `csv` crate's 64 KiB buffer: a row costs its number
+/// formatting (on the stack, no allocation). Flushed after the first row and
+/// every 1,024 rows, so that a run an FMU crashes leaves its rows up to about then.
 pub struct CsvStream {
-    w: std::io::BufWriter<std::fs::File>,
+    w: csv::Writer<std::fs::File>,
     rows: u64,
 }
 
 impl CsvStream {
-    /// Creates the file and writes the header (`time`, then the columns).
+    /// Creates the file and writes the header (`time`, then the column headers).
     pub fn create(path: &Path, columns: &[String]) -> std::io::Result<CsvStream> {
-        let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
-        write!(w, "time")?;
-        for c in columns {
-            write!(w, ",{c}")?;
-        }
-        writeln!(w)?;
+        let mut w = csv_writer(path)?;
+        write_header(&mut w, columns).map_err(io)?;
         Ok(CsvStream { w, rows: 0 })
     }
 
     pub fn row(&mut self, t: f64, values: &[f64]) -> std::io::Result<()> {
-        write!(self.w, "{t}")?;
-        for v in values {
-            write!(self.w, ",{v}")?;
-        }
-        writeln!(self.w)?;
+        write_row(&mut self.w, t, values).map_err(io)?;
         self.rows += 1;
         if self.rows % 1024 == 1 {
             self.w.flush()?;
@@ -182,19 +256,13 @@ pub fn read_rows(path: &Path, r: &mut RunResult) -> std::io::Result<()> {
     Ok(())
 }
 
+/// `results.csv` of a run kept in memory (the in-process reference), in the
+/// format of [`CsvStream`]; `r.columns` are the column headers.
 pub fn write_csv(path: &Path, r: &RunResult) -> std::io::Result<()> {
-    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
-    write!(w, "time")?;
-    for c in &r.columns {
-        write!(w, ",{c}")?;
-    }
-    writeln!(w)?;
+    let mut w = csv_writer(path)?;
+    write_header(&mut w, &r.columns).map_err(io)?;
     for (t, row) in r.times.iter().zip(&r.rows) {
-        write!(w, "{t}")?;
-        for v in row {
-            write!(w, ",{v}")?;
-        }
-        writeln!(w)?;
+        write_row(&mut w, *t, row).map_err(io)?;
     }
     w.flush()
 }
