@@ -2,13 +2,19 @@
 over fmpy (tests/pymaster.py, the same Jacobi algorithm), by libcosim
 (libcosimpy) and by the harness's in-process reference, at equal
 communication steps. Only the stepping loops are timed (loading and
-initialization are not). Prints the times and the ratios.
+initialization are not). Prints the times and the ratios, then per scenario
+a sampled profile of `harness run --algorithm jacobi` (perf record, when perf
+is installed: Debian's linux-perf): the share of the samples in each FMU's
+binary, in the harness, and in the shared libraries and the kernel (libm's
+sin/cos, libc's malloc and memmove are counted there, whoever called them).
 
     python scripts/bench.py [--scenario NAME ...] [--stop SECONDS]
 """
 
 import argparse
 import json
+import re
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -112,12 +118,36 @@ def libcosim_seconds(scenario, stop, step):
     return time.perf_counter() - started, ""
 
 
+def profile_summary(scenario, stop):
+    """Shares of perf's samples per binary (dso) over a whole `harness run`."""
+    if shutil.which("perf") is None:
+        return "  profile: perf not found (apt-get install linux-perf)"
+    with tempfile.TemporaryDirectory() as d:
+        data = Path(d) / "perf.data"
+        rec = subprocess.run(["perf", "record", "-q", "-F", "999", "-o", str(data), "--", str(HARNESS), "run", str(scenario),
+                              "--algorithm", "jacobi", "--stop", str(stop), "--out", str(Path(d) / "out")],
+                             capture_output=True, text=True)
+        if rec.returncode != 0:
+            return f"  profile: perf record failed: {rec.stderr.strip()[-300:]}"
+        rep = subprocess.run(["perf", "report", "-i", str(data), "--stdio", "--sort", "dso"], capture_output=True, text=True)
+    shares = [(float(m.group(1)), m.group(2)) for m in re.finditer(r"^\s*([0-9.]+)%\s+(\S+)", rep.stdout, re.M)]
+    if not shares:
+        return "  profile: perf report gave no samples"
+    named = []
+    for share, dso in shares[:9]:
+        what = ("master" if dso == "harness" else "FMU " + dso.removesuffix(".so") if dso.endswith(".so") and not dso.startswith("lib")
+                else dso)
+        named.append(f"{what} {share:.0f} %")
+    return "  profile (perf, whole run): " + ", ".join(named)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenario", nargs="*", default=["speed_bump", "road_30kmh"])
+    ap.add_argument("--scenario", nargs="*", default=["speed_bump", "road_30kmh", "seat_regenerative", "full_vehicle_stack"])
     ap.add_argument("--stop", type=float, default=1.0)
     args = ap.parse_args()
-    print(f"{'scenario':<14} {'steps':>7} {'harness':>10} {'reference':>10} {'fmpy':>10} {'libcosim':>10}   "
+    profiles = []
+    print(f"{'scenario':<18} {'steps':>7} {'harness':>10} {'reference':>10} {'fmpy':>10} {'libcosim':>10}   "
           f"{'fmpy/harness':>12} {'libcosim/harness':>16} {'harness/reference':>17}")
     for name in args.scenario:
         scenario = ROOT / "scenarios" / f"{name}.toml"
@@ -130,10 +160,12 @@ def main():
         t_lc, why = libcosim_seconds(scenario, args.stop, step)
         lc = f"{t_lc:10.3f}" if t_lc is not None else f"{'n/a':>10}"
         lc_ratio = f"{t_lc / t_h:16.1f}" if t_lc is not None else f"{'n/a':>16}"
-        print(f"{name:<14} {steps:>7} {t_h:10.3f} {t_ref:10.3f} {t_py:10.3f} {lc}   {t_py / t_h:12.1f} {lc_ratio} {t_h / t_ref:17.2f}")
+        profiles.append(f"{name}:\n" + profile_summary(scenario, args.stop))
+        print(f"{name:<18} {steps:>7} {t_h:10.3f} {t_ref:10.3f} {t_py:10.3f} {lc}   {t_py / t_h:12.1f} {lc_ratio} {t_h / t_ref:17.2f}")
         if why:
             print(f"  libcosim: {why}")
     print("times in seconds of the stepping loop; ratios above 1 mean the harness is faster (last column: how many times the reference's time the harness takes)")
+    print("\n".join(profiles))
 
 
 if __name__ == "__main__":

@@ -37,8 +37,15 @@
 //!   the road at y = 0 where the run starts (x = 0), so a quarter car that starts at
 //!   its static equilibrium does not start with its tire pushed into the road; it
 //!   only shifts the mean and is invisible in the PSD above n = 0.
-//!   Cost: one sin/cos pair and six flops per component per sample, 684
-//!   components for the defaults (about 20–35 µs per sample here).
+//!   Cost: the direct sum ([`Profile::sample_direct`]) takes one sin/cos pair
+//!   and six flops per component per sample, 684 components for the defaults
+//!   (about 20–60 µs per sample here); [`Profile::sample`] interpolates tiles
+//!   of that sum instead (`table.rs`: quintic Hermite on 32 nodes per shortest
+//!   wavelength, y, y_dot, y_ddot within 1e-9, 1e-7, 1e-5 of their RMS of the
+//!   direct sum): O(1) per sample, plus the filling of a 32-node tile (one
+//!   sin/cos and 32 rotations per component) when a sample leaves the tiles
+//!   kept, once every 54 mm of road for the defaults (every 66 steps of 1e-4 s
+//!   at 30 km/h). The same holds for band_random (tiles in time).
 //!
 //! # Time-based profiles (lab shaker, seat floor)
 //!
