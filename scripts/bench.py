@@ -30,10 +30,20 @@ HARNESS = ROOT / "target" / "release" / "harness"
 NS = 1_000_000_000
 
 
-def harness_seconds(scenario, stop, extra):
+# The in-process reference integrates the whole vehicle as one stiff ODE: on
+# full_vehicle_stack it takes minutes per 0.05 s, so it gets this long.
+REFERENCE_TIMEOUT = 120
+
+
+def harness_seconds(scenario, stop, extra, timeout=None):
+    """(wall seconds of the stepping loop, order, steps); None for the time
+    when the run took longer than `timeout`."""
     with tempfile.TemporaryDirectory() as out:
-        subprocess.run([str(HARNESS), "run", str(scenario), "--algorithm", "jacobi", "--stop", str(stop), "--out", out, *extra],
-                       check=True, capture_output=True, text=True)
+        try:
+            subprocess.run([str(HARNESS), "run", str(scenario), "--algorithm", "jacobi", "--stop", str(stop), "--out", out, *extra],
+                           check=True, capture_output=True, text=True, timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return None, None, None
         s = json.loads((Path(out) / "summary.json").read_text())
         return s["wall_seconds"], s["order"], s["steps"]
 
@@ -153,7 +163,7 @@ def main():
         scenario = ROOT / "scenarios" / f"{name}.toml"
         step = tomllib.loads(scenario.read_text())["experiment"]["step"]
         t_h, order, steps = harness_seconds(scenario, args.stop, [])
-        t_ref, _, _ = harness_seconds(scenario, args.stop, ["--reference"])
+        t_ref, _, _ = harness_seconds(scenario, args.stop, ["--reference"], timeout=REFERENCE_TIMEOUT)
         timing = {}
         python_jacobi(scenario, args.stop, step, order, timing)
         t_py = timing["loop"]
@@ -161,7 +171,9 @@ def main():
         lc = f"{t_lc:10.3f}" if t_lc is not None else f"{'n/a':>10}"
         lc_ratio = f"{t_lc / t_h:16.1f}" if t_lc is not None else f"{'n/a':>16}"
         profiles.append(f"{name}:\n" + profile_summary(scenario, args.stop))
-        print(f"{name:<18} {steps:>7} {t_h:10.3f} {t_ref:10.3f} {t_py:10.3f} {lc}   {t_py / t_h:12.1f} {lc_ratio} {t_h / t_ref:17.2f}")
+        ref = f"{t_ref:10.3f}" if t_ref is not None else f"{'>' + str(REFERENCE_TIMEOUT):>10}"
+        ref_ratio = f"{t_h / t_ref:17.2f}" if t_ref is not None else f"{'n/a':>17}"
+        print(f"{name:<18} {steps:>7} {t_h:10.3f} {ref} {t_py:10.3f} {lc}   {t_py / t_h:12.1f} {lc_ratio} {ref_ratio}")
         if why:
             print(f"  libcosim: {why}")
     print("times in seconds of the stepping loop; ratios above 1 mean the harness is faster (last column: how many times the reference's time the harness takes)")
