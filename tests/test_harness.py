@@ -108,8 +108,10 @@ def test_results_csv_carries_the_units_of_the_model_descriptions_and_reads_in_fm
             v = next(v for v in md.modelVariables if v.name == var)
             declared = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
             assert unit == declared, f"{h}: the model description says {declared!r}"
+            # The bundled units give every Real a unit; Booleans have none.
+            assert (unit is not None) == (v.type == "Real"), f"{h} ({v.type})"
             with_unit += unit is not None
-        assert with_unit >= len(header) - 2, f"units missing in {header}"
+        assert with_unit >= 8, f"units missing in {header}"
         fm = read_csv(path)
         ours = read_results(path)
         assert list(fm.dtype.names) == header
