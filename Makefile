@@ -124,9 +124,10 @@ demo-diagnose: fmus
 	@echo "plots: $(OUT)/diagnose/measured_vs_simulated.png (before/after), $(OUT)/diagnose/residual_spectrum.png"
 
 # The same scenarios stepped by the harness, by fmpy (Python master), by
-# libcosim and by the in-process reference; prints the ratios.
+# libcosim and by the in-process reference; prints the ratios and a sampled
+# profile per scenario (perf, when installed: share per FMU and for the master).
 bench: fmus
-	$(VPY) scripts/bench.py --scenario speed_bump road_30kmh --stop 1.0
+	$(VPY) scripts/bench.py --scenario speed_bump road_30kmh seat_regenerative full_vehicle_stack --stop 1.0
 
 # The measured-data loop timed: two 10 s records that together cover the whole
 # vocabulary (road_30kmh with strut friction; seat_regenerative, cut to 10 s,
