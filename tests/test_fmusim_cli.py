@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from conftest import fmu_file, simulate_fmpy
+from test_harness import read_results
 
 ROOT = Path(__file__).resolve().parent.parent
 HARNESS = ROOT / "target" / "release" / "harness"
@@ -28,7 +29,8 @@ def harness(*args):
 
 
 def read_csv(path):
-    return np.genfromtxt(path, delimiter=",", names=True, deletechars="", dtype=float)
+    """A results.csv with its ` [unit]`s dropped from the names (test_harness.read_results)."""
+    return read_results(path)
 
 
 # Continuous inputs only, kinks between communication points (0.0305,

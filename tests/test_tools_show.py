@@ -17,6 +17,7 @@ import pytest
 from fmpy import read_model_description
 
 from conftest import fmu_file
+from test_harness import read_results
 
 ROOT = Path(__file__).resolve().parent.parent
 HARNESS = ROOT / "target" / "release" / "harness"
@@ -97,7 +98,7 @@ def test_declared_output_bounds_hold_in_the_bundled_scenarios(tmp_path, scenario
         capture_output=True, text=True,
     )
     assert r.returncode == 0, r.stderr
-    data = np.genfromtxt(tmp_path / "results.csv", delimiter=",", names=True, deletechars="", dtype=float)
+    data = read_results(tmp_path / "results.csv")
     import tomllib
     instances = tomllib.loads((ROOT / "scenarios" / f"{scenario}.toml").read_text())["instances"]
     bounded = 0
