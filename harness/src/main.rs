@@ -123,6 +123,7 @@ enum Command {
     /// the parameter connections resolved) that libcosim, Ecos and fmpy run
     /// (docs/ssp.md).
     ExportSsp {
+        /// The scenario to export (SCENARIO.toml).
         scenario: PathBuf,
         /// The archive to write (SYSTEM.ssp).
         #[arg(long)]
