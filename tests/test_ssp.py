@@ -21,6 +21,7 @@ import csv
 import json
 import subprocess
 import sys
+import tomllib
 import zipfile
 from pathlib import Path
 
@@ -310,3 +311,40 @@ def test_bad_ssp_is_refused_naming_the_place(tmp_path, edit, message):
     r = harness("run", _hand_archive(tmp_path, changed), "--out", tmp_path / "out", check=False)
     assert r.returncode == 2, r.stderr
     assert message in r.stderr and "hand.ssp" in r.stderr, r.stderr
+
+
+def test_every_experiment_key_survives_the_export(tmp_path):
+    """The side file carries the scenario's [experiment] beyond start, stop
+    and step, read back by the scenario's own experiment type: a run of the
+    archive records at the scenario's output interval with its algorithm,
+    row for row the same as the TOML's (an interval of 5 steps: 21 rows
+    over 100 steps, not 101)."""
+    scenario = tmp_path / "shaker.toml"
+    scenario.write_text(f'''
+connections = ["road.y_ddot -> piezo_beam.a_base"]
+record = ["piezo_beam.v"]
+
+[experiment]
+stop = 0.1
+step = 1e-3
+algorithm = "jacobi"
+max_steps = 1000
+output_interval = 5e-3
+
+[instances.road]
+fmu = "{DIST / 'road.fmu'}"
+parameters = {{ profile = "harmonic", amplitude = 1.0, frequency = 40.0 }}
+
+[instances.piezo_beam]
+fmu = "{DIST / 'piezo_beam.fmu'}"
+''')
+    ssp = tmp_path / "shaker.ssp"
+    harness("export-ssp", scenario, "--out", ssp)
+    harness("run", scenario, "--out", tmp_path / "toml")
+    harness("run", ssp, "--out", tmp_path / "ssp")
+    toml_csv = (tmp_path / "toml" / "results.csv").read_text()
+    assert len(toml_csv.splitlines()) == 1 + 21
+    assert (tmp_path / "ssp" / "results.csv").read_text() == toml_csv
+    with zipfile.ZipFile(ssp) as z:
+        side = tomllib.loads(z.read("resources/org.vehicle-harvesting/scenario.toml").decode())
+    assert side["experiment"] == {"algorithm": "jacobi", "max_steps": 1000, "output_interval": 5e-3}

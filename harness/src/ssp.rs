@@ -17,8 +17,7 @@
 use crate::fmu::{check_entries, copy_bounded, MAX_DESCRIPTION_BYTES};
 use crate::master::Master;
 use crate::scenario::{
-    err, resolve_file, Algorithm, ExperimentFile, InstanceFile, Overrides, Scenario, ScenarioError, ScenarioFile,
-    StartValue,
+    err, resolve_file, ExperimentFile, InstanceFile, Overrides, Scenario, ScenarioError, ScenarioFile, StartValue,
 };
 use model_description::{Causality, VariableKind};
 use quick_xml::events::{BytesDecl, BytesStart, Event};
@@ -49,21 +48,12 @@ const NS_HARVEST: &str = "https://vehicle-harvesting.org/SSP/annotations";
 pub struct SideFile {
     #[serde(default, skip_serializing_if = "String::is_empty")]
     pub description: String,
-    /// The scenario's experiment beyond start, stop and step.
-    #[serde(default)]
-    pub algorithm: Option<String>,
-    #[serde(default)]
-    pub parallel: Option<bool>,
-    #[serde(default)]
-    pub extrapolate_inputs: Option<bool>,
-    #[serde(default)]
-    pub energy_tolerance: Option<f64>,
-    #[serde(default)]
-    pub min_step: Option<f64>,
-    #[serde(default)]
-    pub max_step: Option<f64>,
-    #[serde(default)]
-    pub reference_tolerance: Option<f64>,
+    /// The scenario's `[experiment]` as written, but for start, stop and
+    /// step (the SSD's DefaultExperiment and OSP annotation carry those):
+    /// read back through the scenario's own `ExperimentFile`, so its keys and
+    /// their defaults are defined once.
+    #[serde(default, skip_serializing_if = "toml::Table::is_empty")]
+    pub experiment: toml::Table,
     /// As written in the scenario; their values at export are in the SSD's
     /// bindings, and `harness run` applies them again.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -329,12 +319,10 @@ pub fn export(scenario: &Scenario, out: &Path) -> Result<Exported, String> {
 
 /// The side file of a scenario: its keys that SSP has no place for, as written.
 fn side_file(file: &toml::Table, s: &Scenario) -> Result<SideFile, String> {
-    let e = &s.experiment;
-    let algorithm = match e.algorithm {
-        Algorithm::GaussSeidel => "gauss-seidel",
-        Algorithm::Jacobi => "jacobi",
-        Algorithm::Adaptive => "adaptive",
-    };
+    let mut experiment = file.get("experiment").and_then(|v| v.as_table()).cloned().unwrap_or_default();
+    for key in ["start", "stop", "step"] {
+        experiment.remove(key);
+    }
     let list = |key: &str| file.get(key).and_then(|v| v.as_array()).cloned().unwrap_or_default();
     let strings = |key: &str| list(key).iter().filter_map(|v| v.as_str().map(str::to_string)).collect::<Vec<_>>();
     let mut ledger = BTreeMap::new();
@@ -347,13 +335,7 @@ fn side_file(file: &toml::Table, s: &Scenario) -> Result<SideFile, String> {
     }
     Ok(SideFile {
         description: s.description.clone(),
-        algorithm: Some(algorithm.into()),
-        parallel: Some(e.parallel),
-        extrapolate_inputs: Some(e.extrapolate_inputs),
-        energy_tolerance: Some(e.energy_tolerance),
-        min_step: e.min_step,
-        max_step: e.max_step,
-        reference_tolerance: e.reference_tolerance,
+        experiment,
         parameter_connections: strings("parameter_connections"),
         record: strings("record"),
         record_all: file.get("record_all").and_then(|v| v.as_bool()).unwrap_or(false),
@@ -701,16 +683,13 @@ pub fn load(path: &Path, overrides: &Overrides) -> Result<Scenario, ScenarioErro
 fn apply_side(path: &Path, entry: &str, file: &mut ScenarioFile, side: SideFile) -> Result<(), ScenarioError> {
     let bad = |e: toml::de::Error| err(path, entry, e.message().to_string());
     file.description = side.description;
-    let e = &mut file.experiment;
-    if let Some(a) = side.algorithm {
-        e.algorithm = toml::Value::String(a).try_into().map_err(bad)?;
+    // The SSD's start, stop and step, the side file's other keys.
+    let mut experiment = side.experiment;
+    let e = &file.experiment;
+    for (key, value) in [("start", e.start), ("stop", e.stop), ("step", e.step)] {
+        experiment.insert(key.into(), toml::Value::Float(value));
     }
-    e.parallel = side.parallel.unwrap_or(e.parallel);
-    e.extrapolate_inputs = side.extrapolate_inputs.unwrap_or(e.extrapolate_inputs);
-    e.energy_tolerance = side.energy_tolerance.unwrap_or(e.energy_tolerance);
-    e.min_step = side.min_step;
-    e.max_step = side.max_step;
-    e.reference_tolerance = side.reference_tolerance;
+    file.experiment = toml::Value::Table(experiment).try_into().map_err(bad)?;
     file.parameter_connections = side.parameter_connections;
     file.record = side.record;
     file.record_all = side.record_all;
