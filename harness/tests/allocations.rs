@@ -13,35 +13,12 @@
 
 use harness::master::Master;
 use harness::scenario::{Overrides, Scenario};
-use std::alloc::{GlobalAlloc, Layout, System};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 
-static COUNT: AtomicU64 = AtomicU64::new(0);
-
-struct Counting;
-
-// SAFETY: forwards every call to the system allocator unchanged.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        COUNT.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        COUNT.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        COUNT.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
+// The units' own counting allocator (fmu_builder::alloc_count), here the
+// test binary's: it counts the harness's allocations.
 #[global_allocator]
-static ALLOCATOR: Counting = Counting;
+static ALLOCATOR: fmu_builder::alloc_count::Counting = fmu_builder::alloc_count::Counting;
 
 const STEPS: f64 = 200.0;
 
@@ -87,7 +64,7 @@ fn allocations_after_the_first_step(path: &Path, dist: &Path) -> Vec<(String, u6
     let mut master = Master::new(&s).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut sink = |_t: f64, _row: &[f64]| {
         if rows.len() + n <= rows.capacity() {
-            rows.push(COUNT.load(Ordering::Relaxed));
+            rows.push(fmu_builder::alloc_count::count());
             // SAFETY: the counter only reads an atomic.
             rows.extend(counters.iter().map(|c| unsafe { c() }));
         }
