@@ -10,9 +10,11 @@ use crate::instance::{self, Allowed, Fmu, Instance, Phase};
 use crate::logger::{Category, Logger};
 use crate::model::Model;
 use fmi_sys::fmi2::*;
+use std::cell::Cell;
 use std::collections::{HashMap, HashSet};
 use std::ffi::{c_char, c_int, c_void, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
 
 pub const OK: fmi2Status = fmi2Status_fmi2OK;
@@ -26,14 +28,53 @@ pub const FATAL: fmi2Status = fmi2Status_fmi2Fatal;
 /// It is the only process-wide mutable state, and it holds no simulation data.
 static LIVE: Mutex<Option<HashSet<usize>>> = Mutex::new(None);
 
+/// Changed (under LIVE's lock) whenever an instance is added or removed, so
+/// that a thread may trust the instances it found live while it is unchanged.
+static LIVE_GENERATION: AtomicU64 = AtomicU64::new(0);
+
+/// Instances of this library that this thread found live, and the
+/// generation they were found in. Every FMI call checks its instance; a
+/// lock and a hash per call cost 8 % of a macro step, and two threads
+/// stepping their own instances (the diagnosis's workers) contended for the
+/// lock. A generation that has not changed is a load of a line no thread
+/// writes while the instances stay the same.
+const LIVE_CACHE: usize = 8;
+thread_local! {
+    static LIVE_SEEN: Cell<(u64, [usize; LIVE_CACHE])> = const { Cell::new((u64::MAX, [0; LIVE_CACHE])) };
+}
+
+fn live_set(change: impl FnOnce(&mut HashSet<usize>) -> bool) -> bool {
+    let mut guard = LIVE.lock().unwrap_or_else(|e| e.into_inner());
+    let changed = change(guard.get_or_insert_with(HashSet::new));
+    if changed {
+        LIVE_GENERATION.fetch_add(1, Ordering::AcqRel);
+    }
+    changed
+}
 fn live_insert(p: usize) {
-    LIVE.lock().unwrap_or_else(|e| e.into_inner()).get_or_insert_with(HashSet::new).insert(p);
+    live_set(|s| s.insert(p));
 }
 fn live_remove(p: usize) -> bool {
-    LIVE.lock().unwrap_or_else(|e| e.into_inner()).as_mut().is_some_and(|s| s.remove(&p))
+    live_set(|s| s.remove(&p))
 }
 fn is_live(p: usize) -> bool {
-    LIVE.lock().unwrap_or_else(|e| e.into_inner()).as_ref().is_some_and(|s| s.contains(&p))
+    // The generation is read before the set: a change after it makes the
+    // cached entry stale rather than wrong.
+    let generation = LIVE_GENERATION.load(Ordering::Acquire);
+    let (seen_in, mut seen) = LIVE_SEEN.with(Cell::get);
+    if seen_in == generation && seen.contains(&p) {
+        return true;
+    }
+    let live = LIVE.lock().unwrap_or_else(|e| e.into_inner()).as_ref().is_some_and(|s| s.contains(&p));
+    if live {
+        if seen_in != generation {
+            seen = [0; LIVE_CACHE];
+        }
+        let slot = seen.iter().position(|&x| x == 0).unwrap_or(p / 8 % LIVE_CACHE);
+        seen[slot] = p;
+        LIVE_SEEN.with(|c| c.set((generation, seen)));
+    }
+    live
 }
 
 /// The live FMU states of this library (address -> the instance that made
@@ -85,6 +126,7 @@ unsafe fn live_state<'a, M: Model>(state: fmi2FMUstate) -> Result<&'a mut instan
 /// unloaded: `export_fmu!`'s destructor calls it with [`Fmu::release`]).
 pub fn release_globals() {
     LIVE.lock().unwrap_or_else(|e| e.into_inner()).take();
+    LIVE_GENERATION.fetch_add(1, Ordering::AcqRel);
     states().take();
 }
 
