@@ -3,6 +3,17 @@
 //! point, in coordinates u in [0, 1]^k that
 //! map to the bounds linearly or logarithmically (trial points are clamped to
 //! the box). Few evaluations: each is a simulation.
+//!
+//! The bounded forms ([`minimize_bounded`], [`refine_bounded`]) pass each
+//! evaluation the value above which its exact value does not matter: a grid
+//! point only needs to be exact if it beats the best so far; Brent's trial
+//! point if it beats its second and third best (`w`, `v`); a Nelder-Mead
+//! trial point if it beats what it is compared with (the worst vertex for a
+//! reflection, the reflection for an expansion, the lesser of the two for a
+//! contraction). Any value above that bound takes the same branches and is
+//! stored nowhere, so an evaluation that can prove it is above (a
+//! simulation stopped once its error has passed it) returns that proof and
+//! the search goes exactly as it would have.
 
 pub use model_description::SearchScale;
 
@@ -83,7 +94,7 @@ fn brent(
     f0: f64,
     tol: f64,
     max_evals: usize,
-    f: &mut impl FnMut(f64) -> f64,
+    f: &mut impl FnMut(f64, f64) -> f64,
 ) -> (f64, f64, usize) {
     const GOLDEN: f64 = 0.381_966_011_250_105;
     let (mut x, mut w, mut v) = (x0, x0, x0);
@@ -122,7 +133,10 @@ fn brent(
             d = GOLDEN * e;
         }
         let u = if d.abs() >= tol { x + d } else { x + tol * d.signum() };
-        let fu = f(u);
+        // Stored as w or v unless worse than both (and distinct from x);
+        // fx <= fw, fv, so above both it takes the branches of any such value.
+        let bound = if w == x || v == x || v == w { f64::INFINITY } else { fw.max(fv) };
+        let fu = f(u, bound);
         n += 1;
         if fu <= fx {
             if u >= x {
@@ -151,12 +165,29 @@ fn brent(
 /// (grid included). `start` (in x) is evaluated too. An evaluation that fails
 /// counts as +infinity.
 pub fn minimize(dims: &[Dim], start: Option<&[f64]>, budget: usize, mut f: impl FnMut(&[f64]) -> f64) -> Minimum {
+    minimize_bounded(dims, start, budget, |x, _| f(x))
+}
+
+/// [`minimize`], with `f(x, bound)` allowed to return any value above
+/// `bound` instead of its exact value when that is above it (see the
+/// module's documentation): the same search, the same result.
+///
+/// When every grid point scores the same (the parameter changes nothing
+/// anywhere in its box: a diode's drop in a circuit without diodes) no
+/// local search follows; the start (else the grid's first point) is the
+/// result.
+pub fn minimize_bounded(
+    dims: &[Dim],
+    start: Option<&[f64]>,
+    budget: usize,
+    mut f: impl FnMut(&[f64], f64) -> f64,
+) -> Minimum {
     let k = dims.len();
     let mut evals = 0;
-    let mut eval = |u: &[f64], evals: &mut usize| -> f64 {
+    let mut eval = |u: &[f64], bound: f64, evals: &mut usize| -> f64 {
         *evals += 1;
         let x: Vec<f64> = dims.iter().zip(u).map(|(d, &u)| d.x(u)).collect();
-        let v = f(&x);
+        let v = f(&x, bound);
         if v.is_finite() {
             v
         } else {
@@ -165,7 +196,7 @@ pub fn minimize(dims: &[Dim], start: Option<&[f64]>, budget: usize, mut f: impl 
     };
     let to_x = |u: &[f64]| -> Vec<f64> { dims.iter().zip(u).map(|(d, &u)| d.x(u)).collect() };
     if k == 0 {
-        let v = eval(&[], &mut evals);
+        let v = eval(&[], f64::INFINITY, &mut evals);
         return Minimum { x: vec![], value: v, evaluations: evals };
     }
     // The grid (cell centres), and the start.
@@ -192,25 +223,32 @@ pub fn minimize(dims: &[Dim], start: Option<&[f64]>, budget: usize, mut f: impl 
     } else if start.is_none() {
         candidates.push(vec![0.5; k]);
     }
+    let mut flat = true;
     for u in candidates {
-        let v = eval(&u, &mut evals);
+        // Exact only where it would be the best so far.
+        let v = eval(&u, best, &mut evals);
+        flat &= best.is_infinite() || v == best;
         if v < best {
             best = v;
             best_u = u;
         }
+    }
+    if flat && g > 1 && best.is_finite() {
+        return Minimum { x: to_x(&best_u), value: best, evaluations: evals };
     }
     if k == 1 && g > 1 {
         // One dimension: Brent's method in the grid cells around the best point.
         let cell = 1.0 / g as f64;
         let (a, b) = ((best_u[0] - cell).max(0.0), (best_u[0] + cell).min(1.0));
         let left = budget.saturating_sub(evals);
-        let (u, v, n) = brent(a, b, best_u[0], best, TOLERANCE_U, left, &mut |u| eval(&[u], &mut 0));
+        let (u, v, n) = brent(a, b, best_u[0], best, TOLERANCE_U, left, &mut |u, bound| eval(&[u], bound, &mut 0));
         evals += n;
         return Minimum { x: to_x(&[u]), value: v, evaluations: evals };
     }
     // Nelder-Mead from the best point, initial edges one grid cell.
     let edge = 1.0 / g.max(2) as f64;
-    let (u, v, n) = nelder_mead(k, best_u, best, edge, budget.saturating_sub(evals), &mut |u| eval(u, &mut 0));
+    let (u, v, n) =
+        nelder_mead(k, best_u, best, edge, budget.saturating_sub(evals), &mut |u, bound| eval(u, bound, &mut 0));
     evals += n;
     Minimum { x: to_x(&u), value: v, evaluations: evals }
 }
@@ -223,12 +261,13 @@ fn nelder_mead(
     f0: f64,
     edge: f64,
     budget: usize,
-    f: &mut impl FnMut(&[f64]) -> f64,
+    f: &mut impl FnMut(&[f64], f64) -> f64,
 ) -> (Vec<f64>, f64, usize) {
+    const EXACT: f64 = f64::INFINITY;
     let mut evals = 0;
-    let mut eval = |u: &[f64], evals: &mut usize| -> f64 {
+    let mut eval = |u: &[f64], bound: f64, evals: &mut usize| -> f64 {
         *evals += 1;
-        f(u)
+        f(u, bound)
     };
     let mut simplex: Vec<(Vec<f64>, f64)> = vec![(u0.clone(), f0)];
     for j in 0..k {
@@ -237,7 +276,7 @@ fn nelder_mead(
         }
         let mut u = u0.clone();
         u[j] = if u[j] + edge <= 1.0 { u[j] + edge } else { u[j] - edge };
-        let v = eval(&u, &mut evals);
+        let v = eval(&u, EXACT, &mut evals);
         simplex.push((u, v));
     }
     if simplex.len() < k + 1 {
@@ -261,16 +300,18 @@ fn nelder_mead(
         let along =
             |t: f64| -> Vec<f64> { clamp(centroid.iter().zip(&worst.0).map(|(c, w)| c + t * (c - w)).collect()) };
         let r = along(1.0);
-        let fr = eval(&r, &mut evals);
+        // Compared with the best, the second worst and the worst: above
+        // the worst it is stored nowhere and contracts inside.
+        let fr = eval(&r, worst.1, &mut evals);
         if fr < simplex[0].1 {
             let e = along(2.0);
-            let fe = eval(&e, &mut evals);
+            let fe = eval(&e, fr, &mut evals);
             simplex[k] = if fe < fr { (e, fe) } else { (r, fr) };
         } else if fr < simplex[k - 1].1 {
             simplex[k] = (r, fr);
         } else {
             let c = if fr < worst.1 { along(0.5) } else { along(-0.5) };
-            let fc = eval(&c, &mut evals);
+            let fc = eval(&c, worst.1.min(fr), &mut evals);
             if fc < worst.1.min(fr) {
                 simplex[k] = (c, fc);
             } else {
@@ -281,7 +322,7 @@ fn nelder_mead(
                         break;
                     }
                     let u: Vec<f64> = s.0.iter().zip(&b).map(|(x, b)| b + 0.5 * (x - b)).collect();
-                    let v = eval(&u, &mut evals);
+                    let v = eval(&u, EXACT, &mut evals);
                     *s = (u, v);
                 }
             }
@@ -295,9 +336,20 @@ fn nelder_mead(
 /// `edge` in the unit coordinates, at most `budget` evaluations (the start
 /// included). An evaluation that fails counts as +infinity.
 pub fn refine(dims: &[Dim], start: &[f64], edge: f64, budget: usize, mut f: impl FnMut(&[f64]) -> f64) -> Minimum {
-    let mut eval = |u: &[f64]| -> f64 {
+    refine_bounded(dims, start, edge, budget, |x, _| f(x))
+}
+
+/// [`refine`] with bounded evaluations, as [`minimize_bounded`].
+pub fn refine_bounded(
+    dims: &[Dim],
+    start: &[f64],
+    edge: f64,
+    budget: usize,
+    mut f: impl FnMut(&[f64], f64) -> f64,
+) -> Minimum {
+    let mut eval = |u: &[f64], bound: f64| -> f64 {
         let x: Vec<f64> = dims.iter().zip(u).map(|(d, &u)| d.x(u)).collect();
-        let v = f(&x);
+        let v = f(&x, bound);
         if v.is_finite() {
             v
         } else {
@@ -305,7 +357,7 @@ pub fn refine(dims: &[Dim], start: &[f64], edge: f64, budget: usize, mut f: impl
         }
     };
     let u0: Vec<f64> = dims.iter().zip(start).map(|(d, &x)| d.u(x)).collect();
-    let f0 = eval(&u0);
+    let f0 = eval(&u0, f64::INFINITY);
     let (u, v, n) = nelder_mead(dims.len(), u0, f0, edge, budget.saturating_sub(1), &mut eval);
     Minimum { x: dims.iter().zip(&u).map(|(d, &u)| d.x(u)).collect(), value: v, evaluations: n + 1 }
 }
@@ -361,6 +413,74 @@ mod tests {
         assert!(n <= 22 && m.evaluations == n, "{n} evaluations");
         let m = minimize(&[Dim::new(0.0, 2.0)], None, 40, |x| x[0] + 1.0);
         assert!(m.x[0] < 1e-3 && m.evaluations <= 40, "{m:?}");
+    }
+
+    /// A bumpy function with several local minima, in any dimension.
+    fn bumpy(x: &[f64]) -> f64 {
+        x.iter().enumerate().map(|(j, v)| (v - 0.3 - 0.1 * j as f64).powi(2) + 0.05 * (17.0 * v).cos()).sum::<f64>()
+    }
+
+    /// Runs a search twice, exactly and with every value above its bound
+    /// replaced by a value just above the bound (as a stopped simulation
+    /// returns its lower bound): the same points, in the same order, and
+    /// the same minimum.
+    fn same_search(search: impl Fn(&mut dyn FnMut(&[f64], f64) -> f64) -> Minimum) {
+        let (mut exact_points, mut bounded_points) = (Vec::new(), Vec::new());
+        let mut bounded_away = 0;
+        let exact = search(&mut |x, _| {
+            exact_points.push(x.to_vec());
+            bumpy(x)
+        });
+        let bounded = search(&mut |x, bound| {
+            bounded_points.push(x.to_vec());
+            let v = bumpy(x);
+            if v > bound {
+                bounded_away += 1;
+                bound + 1e-9 * bound.abs().max(1.0)
+            } else {
+                v
+            }
+        });
+        assert_eq!(exact_points, bounded_points);
+        assert_eq!((exact.x, exact.value, exact.evaluations), (bounded.x, bounded.value, bounded.evaluations));
+        assert!(bounded_away >= 1, "{bounded_away} of {} evaluations above the bound", exact_points.len());
+    }
+
+    #[test]
+    fn a_bounded_search_takes_the_same_path() {
+        let one = [Dim::new(-1.0, 1.0)];
+        let two = [Dim::new(-1.0, 1.0), Dim::new(1e-3, 10.0)];
+        let three = [Dim::new(-1.0, 1.0), Dim::new(-2.0, 2.0), Dim::new(0.0, 1.0)];
+        same_search(|f| minimize_bounded(&one, None, 30, f));
+        same_search(|f| minimize_bounded(&[Dim::new(1e-3, 1e3)], None, 40, f));
+        same_search(|f| minimize_bounded(&[Dim::new(-3.0, 7.0)], None, 40, f));
+        same_search(|f| minimize_bounded(&[Dim::new(0.01, 0.4)], None, 40, f));
+        same_search(|f| minimize_bounded(&one, Some(&[0.9]), 30, f));
+        same_search(|f| minimize_bounded(&two, None, 60, f));
+        same_search(|f| minimize_bounded(&three, Some(&[0.0, 0.0, 0.5]), 90, f));
+        same_search(|f| refine_bounded(&three, &[0.5, -1.0, 0.2], 0.1, 90, f));
+    }
+
+    #[test]
+    fn a_parameter_that_changes_nothing_is_not_searched() {
+        let mut n = 0;
+        let m = minimize(&[Dim::new(1e-2, 2.0)], Some(&[0.7]), 30, |_| {
+            n += 1;
+            0.25
+        });
+        assert_eq!((n, m.evaluations, m.value), (10, 10, 0.25));
+        assert!((m.x[0] - 0.7).abs() < 1e-12, "{m:?}");
+        // One grid point that differs: the search goes on.
+        let mut n = 0;
+        minimize(&[Dim::new(1e-2, 2.0)], None, 30, |x| {
+            n += 1;
+            if x[0] > 1.0 {
+                0.2
+            } else {
+                0.25
+            }
+        });
+        assert!(n > 9, "{n}");
     }
 
     #[test]

@@ -75,6 +75,9 @@ pub const AT_BOUND: f64 = 1e-3;
 /// The share of the noise floor that the replay's input interpolation may
 /// cost at the dominant frequency (see `condition::replay_step`).
 pub const STEP_LOSS_SHARE: f64 = 0.1;
+/// How many times over the fit part a bounded run checks whether its
+/// objective has passed what the minimiser needs (see [`Evaluator::objective`]).
+pub const CHECKPOINTS: usize = 16;
 
 #[derive(Debug, thiserror::Error)]
 pub enum DiagnoseError {
@@ -198,6 +201,8 @@ pub struct Candidate {
     pub evidence: String,
     pub evidence_score: f64,
     pub simulations: usize,
+    /// Wall time of its fit on its worker thread [s].
+    pub seconds: f64,
     #[serde(skip)]
     pub settings: Vec<Setting>,
     #[serde(skip)]
@@ -224,6 +229,86 @@ impl Evaluator {
 
     /// Runs with these start values on top of the scenario's.
     pub fn run(&mut self, settings: &[Setting]) -> Result<RunResult, DiagnoseError> {
+        self.set(settings)?;
+        let mut m = Master::new(&self.scenario).map_err(|e| DiagnoseError::Run(e.to_string()))?;
+        m.run(|_| {}).map_err(|e| DiagnoseError::Run(e.to_string()))
+    }
+
+    /// Runs with these start values up to the end of the fit part only
+    /// (`cx.fit_stop`): what the fit part's objective and residuals read.
+    /// The rows up to there are those of the whole run, since nothing
+    /// before a time depends on the stop; the held-out part, a third of
+    /// the record by default, is not simulated.
+    fn run_fit_part(&mut self, settings: &[Setting], cx: &Context) -> Result<RunResult, DiagnoseError> {
+        self.run_fit_part_bounded(settings, cx, None, f64::INFINITY).map(|r| r.expect("no bound"))
+    }
+
+    /// The objective of the fit part ([`Context::score`]) for a minimiser
+    /// that needs it exactly only where it is at most `bound` (see
+    /// [`fit::minimize`]): the run stops as soon as the fit part's samples
+    /// simulated so far prove the objective above the bound, and that
+    /// lower bound is returned instead ([`Context::lower_bound`]).
+    fn objective(
+        &mut self,
+        settings: &[Setting],
+        cx: &Context,
+        sensor: Option<Sensor>,
+        bound: f64,
+    ) -> Result<f64, DiagnoseError> {
+        match self.run_fit_part_bounded(settings, cx, sensor, bound)? {
+            Ok(r) => cx.score(&r, sensor).map(|x| x.0),
+            Err(lower) => Ok(lower),
+        }
+    }
+
+    /// The fit part's run, or (Err) the lower bound of its objective that
+    /// passed `bound` when the run was stopped there.
+    fn run_fit_part_bounded(
+        &mut self,
+        settings: &[Setting],
+        cx: &Context,
+        sensor: Option<Sensor>,
+        bound: f64,
+    ) -> Result<Result<RunResult, f64>, DiagnoseError> {
+        self.set(settings)?;
+        let full_stop = self.scenario.experiment.stop;
+        let step = self.scenario.experiment.step.max(self.scenario.experiment.output_interval.unwrap_or(0.0));
+        // Two rows past the last fit sample: the cubic of `error::sample`
+        // reads two samples either side.
+        self.scenario.experiment.stop = (cx.at[cx.split.fit.end - 1] + 3.0 * step).min(full_stop);
+        let mut partial = RunResult {
+            columns: self.scenario.record.iter().map(|p| p.name.clone()).collect(),
+            ..RunResult::default()
+        };
+        let mut checkpoints = cx.checkpoints.iter().copied().filter(|_| bound.is_finite()).peekable();
+        let mut passed = None;
+        let result = {
+            let mut sink = |t: f64, row: &[f64]| -> std::io::Result<()> {
+                partial.times.push(t);
+                partial.rows.push(row.to_vec());
+                if checkpoints.next_if(|&c| t >= c).is_some() {
+                    let lower = cx.lower_bound(&partial, sensor);
+                    if lower > bound {
+                        passed = Some(lower);
+                        return Err(std::io::Error::other("the objective passed the bound"));
+                    }
+                }
+                Ok(())
+            };
+            Master::new(&self.scenario).and_then(|mut m| m.run_to(|_| {}, Some(&mut sink)))
+        };
+        self.scenario.experiment.stop = full_stop;
+        match (result, passed) {
+            (_, Some(lower)) => Ok(Err(lower)),
+            (Ok(r), None) => {
+                Ok(Ok(RunResult { columns: partial.columns, times: partial.times, rows: partial.rows, ..r }))
+            }
+            (Err(e), None) => Err(DiagnoseError::Run(e.to_string())),
+        }
+    }
+
+    /// The scenario's start values, and these on top.
+    fn set(&mut self, settings: &[Setting]) -> Result<(), DiagnoseError> {
         for (inst, orig) in self.scenario.instances.iter_mut().zip(&self.original) {
             inst.starts = orig.clone();
         }
@@ -249,8 +334,7 @@ impl Evaluator {
             inst.starts.retain(|(p, _)| p.name != port.name);
             inst.starts.push((port, s.value.clone()));
         }
-        let mut m = Master::new(&self.scenario).map_err(|e| DiagnoseError::Run(e.to_string()))?;
-        m.run(|_| {}).map_err(|e| DiagnoseError::Run(e.to_string()))
+        Ok(())
     }
 }
 
@@ -361,6 +445,34 @@ pub struct Calibration {
     pub simulations: usize,
 }
 
+/// Where a diagnosis spent its time (report.json `timing`).
+#[derive(Debug, Clone, Serialize, Default)]
+pub struct Timing {
+    /// The whole diagnosis [s].
+    pub seconds: f64,
+    /// One run of the model as declared over the whole record [s].
+    pub one_run_seconds: f64,
+    pub stages: Vec<StageTime>,
+}
+
+/// One stage of the loop: its wall time, and the simulations it ran where
+/// they are counted (each over the fit part or the whole record).
+#[derive(Debug, Clone, Serialize)]
+pub struct StageTime {
+    pub stage: String,
+    pub seconds: f64,
+    pub simulations: Option<usize>,
+}
+
+impl Timing {
+    /// Closes the stage that ran since the last one closed.
+    fn lap(&mut self, started: std::time::Instant, stage: &str, simulations: Option<usize>) {
+        let now = started.elapsed().as_secs_f64();
+        self.stages.push(StageTime { stage: stage.into(), seconds: now - self.seconds, simulations });
+        self.seconds = now;
+    }
+}
+
 /// The diagnosis (report.json).
 #[derive(Debug, Clone, Serialize)]
 pub struct Report {
@@ -395,6 +507,7 @@ pub struct Report {
     /// selected parameters; calibrated.toml runs them.
     pub calibrated_fmus: BTreeMap<String, String>,
     pub notes: Vec<String>,
+    pub timing: Timing,
     /// The start values that replay the record: (instance, variable, value as text).
     #[serde(skip)]
     pub replay_settings: Vec<(String, String, String)>,
@@ -442,6 +555,11 @@ struct Context {
     split: Split,
     /// Whether the layer fits an offset (a record in motion).
     with_offset: bool,
+    /// Each channel's nrmse denominator on the fit part.
+    scale: Vec<f64>,
+    /// The times at which a bounded run ([`Evaluator::objective`]) checks
+    /// its lower bound: [`CHECKPOINTS`] evenly over the fit part.
+    checkpoints: Vec<f64>,
 }
 
 impl Context {
@@ -456,7 +574,39 @@ impl Context {
         let at = times[from..].to_vec();
         let meas: Vec<Vec<f64>> = meas.iter().map(|m| m[from..].to_vec()).collect();
         let split = Split::new(at.len(), held_out);
-        Context { channels: channels.to_vec(), at, meas, split, with_offset }
+        let scale = meas.iter().map(|m| error::nrmse_scale(&m[split.fit.clone()])).collect();
+        let (first, last) = (at[0], at[split.fit.end - 1]);
+        let checkpoints = (1..CHECKPOINTS).map(|k| first + (last - first) * k as f64 / CHECKPOINTS as f64).collect();
+        Context { channels: channels.to_vec(), at, meas, split, with_offset, scale, checkpoints }
+    }
+    /// A lower bound of the objective of a run from the part of it
+    /// simulated so far (`r`): over the fit samples it covers (two rows
+    /// before its end, for the interpolation's stencil, so that they are
+    /// sampled as the whole run would be), each channel's least sum of
+    /// squares over every sign and offset of the layer, normalised as the
+    /// objective is. The whole run's layer is one of those, and the samples
+    /// not yet simulated only add to its sum. A value that is not finite
+    /// makes the objective infinite.
+    fn lower_bound(&self, r: &RunResult, sensor: Option<Sensor>) -> f64 {
+        let n = r.times.len();
+        if n < 4 {
+            return 0.0;
+        }
+        let fit = self.split.fit.clone();
+        let end = fit.start + self.at[fit.clone()].partition_point(|&t| t <= r.times[n - 3]);
+        if end == fit.start {
+            return 0.0;
+        }
+        let Ok(raw) = sampled(r, &self.channels, &self.at[fit.start..end], sensor) else { return f64::INFINITY };
+        let sum: f64 = raw
+            .iter()
+            .enumerate()
+            .map(|(c, y)| {
+                let least = layer::least_squares(&self.meas[c][fit.start..end], y, self.with_offset);
+                least / (fit.len() as f64 * self.scale[c] * self.scale[c])
+            })
+            .sum();
+        sum / self.channels.len() as f64
     }
     fn n(&self) -> usize {
         self.split.fit.len() * self.channels.len()
@@ -543,11 +693,8 @@ fn fit_settings(
     budget: usize,
 ) -> (Vec<f64>, f64, usize) {
     let dims: Vec<fit::Dim> = params.iter().map(|p| p.2).collect();
-    let m = fit::minimize(&dims, start, budget, |x| {
-        match ev.run(&settings_of(params, x, fixed)).and_then(|r| cx.score(&r, sensor)) {
-            Ok((v, _)) => v,
-            Err(_) => f64::INFINITY,
-        }
+    let m = fit::minimize_bounded(&dims, start, budget, |x, bound| {
+        ev.objective(&settings_of(params, x, fixed), cx, sensor, bound).unwrap_or(f64::INFINITY)
     });
     (m.x, m.value, m.evaluations)
 }
@@ -564,11 +711,8 @@ fn refine_settings(
     budget: usize,
 ) -> (Vec<f64>, f64, usize) {
     let dims: Vec<fit::Dim> = params.iter().map(|p| p.2).collect();
-    let m = fit::refine(&dims, start, 0.05, budget, |x| {
-        match ev.run(&settings_of(params, x, fixed)).and_then(|r| cx.score(&r, sensor)) {
-            Ok((v, _)) => v,
-            Err(_) => f64::INFINITY,
-        }
+    let m = fit::refine_bounded(&dims, start, 0.05, budget, |x, bound| {
+        ev.objective(&settings_of(params, x, fixed), cx, sensor, bound).unwrap_or(f64::INFINITY)
     });
     (m.x, m.value, m.evaluations)
 }
@@ -618,6 +762,7 @@ fn candidate(
         evidence: format!("{}: {text}", cx.channels[worst]),
         evidence_score: score,
         simulations: 0,
+        seconds: 0.0,
         settings,
         sensor,
         errors,
@@ -709,6 +854,7 @@ fn run_job(
     base: &Base,
     budget: usize,
 ) -> Result<Candidate, DiagnoseError> {
+    let started = std::time::Instant::now();
     let mut fixed = base.settings.clone();
     fixed.extend(job.effect.switches.iter().map(|v| Setting {
         instance: job.instance.clone(),
@@ -739,7 +885,12 @@ fn run_job(
         base,
     )?;
     c.simulations = sims + 1;
+    c.seconds = started.elapsed().as_secs_f64();
     c.dims = own;
+    eprintln!(
+        "diagnose: {} on {}: {} simulations in {:.1} s, error {:.4} (held-out {:.4})",
+        c.effect, c.instance, c.simulations, c.seconds, c.error_after, c.held_out_after
+    );
     Ok(c)
 }
 
@@ -754,6 +905,7 @@ fn refit_with_uncertain(
     base: &Base,
     budget: usize,
 ) -> Result<Candidate, DiagnoseError> {
+    let started = std::time::Instant::now();
     let own = c.dims.clone();
     let mut joint = base.uncertain.clone();
     joint.extend(own.iter().cloned());
@@ -771,6 +923,7 @@ fn refit_with_uncertain(
     let mut r =
         candidate(cx, &c.effect, &c.instance, parameters, own.len(), settings, base.sensor, &run, base_run, base)?;
     r.simulations = c.simulations + n + 1;
+    r.seconds = c.seconds + started.elapsed().as_secs_f64();
     r.dims = joint;
     r.evidence = format!("{} (refitted jointly with the uncertain parameters)", r.evidence);
     Ok(r)
@@ -791,11 +944,19 @@ fn trace(
     max_delay: f64,
     notes: &mut Vec<String>,
 ) -> Result<Vec<Candidate>, DiagnoseError> {
-    let results = parallel(scenario_path, overrides, options.threads, jobs.len(), |ev, k| {
-        run_job(ev, cx, &jobs[k], base_run, base, options.budget)
+    // The costliest first (their budget grows with their parameters), so
+    // that no worker is left alone with a long fit at the end.
+    let mut order: Vec<usize> = (0..jobs.len()).collect();
+    order.sort_by_key(|&k| std::cmp::Reverse(jobs[k].effect.params.len()));
+    let mut results: Vec<Option<Result<Candidate, DiagnoseError>>> = (0..jobs.len()).map(|_| None).collect();
+    let ran = parallel(scenario_path, overrides, options.threads, jobs.len(), |ev, i| {
+        run_job(ev, cx, &jobs[order[i]], base_run, base, options.budget)
     })?;
+    for (i, r) in ran.into_iter().enumerate() {
+        results[order[i]] = Some(r);
+    }
     let mut out: Vec<Candidate> = Vec::new();
-    for (k, r) in results.into_iter().enumerate() {
+    for (k, r) in results.into_iter().flatten().enumerate() {
         match r {
             Ok(c) => out.push(c),
             Err(e) => notes.push(format!("{} on {}: {e}", jobs[k].effect.name, jobs[k].instance)),
@@ -877,6 +1038,7 @@ fn refine_jointly(
     chosen: &mut [Candidate],
     budget: usize,
 ) -> Result<(), DiagnoseError> {
+    let started = std::time::Instant::now();
     let last = chosen.last().expect("two effects").clone();
     let mut params: Vec<FitParam> = Vec::new();
     for c in chosen.iter().filter(|c| !c.effect.starts_with("sensor_")) {
@@ -955,6 +1117,7 @@ fn refine_jointly(
     refined.objective = obj;
     refined.evidence = format!("{} (refitted jointly with the first effect)", last_c.evidence);
     refined.simulations = last_c.simulations + sims;
+    refined.seconds = last_c.seconds + started.elapsed().as_secs_f64();
     refined.dims = last_c.dims.clone();
     *last_c = refined;
     Ok(())
@@ -1001,7 +1164,7 @@ fn uncertainty(ev: &mut Evaluator, cx: &Context, c: &Candidate) -> (BTreeMap<Str
                     s.value = StartValue::Real(value);
                 }
             }
-            ev.run(&st).and_then(|r| cx.residuals(&r, c.sensor)).ok()
+            ev.run_fit_part(&st, cx).and_then(|r| cx.residuals(&r, c.sensor)).ok()
         }
     };
     let mut columns = Vec::with_capacity(k);
@@ -1068,25 +1231,27 @@ fn calibrate(
 ) -> Result<(Vec<f64>, f64, usize, usize, usize), DiagnoseError> {
     let k = params.len();
     let dims: Vec<fit::Dim> = params.iter().map(|p| p.2).collect();
-    let score = |ev: &mut Evaluator, x: &[f64]| {
-        ev.run(&settings_of(params, x, &[])).and_then(|r| cx.score(&r, None)).map(|v| v.0).unwrap_or(f64::INFINITY)
+    let score = |ev: &mut Evaluator, x: &[f64], bound: f64| {
+        ev.objective(&settings_of(params, x, &[]), cx, None, bound).unwrap_or(f64::INFINITY)
     };
     if k <= 2 {
         let mut ev = Evaluator::load(scenario_path, overrides)?;
-        let m = fit::minimize(&dims, Some(start), options.budget * k.max(1), |x| score(&mut ev, x));
+        let m = fit::minimize_bounded(&dims, Some(start), options.budget * k.max(1), |x, b| score(&mut ev, x, b));
         return Ok((m.x, m.value, 1, 1, m.evaluations));
     }
     let mut points: Vec<Vec<f64>> = vec![start.to_vec()];
     points.extend(
         fit::latin_hypercube(k, 10 * k, 1).into_iter().map(|u| dims.iter().zip(&u).map(|(d, &u)| d.x(u)).collect()),
     );
-    let values = parallel(scenario_path, overrides, options.threads, points.len(), |ev, i| Ok(score(ev, &points[i])))?;
+    let values = parallel(scenario_path, overrides, options.threads, points.len(), |ev, i| {
+        Ok(score(ev, &points[i], f64::INFINITY))
+    })?;
     let mut ranked: Vec<(f64, usize)> =
         values.iter().enumerate().map(|(i, v)| (*v.as_ref().unwrap_or(&f64::INFINITY), i)).collect();
     ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
     let best: Vec<usize> = ranked.iter().take(4).map(|r| r.1).collect();
     let local = parallel(scenario_path, overrides, options.threads, best.len(), |ev, j| {
-        let m = fit::refine(&dims, &points[best[j]], 0.1, options.budget * k, |x| score(ev, x));
+        let m = fit::refine_bounded(&dims, &points[best[j]], 0.1, options.budget * k, |x, b| score(ev, x, b));
         Ok(m)
     })?;
     let mut sims = points.len();
@@ -1103,7 +1268,7 @@ fn calibrate(
     let mut ev = Evaluator::load(scenario_path, overrides)?;
     let mut locals = best.len();
     for _ in 0..CALIBRATION_RESTARTS {
-        let r = fit::refine(&dims, &m.x, 0.1, options.budget * k, |x| score(&mut ev, x));
+        let r = fit::refine_bounded(&dims, &m.x, 0.1, options.budget * k, |x, b| score(&mut ev, x, b));
         sims += r.evaluations;
         locals += 1;
         let better = r.value < m.value * (1.0 - 1e-3);
@@ -1202,6 +1367,8 @@ pub fn diagnose(
     out: &Path,
     options: &Options,
 ) -> Result<Report, DiagnoseError> {
+    let started = std::time::Instant::now();
+    let mut timing = Timing::default();
     for (flag, v) in [("--skip", options.skip), ("--max-delay", options.max_delay)] {
         if let Some(v) = v {
             if !(v >= 0.0 && v.is_finite()) {
@@ -1359,7 +1526,9 @@ pub fn diagnose(
     let max_delay = options.max_delay.unwrap_or(effects::MAX_DELAY_PERIODS / f_dom);
 
     let mut ev = Evaluator::load(scenario_path, &overrides)?;
+    let one_run = std::time::Instant::now();
     let before = ev.run(&[])?;
+    timing.one_run_seconds = one_run.elapsed().as_secs_f64();
     // The replay's exactness.
     let mut replay = Vec::new();
     for (column, offset_removed, upsampling) in &replay_meta {
@@ -1426,6 +1595,7 @@ pub fn diagnose(
     let mut calibration = None;
     let mut candidates = Vec::new();
     let mut ambiguous = Vec::new();
+    timing.lap(started, "conditioning, the run as declared and its start-up", None);
     // 3. Calibrate the uncertain parameters.
     let mut uncertain: Vec<(String, f64, f64)> =
         plain.uncertain.iter().map(|(p, lo, hi)| (p.name.clone(), *lo, *hi)).collect();
@@ -1560,6 +1730,9 @@ pub fn diagnose(
         held_ref = c.errors.held_out;
         parameters_fit = Some(c);
     }
+    if let Some(c) = &calibration {
+        timing.lap(started, "calibration", Some(c.simulations));
+    }
     if verdict.is_none() {
         // 4. Trace: every effect the scenario's units declare, from the calibrated model.
         let mut jobs = Vec::new();
@@ -1587,6 +1760,7 @@ pub fn diagnose(
             channels.len()
         );
         candidates = trace(scenario_path, &overrides, &cx, &jobs, &base_run, &base, options, max_delay, &mut notes)?;
+        timing.lap(started, "trace", Some(candidates.iter().map(|c| c.simulations).sum()));
         // 5. Select by AIC; an effect must pay against what it is added to.
         let pays = |c: &Candidate, aic: f64, held_out: f64| {
             c.error_after.is_finite() && c.aic < aic - AIC_MARGIN && c.held_out_after < held_out
@@ -1632,6 +1806,11 @@ pub fn diagnose(
                 .collect();
             eprintln!("diagnose: a second effect on top of {} on {}", first.effect, first.instance);
             let second = trace(scenario_path, &overrides, &cx, &jobs2, &run2, &base2, options, max_delay, &mut notes)?;
+            timing.lap(
+                started,
+                "trace, a second effect",
+                Some(second.iter().map(|c| c.simulations).sum::<usize>() + 1),
+            );
             match by_aic(&second) {
                 Some(b) if pays(&b, first.aic, first.held_out_after) => {
                     chosen.push(b);
@@ -1698,6 +1877,7 @@ pub fn diagnose(
             notes.push(format!("{c}: the polarity is reversed (the record holds minus the model's signal)"));
         }
     }
+    timing.lap(started, "selection, uncertainties and the final run", None);
     // 6. Report.
     let calibrated = out_abs.join("calibrated.toml");
     let calibrated_fmus = repack_selected(&plain, &settings, &out_abs)?;
@@ -1741,6 +1921,7 @@ pub fn diagnose(
         calibrated_scenario: calibrated.display().to_string(),
         calibrated_fmus,
         notes,
+        timing,
         replay_settings: roles
             .driving
             .iter()
@@ -1799,4 +1980,51 @@ fn repack_selected(
 /// Where a diagnosis writes: the scenario's path made absolute.
 pub fn absolute(p: &Path) -> PathBuf {
     std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A record (noise, an offset, a reversed polarity) and a run that
+    /// misses it (gain, phase), the run on a grid four times finer.
+    fn record_and_run() -> (Vec<String>, Vec<f64>, Vec<Vec<f64>>, RunResult) {
+        let channels = vec!["a.x".to_string(), "a.y".to_string()];
+        let times: Vec<f64> = (0..400).map(|k| k as f64 * 0.01).collect();
+        let noise = |k: usize| ((k * 7919 % 101) as f64 / 101.0 - 0.5) * 0.05;
+        let meas = vec![
+            times.iter().enumerate().map(|(k, t)| 0.3 - (5.0 * t).sin() + noise(k)).collect(),
+            times.iter().enumerate().map(|(k, t)| (3.0 * t).cos() * (1.0 + 0.1 * t) + noise(k + 13)).collect(),
+        ];
+        let sim_times: Vec<f64> = (0..1600).map(|k| k as f64 * 0.0025).collect();
+        let rows = sim_times.iter().map(|t| vec![0.8 * (5.0 * t + 0.1).sin(), (3.0 * t - 0.05).cos()]).collect();
+        let run = RunResult { columns: channels.clone(), times: sim_times, rows, ..RunResult::default() };
+        (channels, times, meas, run)
+    }
+
+    #[test]
+    fn the_lower_bound_of_a_partial_run_never_exceeds_its_objective() {
+        let (channels, times, meas, run) = record_and_run();
+        for with_offset in [true, false] {
+            let cx = Context::new(&channels, &times, &meas, 20, 0.3, with_offset);
+            let (objective, _) = cx.score(&run, None).expect("scored");
+            let mut last = 0.0;
+            for n in (4..run.times.len()).step_by(37) {
+                let partial = RunResult {
+                    times: run.times[..n].to_vec(),
+                    rows: run.rows[..n].to_vec(),
+                    columns: run.columns.clone(),
+                    ..RunResult::default()
+                };
+                let lower = cx.lower_bound(&partial, None);
+                assert!(lower <= objective * (1.0 + 1e-12), "{n} rows: {lower} above the objective {objective}");
+                assert!(lower >= last * (1.0 - 1e-12), "{n} rows: {lower} fell from {last}");
+                last = lower;
+            }
+            // Over the whole fit part the least squares is the layer's own fit.
+            let whole = cx.lower_bound(&run, None);
+            assert!((whole / objective - 1.0).abs() < 1e-12, "offset {with_offset}: {whole} against {objective}");
+            assert!(objective > 0.01, "{objective}");
+        }
+    }
 }

@@ -228,19 +228,21 @@ pub fn markdown(r: &Report) -> String {
     if !r.candidates.is_empty() {
         let _ = writeln!(
             s,
-            "| candidate | on | parameters | error after | held out | AIC | evidence |\n|---|---|---|---|---|---|---|"
+            "| candidate | on | parameters | error after | held out | AIC | simulations | seconds | evidence |\n|---|---|---|---|---|---|---|---|---|"
         );
         for c in &r.candidates {
             let params: Vec<String> = c.parameters.iter().map(|(k, v)| format!("{k} = {v:.3e}")).collect();
             let _ = writeln!(
                 s,
-                "| {} | {} | {} | {:.4} | {:.4} | {:.1} | {} |",
+                "| {} | {} | {} | {:.4} | {:.4} | {:.1} | {} | {:.1} | {} |",
                 c.effect,
                 c.instance,
                 params.join(", "),
                 c.error_after,
                 c.held_out_after,
                 c.aic,
+                c.simulations,
+                c.seconds,
                 c.evidence
             );
         }
@@ -250,6 +252,16 @@ pub fn markdown(r: &Report) -> String {
     }
     for n in &r.notes {
         let _ = writeln!(s, "\n- {n}");
+    }
+    let t = &r.timing;
+    let _ = writeln!(
+        s,
+        "\nTime: {:.1} s in all; one run of the model as declared takes {:.2} s.\n\n| stage | seconds | simulations |\n|---|---|---|",
+        t.seconds, t.one_run_seconds
+    );
+    for st in &t.stages {
+        let sims = st.simulations.map_or("-".to_string(), |n| n.to_string());
+        let _ = writeln!(s, "| {} | {:.1} | {sims} |", st.stage, st.seconds);
     }
     s
 }
