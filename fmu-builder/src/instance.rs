@@ -431,13 +431,12 @@ impl<M: Model> Instance<M> {
     }
 
     /// A new input value or slope makes the integrator's cached f(t, x) (FSAL)
-    /// stale: drop it, keeping the step size. Real inputs call it whenever
-    /// they are set; Integer and Boolean inputs when their value changes.
+    /// and event signs stale (`Integrator::inputs_changed`). Real inputs call
+    /// it whenever they are set; Integer and Boolean inputs when their value
+    /// changes.
     fn inputs_changed(&mut self) {
         if let Some(i) = self.sim.integrator.as_mut() {
-            let h = i.step_hint();
-            i.restart();
-            i.set_step_hint(h);
+            i.inputs_changed();
         }
     }
 

@@ -146,6 +146,23 @@ impl Integrator {
         }
     }
 
+    /// The inputs changed at the current point (a new value or slope): the
+    /// cached f(t, x) and the indicators' signs are stale and are dropped; the
+    /// step size is kept. TR-BDF2 also keeps its Jacobian and LU factors: the
+    /// inputs enter f, not (much) its Jacobian, and the simplified Newton
+    /// iteration refreshes a Jacobian that no longer converges fast
+    /// (`restart` is for a discontinuity of the state or the dynamics).
+    pub fn inputs_changed(&mut self) {
+        match self {
+            Integrator::DormandPrince(s) => {
+                let h = s.step_hint();
+                s.restart();
+                s.set_step_hint(h);
+            }
+            Integrator::TrBdf2(s) => s.inputs_changed(),
+        }
+    }
+
     /// The step size the next step will try (0 before the first step). Saved in an
     /// FMU state so that a restored instance continues exactly as the original.
     pub fn step_hint(&self) -> f64 {

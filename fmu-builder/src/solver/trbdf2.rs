@@ -62,6 +62,13 @@ const THETA_DIVERGE: f64 = 0.99;
 /// A contraction rate above this, even when it converged, asks for a fresh
 /// Jacobian at the next step.
 const THETA_SLOW: f64 = 0.2;
+/// The LU factors of W = I - d h_lu J are reused for a step h with
+/// |h / h_lu - 1| <= LU_REUSE: a W for a nearby step size only slows the
+/// simplified Newton iteration a little (its solution is that of the step h),
+/// and saves a factorization whenever the controller moves h slightly or a
+/// step is cut to land on a communication point (Hairer & Wanner's RADAU5
+/// keeps h unchanged within a ratio of 1.2 for the same saving).
+const LU_REUSE: f64 = 0.2;
 /// Consecutive Newton failures with a fresh Jacobian (each cutting h by 4)
 /// before giving up with `NewtonFailed`.
 const MAX_NEWTON_FAILS: u32 = 25;
@@ -120,13 +127,15 @@ fn lu_factor(a: &mut [f64], n: usize, piv: &mut [usize]) -> bool {
                 a.swap(k * n + j, p * n + j);
             }
         }
-        let pivot = a[k * n + k];
-        for i in k + 1..n {
-            let l = a[i * n + k] / pivot;
-            a[i * n + k] = l;
+        let (upper, lower) = a.split_at_mut((k + 1) * n);
+        let pivot_row = &upper[k * n..];
+        let pivot = pivot_row[k];
+        for row in lower.chunks_exact_mut(n) {
+            let l = row[k] / pivot;
+            row[k] = l;
             if l != 0.0 {
-                for j in k + 1..n {
-                    a[i * n + j] -= l * a[k * n + j];
+                for (r, p) in row[k + 1..].iter_mut().zip(&pivot_row[k + 1..]) {
+                    *r -= l * p;
                 }
             }
         }
@@ -134,24 +143,24 @@ fn lu_factor(a: &mut [f64], n: usize, piv: &mut [usize]) -> bool {
     true
 }
 
-/// Solves `A x = b` in place with the factors from `lu_factor`.
+/// Solves `A x = b` in place with the factors from `lu_factor`. Row slices
+/// rather than `a[i * n + j]`, so that the inner products run without bounds
+/// checks (the order of the operations, hence the result, is the same).
 fn lu_solve(a: &[f64], n: usize, piv: &[usize], b: &mut [f64]) {
+    if n == 0 {
+        return;
+    }
     for k in 0..n {
         b.swap(k, piv[k]);
     }
-    for i in 0..n {
-        let mut s = b[i];
-        for j in 0..i {
-            s -= a[i * n + j] * b[j];
-        }
-        b[i] = s;
+    for (i, row) in a.chunks_exact(n).enumerate() {
+        let (done, rest) = b.split_at_mut(i);
+        rest[0] = row[..i].iter().zip(done.iter()).fold(rest[0], |s, (l, x)| s - l * x);
     }
-    for i in (0..n).rev() {
-        let mut s = b[i];
-        for j in i + 1..n {
-            s -= a[i * n + j] * b[j];
-        }
-        b[i] = s / a[i * n + i];
+    for (i, row) in a.chunks_exact(n).enumerate().rev() {
+        let (head, done) = b.split_at_mut(i + 1);
+        let s = row[i + 1..].iter().zip(done.iter()).fold(head[i], |s, (u, x)| s - u * x);
+        head[i] = s / row[i];
     }
 }
 
@@ -387,7 +396,9 @@ impl TrBdf2 {
             if !self.jac_valid || (self.jac_wanted && !self.jac_current) {
                 self.jacobian(sys, *t, x, h)?;
             }
-            if self.lu_h != h && !self.factor(h) {
+            // The factors of W for a step size within LU_REUSE of this one
+            // serve as well: only the Newton contraction depends on them.
+            if !((h / self.lu_h - 1.0).abs() <= LU_REUSE) && !self.factor(h) {
                 // W singular for this h (or J not finite): try a smaller step.
                 self.rejected += 1;
                 self.rejected_last = true;
@@ -595,6 +606,16 @@ impl TrBdf2 {
         self.events.reset();
     }
 
+    /// New inputs at the current point (see `Integrator::inputs_changed`):
+    /// forget f(t, x) and the event signs; keep the step size, the Jacobian,
+    /// its factors and the Newton contraction estimate. The Jacobian is no
+    /// longer the one at the current point, so a Newton failure refreshes it.
+    pub fn inputs_changed(&mut self) {
+        self.have_f0 = false;
+        self.jac_current = false;
+        self.events.reset();
+    }
+
     pub fn step_hint(&self) -> f64 {
         self.h
     }
@@ -749,6 +770,75 @@ mod tests {
             let limit = if v0 == 0.0 { 250 } else { 800 };
             assert!(acc + rej < limit, "{acc} + {rej} steps");
         }
+    }
+
+    /// An RC node driven by a current given per communication step as a value
+    /// and a secant slope (as the FMU receives it), with the energies of the
+    /// node as quadrature states: x = (v, e_in = integral v i, e_r = integral v^2/R).
+    /// Run with `inputs_changed` (the Jacobian kept) and with `restart` (a
+    /// fresh finite-difference Jacobian each step): the first needs at least
+    /// n fewer evaluations per step, and both match the closed form of the RC
+    /// response to the piecewise-linear current, and the energy balance.
+    #[test]
+    fn inputs_changed_keeps_the_jacobian_and_the_accuracy() {
+        use std::cell::Cell;
+        let (r, c, i0, w) = (8e4, 20e-9, 1e-4, 2.0 * PI * 100.0);
+        let tau = r * c;
+        let amp = i0 * r / (1.0 + (w * tau).powi(2)).sqrt();
+        let current = |t: f64| i0 * (w * t).sin();
+        let h = 1e-4;
+        let steps = 500;
+        let run = |keep: bool| {
+            // (value, slope, time set) of the held input
+            let input = Cell::new((0.0, 0.0, 0.0));
+            let mut s = sys(|t: f64, x: &[f64], dx: &mut [f64]| {
+                let (u, du, t0) = input.get();
+                let i = u + du * (t - t0);
+                dx[0] = (i - x[0] / r) / c;
+                dx[1] = x[0] * i;
+                dx[2] = x[0] * x[0] / r;
+            });
+            let mut integ = Integrator::new(Method::TrBdf2, 3, 0, Tolerances { rel: 1e-7, abs: 1e-14, max_step: 2e-5 });
+            let (mut t, mut x) = (0.0, [0.0; 3]);
+            let mut worst: f64 = 0.0;
+            let mut v_exact = 0.0;
+            for k in 1..=steps {
+                let (u, du) = (current(t), (current(t + h) - current(t)) / h);
+                input.set((u, du, t));
+                // C v' = u + du s - v / R over the step: v = R (u - du tau) + R du s
+                // + (v0 - R (u - du tau)) e^(-s / tau).
+                let base = r * (u - du * tau);
+                v_exact = base + r * du * h + (v_exact - base) * (-h / tau).exp();
+                if keep {
+                    integ.inputs_changed();
+                } else {
+                    let hint = integ.step_hint();
+                    integ.restart();
+                    integ.set_step_hint(hint);
+                }
+                let te = k as f64 * h;
+                assert_eq!(integ.advance(&mut s, &mut t, &mut x, te), Ok(Advance::Reached));
+                worst = worst.max((x[0] - v_exact).abs());
+            }
+            let balance = (x[1] - 0.5 * c * x[0] * x[0] - x[2]) / x[1];
+            (worst, balance, s.n_rhs, x[0])
+        };
+        let (worst_keep, bal_keep, rhs_keep, v_keep) = run(true);
+        let (worst_fresh, bal_fresh, rhs_fresh, v_fresh) = run(false);
+        eprintln!(
+            "trbdf2 RC with inputs per step: Jacobian kept {worst_keep:e} V of {amp} V, balance {bal_keep:e}, {rhs_keep} rhs; fresh {worst_fresh:e} V, balance {bal_fresh:e}, {rhs_fresh} rhs"
+        );
+        for worst in [worst_keep, worst_fresh] {
+            assert!(worst < 1e-5 * amp, "worst {worst:e} V");
+        }
+        for bal in [bal_keep, bal_fresh] {
+            assert!(bal.abs() < 1e-5, "balance {bal:e}");
+        }
+        assert!((v_keep - v_fresh).abs() < 1e-6 * amp);
+        assert!(
+            rhs_keep + 3 * steps <= rhs_fresh,
+            "{rhs_keep} rhs with the Jacobian kept, {rhs_fresh} with fresh ones"
+        );
     }
 
     /// Robertson's chemical kinetics, the classic stiff test (Hairer & Wanner
