@@ -412,3 +412,29 @@ fn seh_with_held_inputs_switches_at_communication_points() {
     );
     assert!((p / p_seh(v) - 1.0).abs() < 0.03);
 }
+
+/// The ledger at the unit's default communication step (1e-4 s, as the
+/// bundled scenarios run it), under the 100 Hz, 8 V open-circuit drive of the
+/// closed-form tests: within the 1e-4 the README states for every topology
+/// with switching (measured 1.9e-5, 2.5e-6, 2.9e-5). Without the internal
+/// step cap the LTC3588's was 3.7e-4 over 2 s at this step.
+#[test]
+fn ledger_holds_at_the_default_communication_step() {
+    let h = <PowerElectronics as fmu_builder::Model>::info().step_size;
+    let r_opt = PI / (2.0 * omega() * C_P);
+    let cases: [(&str, &[(&str, f64)]); 3] = [
+        ("seh", &[("r_load", r_opt), ("c_rect", 2e-6)]),
+        ("sshi", &[("r_load", r_opt), ("c_rect", 1e-6)]),
+        (
+            "ltc3588",
+            &[("c_rect", 1e-6), ("c_store", 10e-6), ("load_power", 0.01), ("load_on_time", 0.1), ("load_period", 0.4)],
+        ),
+    ];
+    for (topology, params) in cases {
+        let mut d = Drive::new(topology, params, h);
+        d.run_until(1.0);
+        let (eh, bal) = d.ledger();
+        println!("{topology} at h = {h} s: ledger {bal:.2e} J of {eh:.3e} J ({:.1e} relative)", bal / eh);
+        assert!(bal.abs() < 1e-4 * eh, "{topology}: ledger {bal} J of {eh} J");
+    }
+}
