@@ -130,7 +130,7 @@ pub fn column_header(s: &Scenario, port: &crate::scenario::Port, name: &str) -> 
 }
 
 /// The unit of a Real variable, its own or its declared type's.
-fn real_unit(md: &model_description::ModelDescription, var: &str) -> Option<String> {
+pub fn real_unit(md: &model_description::ModelDescription, var: &str) -> Option<String> {
     use model_description::{SimpleTypeKind, VariableKind};
     let v = md.variable(var)?;
     let VariableKind::Real(r) = &v.kind else { return None };

@@ -538,6 +538,29 @@ fn bad_record_column_matching_nothing() {
 }
 
 #[test]
+fn bad_record_unit_not_the_models() {
+    let m = bad_record(&format!("time,road.y_ddot [m/s2],piezo_beam.w_tip [mm]\n{}", rows(40, 0.3)));
+    assert!(m.starts_with("1:3:") && m.contains("w_tip [mm]") && m.contains("is in m in"), "{m}");
+    let m = bad_record(&format!("time [ms],road.y_ddot,piezo_beam.w_tip\n{}", rows(40, 0.3)));
+    assert!(m.starts_with("1:1:") && m.contains("seconds"), "{m}");
+}
+
+/// A header with units, as `harness run` writes results.csv: the units are
+/// the model's, and the columns are read by name.
+#[test]
+fn a_record_with_units_in_its_header_is_read() {
+    let dist = dist();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let scen = write_scenario(dir.path(), "beam", &beam(&dist), &dist);
+    let rec = dir.path().join("with_units.csv");
+    std::fs::write(&rec, format!("time [s],road.y_ddot [m/s2],piezo_beam.w_tip [m]\n{}", rows(40, 0.3)))
+        .expect("write");
+    let r = diagnose::diagnose(&scen, &rec, &dir.path().join("out"), &options()).expect("diagnosed");
+    assert_eq!(r.channels, vec!["piezo_beam.w_tip".to_string()]);
+    assert_eq!(r.driving.get("road.y_ddot").map(String::as_str), Some("road"));
+}
+
+#[test]
 fn bad_record_too_few_samples() {
     let m = bad_record(&format!("{GOOD_HEAD}{}", rows(5, 0.3)));
     assert!(m.starts_with("6:0:") && m.contains("at least"), "{m}");

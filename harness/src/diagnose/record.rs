@@ -28,6 +28,9 @@ pub struct Record {
     pub path: PathBuf,
     pub times: Vec<f64>,
     pub columns: Vec<String>,
+    /// The unit a header gives a column (`name [unit]`, as results.csv
+    /// writes it), if any.
+    pub units: Vec<Option<String>>,
     pub data: Vec<Vec<f64>>,
     /// The file line of each sample (for error messages).
     pub lines: Vec<usize>,
@@ -43,6 +46,15 @@ impl Record {
     }
 }
 
+/// A header cell: `name [unit]` (results.csv's form, fmpy's plot titles)
+/// or `name`.
+fn name_and_unit(cell: &str) -> (String, Option<String>) {
+    match cell.strip_suffix(']').and_then(|c| c.rsplit_once(" [")) {
+        Some((name, unit)) => (name.trim().to_string(), Some(unit.trim().to_string())),
+        None => (cell.to_string(), None),
+    }
+}
+
 /// Reads and checks a record: the header, `time` first, every cell a finite
 /// number, time strictly increasing, at least [`MIN_SAMPLES`] rows.
 pub fn read(path: &Path) -> Result<Record, RecordError> {
@@ -51,9 +63,14 @@ pub fn read(path: &Path) -> Result<Record, RecordError> {
     let (_, header) = lines
         .next()
         .ok_or_else(|| error(path, 1, 0, "the file is empty: expected a header row starting with 'time'"))?;
-    let names: Vec<String> = header.split(',').map(|s| s.trim().trim_matches('"').to_string()).collect();
+    let cells: Vec<(String, Option<String>)> =
+        header.split(',').map(|s| name_and_unit(s.trim().trim_matches('"'))).collect();
+    let names: Vec<String> = cells.iter().map(|c| c.0.clone()).collect();
     if names[0] != "time" {
         return Err(error(path, 1, 1, format!("the first column must be 'time' [s]; found '{}'", names[0])));
+    }
+    if let Some(unit) = cells[0].1.as_ref().filter(|u| *u != "s") {
+        return Err(error(path, 1, 1, format!("'time [{unit}]': the time column is in seconds")));
     }
     if names.len() < 2 {
         return Err(error(path, 1, 0, "no column besides 'time'"));
@@ -74,6 +91,7 @@ pub fn read(path: &Path) -> Result<Record, RecordError> {
         path: path.to_path_buf(),
         times: Vec::new(),
         columns: names[1..].to_vec(),
+        units: cells[1..].iter().map(|c| c.1.clone()).collect(),
         data: vec![Vec::new(); names.len() - 1],
         lines: Vec::new(),
     };
@@ -202,6 +220,21 @@ pub fn classify(rec: &Record, s: &Scenario) -> Result<Roles, RecordError> {
                 ),
             )
         })?;
+        if let Some(unit) = &rec.units[k] {
+            let declared = crate::results::real_unit(&s.instances[i].fmu.description, var).unwrap_or_default();
+            if *unit != declared {
+                return Err(error(
+                    path,
+                    1,
+                    col,
+                    format!(
+                        "column '{name} [{unit}]': {name} is in {} in {}; a record holds each variable in the model's own unit",
+                        if declared.is_empty() { "no unit" } else { declared.as_str() },
+                        s.instances[i].fmu_path.display()
+                    ),
+                ));
+            }
+        }
         if v.causality != Causality::Output {
             return Err(error(
                 path,
