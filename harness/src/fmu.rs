@@ -22,7 +22,7 @@ use std::ffi::{c_void, CStr, CString};
 use std::fmt;
 use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, Once};
 
 use fmi_sys::fmi2 as sys;
@@ -218,9 +218,48 @@ struct Recorder {
     verbose: AtomicBool,
     /// Instance name -> its last warning/error/discard messages.
     messages: Mutex<BTreeMap<String, VecDeque<String>>>,
+    /// Live [`QuietFmus`] guards: FMU warnings and errors are kept, not printed.
+    quiet: AtomicUsize,
+    /// FMU messages kept but not printed while quiet.
+    unshown: AtomicU64,
 }
 
-static RECORDER: Recorder = Recorder { verbose: AtomicBool::new(false), messages: Mutex::new(BTreeMap::new()) };
+static RECORDER: Recorder = Recorder {
+    verbose: AtomicBool::new(false),
+    messages: Mutex::new(BTreeMap::new()),
+    quiet: AtomicUsize::new(0),
+    unshown: AtomicU64::new(0),
+};
+
+/// While one lives, FMU warnings and errors are not printed (unless
+/// verbose); they are still kept for [`FmiError::message`]. The diagnosis
+/// holds one over its trial simulations, whose parameter values it chose
+/// itself: hundreds of runs each repeat the units' warnings about them.
+pub struct QuietFmus(());
+
+impl QuietFmus {
+    pub fn new() -> QuietFmus {
+        RECORDER.quiet.fetch_add(1, Ordering::Relaxed);
+        QuietFmus(())
+    }
+
+    /// FMU messages not printed so far (while any guard lived).
+    pub fn unshown() -> u64 {
+        RECORDER.unshown.load(Ordering::Relaxed)
+    }
+}
+
+impl Default for QuietFmus {
+    fn default() -> Self {
+        QuietFmus::new()
+    }
+}
+
+impl Drop for QuietFmus {
+    fn drop(&mut self) {
+        RECORDER.quiet.fetch_sub(1, Ordering::Relaxed);
+    }
+}
 static INSTALL: Once = Once::new();
 static INSTALLED: AtomicBool = AtomicBool::new(false);
 
@@ -257,7 +296,12 @@ impl log::Log for Recorder {
                 format!("{label}: {}", record.args())
             });
         }
-        let shown = matches!(level, log::Level::Error | log::Level::Warn) || self.verbose.load(Ordering::Relaxed);
+        let verbose = self.verbose.load(Ordering::Relaxed);
+        let quiet = from_fmu && self.quiet.load(Ordering::Relaxed) > 0;
+        let shown = verbose || (matches!(level, log::Level::Error | log::Level::Warn) && !quiet);
+        if quiet && !shown && level != log::Level::Info {
+            self.unshown.fetch_add(1, Ordering::Relaxed);
+        }
         if shown {
             eprintln!("{}: {label}: {}", record.target(), record.args());
         }

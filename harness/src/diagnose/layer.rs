@@ -33,18 +33,6 @@ pub fn channel(meas: &[f64], sim: &[f64], with_offset: bool) -> ChannelLayer {
     ChannelLayer { sign, offset }
 }
 
-/// The least sum of squares of `meas - (sign * sim + offset)` over both
-/// signs and every offset (offset 0 when `with_offset` is false): at most
-/// what the layer [`channel`] fits on these samples leaves.
-pub fn least_squares(meas: &[f64], sim: &[f64], with_offset: bool) -> f64 {
-    let len = meas.len() as f64;
-    let (mm, ms) =
-        if with_offset { (meas.iter().sum::<f64>() / len, sim.iter().sum::<f64>() / len) } else { (0.0, 0.0) };
-    let smy: f64 = meas.iter().zip(sim).map(|(m, y)| (m - mm) * (y - ms)).sum();
-    let sign = if smy < 0.0 { -1.0 } else { 1.0 };
-    meas.iter().zip(sim).map(|(m, y)| (m - mm - sign * (y - ms)).powi(2)).sum()
-}
-
 /// Applies the layer to every channel: (the simulated channels as the
 /// record sees them, the layers).
 pub fn fit(

@@ -247,7 +247,7 @@ impl Evaluator {
     /// that needs it exactly only where it is at most `bound` (see
     /// [`fit::minimize`]): the run stops as soon as the fit part's samples
     /// simulated so far prove the objective above the bound, and that
-    /// lower bound is returned instead ([`Context::lower_bound`]).
+    /// lower bound is returned instead ([`RunningBound`]).
     fn objective(
         &mut self,
         settings: &[Setting],
@@ -280,14 +280,22 @@ impl Evaluator {
             columns: self.scenario.record.iter().map(|p| p.name.clone()).collect(),
             ..RunResult::default()
         };
+        let columns = cx
+            .columns_of(&partial.columns)
+            .ok_or_else(|| DiagnoseError::Run(format!("the run does not record all of {}", cx.channels.join(", "))))?;
+        let mut by_column: Vec<Vec<f64>> = vec![Vec::new(); partial.columns.len()];
         let mut checkpoints = cx.checkpoints.iter().copied().filter(|_| bound.is_finite()).peekable();
+        let mut running = RunningBound::new(cx);
         let mut passed = None;
         let result = {
             let mut sink = |t: f64, row: &[f64]| -> std::io::Result<()> {
                 partial.times.push(t);
                 partial.rows.push(row.to_vec());
+                for (column, v) in by_column.iter_mut().zip(row) {
+                    column.push(*v);
+                }
                 if checkpoints.next_if(|&c| t >= c).is_some() {
-                    let lower = cx.lower_bound(&partial, sensor);
+                    let lower = running.update(cx, &partial.times, &by_column, &columns, sensor);
                     if lower > bound {
                         passed = Some(lower);
                         return Err(std::io::Error::other("the objective passed the bound"));
@@ -555,9 +563,10 @@ struct Context {
     split: Split,
     /// Whether the layer fits an offset (a record in motion).
     with_offset: bool,
-    /// Each channel's nrmse denominator on the fit part.
+    /// Each channel's nrmse denominator on the fit part, and its mean there.
     scale: Vec<f64>,
-    /// The times at which a bounded run ([`Evaluator::objective`]) checks
+    mean: Vec<f64>,
+    /// The times at which a bounded run ([`Evaluator::objective`]) updates
     /// its lower bound: [`CHECKPOINTS`] evenly over the fit part.
     checkpoints: Vec<f64>,
 }
@@ -575,41 +584,17 @@ impl Context {
         let meas: Vec<Vec<f64>> = meas.iter().map(|m| m[from..].to_vec()).collect();
         let split = Split::new(at.len(), held_out);
         let scale = meas.iter().map(|m| error::nrmse_scale(&m[split.fit.clone()])).collect();
+        let mean = meas.iter().map(|m| m[split.fit.clone()].iter().sum::<f64>() / split.fit.len() as f64).collect();
         let (first, last) = (at[0], at[split.fit.end - 1]);
         let checkpoints = (1..CHECKPOINTS).map(|k| first + (last - first) * k as f64 / CHECKPOINTS as f64).collect();
-        Context { channels: channels.to_vec(), at, meas, split, with_offset, scale, checkpoints }
-    }
-    /// A lower bound of the objective of a run from the part of it
-    /// simulated so far (`r`): over the fit samples it covers (two rows
-    /// before its end, for the interpolation's stencil, so that they are
-    /// sampled as the whole run would be), each channel's least sum of
-    /// squares over every sign and offset of the layer, normalised as the
-    /// objective is. The whole run's layer is one of those, and the samples
-    /// not yet simulated only add to its sum. A value that is not finite
-    /// makes the objective infinite.
-    fn lower_bound(&self, r: &RunResult, sensor: Option<Sensor>) -> f64 {
-        let n = r.times.len();
-        if n < 4 {
-            return 0.0;
-        }
-        let fit = self.split.fit.clone();
-        let end = fit.start + self.at[fit.clone()].partition_point(|&t| t <= r.times[n - 3]);
-        if end == fit.start {
-            return 0.0;
-        }
-        let Ok(raw) = sampled(r, &self.channels, &self.at[fit.start..end], sensor) else { return f64::INFINITY };
-        let sum: f64 = raw
-            .iter()
-            .enumerate()
-            .map(|(c, y)| {
-                let least = layer::least_squares(&self.meas[c][fit.start..end], y, self.with_offset);
-                least / (fit.len() as f64 * self.scale[c] * self.scale[c])
-            })
-            .sum();
-        sum / self.channels.len() as f64
+        Context { channels: channels.to_vec(), at, meas, split, with_offset, scale, mean, checkpoints }
     }
     fn n(&self) -> usize {
         self.split.fit.len() * self.channels.len()
+    }
+    /// The column of each channel among the run's recorded columns.
+    fn columns_of(&self, columns: &[String]) -> Option<Vec<usize>> {
+        self.channels.iter().map(|c| columns.iter().position(|x| x == c)).collect()
     }
     /// The objective and the simulated channels through the sensor effect
     /// and the fitted layer.
@@ -641,6 +626,104 @@ impl Context {
         let raw = sampled(r, &self.channels, &self.at, sensor)?;
         let (_, l) = layer::fit(&self.meas, &raw, &self.split, self.with_offset);
         Ok(self.channels.iter().cloned().zip(l).collect())
+    }
+}
+
+/// A lower bound of a run's objective from the part of it simulated so
+/// far, kept up to date as the run goes ([`Evaluator::objective`]). Over the
+/// fit samples it covers (two rows before its end, for the interpolation's
+/// stencil, so that they are sampled as the whole run would be), each
+/// channel's least sum of squares over every sign and offset of the layer,
+/// from running sums, less a bound on their rounding; normalised as the
+/// objective is. The whole run's layer is one of those signs and offsets,
+/// and the samples not yet simulated only add to its sum of squares.
+struct RunningBound {
+    /// The next fit sample not yet summed.
+    next: usize,
+    sums: Vec<Sums>,
+}
+
+/// Sums over a channel's samples, measured m and simulated y, both less
+/// the same shift (the measured mean with an offset in the layer, else 0;
+/// centred sums do not depend on it, and it keeps them small).
+#[derive(Debug, Clone, Copy, Default)]
+struct Sums {
+    n: f64,
+    m: f64,
+    y: f64,
+    mm: f64,
+    yy: f64,
+    my: f64,
+}
+
+impl RunningBound {
+    fn new(cx: &Context) -> RunningBound {
+        RunningBound { next: cx.split.fit.start, sums: vec![Sums::default(); cx.channels.len()] }
+    }
+
+    /// Adds the fit samples the run (`times`, one vector per recorded
+    /// column, `columns[c]` channel c's) now covers; returns the bound, or
+    /// infinity when a value is not finite (the objective is then infinite).
+    fn update(
+        &mut self,
+        cx: &Context,
+        times: &[f64],
+        values: &[Vec<f64>],
+        columns: &[usize],
+        sensor: Option<Sensor>,
+    ) -> f64 {
+        let n = times.len();
+        if n < 4 {
+            return 0.0;
+        }
+        let fit = cx.split.fit.clone();
+        let end = self.next + cx.at[self.next..fit.end].partition_point(|&t| t <= times[n - 3]);
+        if end > self.next {
+            for (c, sums) in self.sums.iter_mut().enumerate() {
+                let shift = if cx.with_offset { cx.mean[c] } else { 0.0 };
+                let mut at = cx.at[self.next..end].to_vec();
+                let mut gain = 1.0;
+                if let Some(s) = sensor.filter(|s| s.channel == c) {
+                    at.iter_mut().for_each(|t| *t -= s.tau);
+                    gain = s.gain;
+                }
+                let y = error::sample(times, &values[columns[c]], &at);
+                for (m, y) in cx.meas[c][self.next..end].iter().zip(y) {
+                    if !y.is_finite() {
+                        return f64::INFINITY;
+                    }
+                    let (m, y) = (m - shift, gain * y - shift);
+                    sums.n += 1.0;
+                    sums.m += m;
+                    sums.y += y;
+                    sums.mm += m * m;
+                    sums.yy += y * y;
+                    sums.my += m * y;
+                }
+            }
+            self.next = end;
+        }
+        let total: f64 = self
+            .sums
+            .iter()
+            .enumerate()
+            .map(|(c, s)| {
+                if s.n == 0.0 {
+                    return 0.0;
+                }
+                let (smm, syy, smy) = if cx.with_offset {
+                    (s.mm - s.m * s.m / s.n, s.yy - s.y * s.y / s.n, s.my - s.m * s.y / s.n)
+                } else {
+                    (s.mm, s.yy, s.my)
+                };
+                // The sums' rounding, at most about 2 n eps of each sum of
+                // squares per term: a bound that is never above the truth.
+                let rounding = 8.0 * s.n * f64::EPSILON * (s.mm + s.yy);
+                let least = (smm + syy - 2.0 * smy.abs() - rounding).max(0.0);
+                least / (fit.len() as f64 * cx.scale[c] * cx.scale[c])
+            })
+            .sum();
+        total / cx.channels.len() as f64
     }
 }
 
@@ -1596,6 +1679,10 @@ pub fn diagnose(
     let mut candidates = Vec::new();
     let mut ambiguous = Vec::new();
     timing.lap(started, "conditioning, the run as declared and its start-up", None);
+    // The units' warnings about the trial values (a potential without a
+    // wall, a step that failed) are kept from the terminal from here on.
+    let quiet = crate::fmu::QuietFmus::new();
+    let unshown_before = crate::fmu::QuietFmus::unshown();
     // 3. Calibrate the uncertain parameters.
     let mut uncertain: Vec<(String, f64, f64)> =
         plain.uncertain.iter().map(|(p, lo, hi)| (p.name.clone(), *lo, *hi)).collect();
@@ -1878,6 +1965,11 @@ pub fn diagnose(
         }
     }
     timing.lap(started, "selection, uncertainties and the final run", None);
+    drop(quiet);
+    let unshown = crate::fmu::QuietFmus::unshown() - unshown_before;
+    if unshown > 0 {
+        eprintln!("diagnose: {unshown} warnings and errors of the units during the trial simulations were not shown");
+    }
     // 6. Report.
     let calibrated = out_abs.join("calibrated.toml");
     let calibrated_fmus = repack_selected(&plain, &settings, &out_abs)?;
@@ -2005,25 +2097,24 @@ mod tests {
     #[test]
     fn the_lower_bound_of_a_partial_run_never_exceeds_its_objective() {
         let (channels, times, meas, run) = record_and_run();
-        for with_offset in [true, false] {
+        let by_column: Vec<Vec<f64>> = (0..2).map(|c| run.rows.iter().map(|r| r[c]).collect()).collect();
+        for (with_offset, sensor) in
+            [(true, None), (false, None), (true, Some(Sensor { channel: 1, tau: 0.013, gain: 1.1 }))]
+        {
             let cx = Context::new(&channels, &times, &meas, 20, 0.3, with_offset);
-            let (objective, _) = cx.score(&run, None).expect("scored");
+            let (objective, _) = cx.score(&run, sensor).expect("scored");
+            let mut running = RunningBound::new(&cx);
             let mut last = 0.0;
-            for n in (4..run.times.len()).step_by(37) {
-                let partial = RunResult {
-                    times: run.times[..n].to_vec(),
-                    rows: run.rows[..n].to_vec(),
-                    columns: run.columns.clone(),
-                    ..RunResult::default()
-                };
-                let lower = cx.lower_bound(&partial, None);
-                assert!(lower <= objective * (1.0 + 1e-12), "{n} rows: {lower} above the objective {objective}");
-                assert!(lower >= last * (1.0 - 1e-12), "{n} rows: {lower} fell from {last}");
+            for n in (4..run.times.len()).step_by(37).chain([run.times.len()]) {
+                let cols: Vec<Vec<f64>> = by_column.iter().map(|c| c[..n].to_vec()).collect();
+                let lower = running.update(&cx, &run.times[..n], &cols, &[0, 1], sensor);
+                assert!(lower <= objective, "{n} rows: {lower} above the objective {objective}");
+                assert!(lower >= last, "{n} rows: {lower} fell from {last}");
                 last = lower;
             }
-            // Over the whole fit part the least squares is the layer's own fit.
-            let whole = cx.lower_bound(&run, None);
-            assert!((whole / objective - 1.0).abs() < 1e-12, "offset {with_offset}: {whole} against {objective}");
+            // Over the whole fit part the least squares is the layer's own
+            // fit, less the rounding allowance.
+            assert!((last / objective - 1.0).abs() < 1e-6, "offset {with_offset}: {last} against {objective}");
             assert!(objective > 0.01, "{objective}");
         }
     }
