@@ -133,6 +133,18 @@ def selected(r):
     return "; ".join(f"{s['effect']} on {s['instance']} " + ", ".join(f"{k}={v:.4g}" for k, v in s["parameters"].items()) for s in r["selected"]) or "-"
 
 
+def where_the_time_went(r):
+    """The report's timing: each stage's seconds and simulations, and the
+    candidates that took longest (their simulations, their seconds on a
+    worker thread)."""
+    t = r["timing"]
+    stages = "; ".join(f"{st['stage']} {st['seconds']:.1f} s" + (f" ({st['simulations']} simulations)" if st["simulations"] is not None else "")
+                       for st in t["stages"])
+    print(f"  --threads 2, where the time went: {stages}; one run as declared {t['one_run_seconds']:.2f} s")
+    worst = sorted(r["candidates"], key=lambda c: -c["seconds"])[:5]
+    print("  longest candidates: " + "; ".join(f"{c['effect']} on {c['instance']} {c['simulations']} simulations {c['seconds']:.1f} s" for c in worst))
+
+
 def main():
     global HARNESS
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -167,6 +179,8 @@ def main():
                 print(f"  diagnose --threads {threads}: {t[threads]:.1f} s, {simulations(r)} simulations, "
                       f"verdict {r['verdict']}, selected {selected(r)}; error {r['error_before']['total']:.4f} -> {r['error_after']['total']:.4f} "
                       f"(held-out {r['error_before']['held_out']:.4f} -> {r['error_after']['held_out']:.4f}, noise floor {r['noise_floor_held_out']:.4f})")
+        if rep[2] is not None:
+            where_the_time_went(rep[2])
         r2, r1 = rep[2], rep[1]
         if r2 is not None and r1 is not None and (r2["verdict"], r2["selected"]) != (r1["verdict"], r1["selected"]):
             print("  NOTE: --threads 1 and --threads 2 disagree:", selected(r1), "vs", selected(r2))
