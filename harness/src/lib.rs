@@ -6,6 +6,7 @@ pub mod fmu;
 pub mod info;
 pub mod input_table;
 pub mod master;
+pub mod number_text;
 pub mod plot;
 pub mod reference;
 pub mod repack;

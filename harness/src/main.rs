@@ -309,7 +309,8 @@ fn load(target: &Path, overrides: &Overrides) -> Result<Scenario, Failure> {
 /// writing the recorded rows to `csv` as they come (columns named `names`).
 fn simulate(s: &Scenario, csv: &Path, names: &[String]) -> Result<RunResult, Failure> {
     let mut master = Master::new(s)?;
-    let mut stream = results::CsvStream::create(csv, names).with_context(|| format!("writing {}", csv.display()))?;
+    // Its errors name the file.
+    let mut stream = results::CsvStream::create(csv, names)?;
     let started = Instant::now();
     let mut bar: Option<indicatif::ProgressBar> = None;
     let mut last = 0.0;
@@ -339,7 +340,9 @@ fn simulate(s: &Scenario, csv: &Path, names: &[String]) -> Result<RunResult, Fai
         b.finish_and_clear();
     }
     let mut result = result?;
-    stream.finish().with_context(|| format!("writing {}", csv.display()))?;
+    stream.finish()?;
+    // The run's time includes writing its last rows.
+    result.wall_seconds = started.elapsed().as_secs_f64();
     // The figures and plots read the rows back from the file.
     results::read_rows(csv, &mut result).with_context(|| format!("reading {} back", csv.display()))?;
     Ok(result)

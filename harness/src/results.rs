@@ -143,87 +143,216 @@ fn real_unit(md: &model_description::ModelDescription, var: &str) -> Option<Stri
     })
 }
 
-/// A number as its shortest text that reads back to the same f64: Rust's
-/// shortest round-trip digits, in positional (`0.25`, `120`) or exponent
-/// (`1.5e-7`) notation, whichever is shorter. Formatted on the stack.
-fn write_number<W: std::io::Write>(w: &mut csv::Writer<W>, v: f64) -> csv::Result<()> {
-    let mut a = [0u8; 400];
-    let mut c = std::io::Cursor::new(&mut a[..]);
-    if write!(c, "{v}").is_err() {
-        return w.write_field(v.to_string());
-    }
-    let la = c.position() as usize;
-    // The exponent form is shorter only where the positional one has a run
-    // of zeros ("0.00012", "1200000"): only then is it written too.
-    if a[..la].windows(2).any(|z| z == b"00") {
-        let mut b = [0u8; 32];
-        let mut c = std::io::Cursor::new(&mut b[..]);
-        if write!(c, "{v:e}").is_ok() && (c.position() as usize) < la {
-            let lb = c.position() as usize;
-            return w.write_field(&b[..lb]);
+fn header_text(columns: &[String]) -> std::io::Result<Vec<u8>> {
+    let mut w = csv::WriterBuilder::new().terminator(csv::Terminator::Any(b'\n')).from_writer(Vec::new());
+    w.write_field("time")
+        .and_then(|()| {
+            for c in columns {
+                w.write_field(c)?;
+            }
+            w.write_record(None::<&[u8]>)
+        })
+        .map_err(|e| std::io::Error::other(e.to_string()))?;
+    w.into_inner().map_err(|e| std::io::Error::other(e.to_string()))
+}
+
+/// A row of numbers: no cell needs quoting ([`crate::number_text`]).
+fn write_row(w: &mut impl Write, row: &[f64]) -> std::io::Result<()> {
+    let mut text = [0u8; crate::number_text::MAX_LEN];
+    for (k, &v) in row.iter().enumerate() {
+        if k > 0 {
+            w.write_all(b",")?;
         }
+        let n = crate::number_text::format(v, &mut text);
+        w.write_all(&text[..n])?;
     }
-    w.write_field(&a[..la])
+    w.write_all(b"\n")
 }
 
-fn csv_writer(path: &Path) -> std::io::Result<csv::Writer<std::fs::File>> {
-    Ok(csv::WriterBuilder::new()
-        .terminator(csv::Terminator::Any(b'\n'))
-        .buffer_capacity(1 << 16)
-        .from_writer(std::fs::File::create(path)?))
+/// Rows per block handed to the writer thread; the writer flushes each block.
+const BLOCK_ROWS: usize = 1024;
+/// Blocks in all: one filled by the run, the others written or waiting.
+const BLOCKS: usize = 3;
+
+/// The blocks between the run and the writer thread: a mutex and a
+/// condition variable (futexes, which allocate nothing; a channel's first
+/// wait in a thread allocates).
+struct Exchange {
+    queues: std::sync::Mutex<Queues>,
+    changed: std::sync::Condvar,
 }
 
-fn write_header<W: std::io::Write>(w: &mut csv::Writer<W>, columns: &[String]) -> csv::Result<()> {
-    w.write_field("time")?;
-    for c in columns {
-        w.write_field(c)?;
+struct Queues {
+    /// Blocks to write, oldest first.
+    full: std::collections::VecDeque<Vec<f64>>,
+    /// Blocks written, for the run to fill again.
+    empty: Vec<Vec<f64>>,
+    /// The run hands over no more blocks.
+    closed: bool,
+    /// The writer stopped at an error.
+    failed: bool,
+}
+
+impl Exchange {
+    fn lock(&self) -> std::sync::MutexGuard<'_, Queues> {
+        // Neither side panics holding the lock.
+        self.queues.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
     }
-    w.write_record(None::<&[u8]>)
-}
 
-fn write_row<W: std::io::Write>(w: &mut csv::Writer<W>, t: f64, values: &[f64]) -> csv::Result<()> {
-    write_number(w, t)?;
-    for &v in values {
-        write_number(w, v)?;
-    }
-    w.write_record(None::<&[u8]>)
-}
-
-fn io(e: csv::Error) -> std::io::Error {
-    match e.into_kind() {
-        csv::ErrorKind::Io(e) => e,
-        k => std::io::Error::other(format!("{k:?}")),
+    fn wait<'a>(&self, q: std::sync::MutexGuard<'a, Queues>) -> std::sync::MutexGuard<'a, Queues> {
+        self.changed.wait(q).unwrap_or_else(std::sync::PoisonError::into_inner)
     }
 }
 
-/// `results.csv` written row by row during a run ([`crate::master::Master::run_to`]),
-/// through the `csv` crate's 64 KiB buffer: a row costs its number
-/// formatting (on the stack, no allocation). Flushed after the first row and
-/// every 1,024 rows, so that a run an FMU crashes leaves its rows up to about then.
+/// The writer thread: formats and writes the blocks as they come, flushing
+/// after each, and gives them back.
+fn write_blocks(mut sink: impl Write, width: usize, x: &Exchange) -> std::io::Result<()> {
+    loop {
+        let mut block = {
+            let mut q = x.lock();
+            loop {
+                if let Some(b) = q.full.pop_front() {
+                    break b;
+                }
+                if q.closed {
+                    return sink.flush();
+                }
+                q = x.wait(q);
+            }
+        };
+        let written =
+            block.chunks_exact(width).try_for_each(|row| write_row(&mut sink, row)).and_then(|()| sink.flush());
+        block.clear();
+        let mut q = x.lock();
+        q.empty.push(block);
+        q.failed = written.is_err();
+        x.changed.notify_all();
+        drop(q);
+        written?;
+    }
+}
+
+/// `results.csv` written during a run ([`crate::master::Master::run_to`]).
+/// The run's thread only copies each row into a block of plain f64s; a
+/// writer thread (named `results`) formats and writes the blocks and gives
+/// them back (three blocks, allocated here: a row allocates nothing). The
+/// first row is on disk before `row` returns, then each block of 1,024 rows
+/// is flushed once written: a run an FMU crashes leaves its rows up to about
+/// then. A stream dropped unfinished (the run failed) writes the rows it
+/// holds. An error of the writer (disk full) stops it and is returned, with
+/// the file's name, by the next `row` that hands over a block, or by `finish`.
 pub struct CsvStream {
-    w: csv::Writer<std::fs::File>,
+    path: std::path::PathBuf,
+    width: usize,
+    block: Vec<f64>,
     rows: u64,
+    exchange: std::sync::Arc<Exchange>,
+    writer: Option<std::thread::JoinHandle<std::io::Result<()>>>,
 }
 
 impl CsvStream {
-    /// Creates the file and writes the header (`time`, then the column headers).
+    /// Creates the file, writes the header (`time`, then the column headers)
+    /// and starts the writer.
     pub fn create(path: &Path, columns: &[String]) -> std::io::Result<CsvStream> {
-        let mut w = csv_writer(path)?;
-        write_header(&mut w, columns).map_err(io)?;
-        Ok(CsvStream { w, rows: 0 })
+        let file = std::fs::File::create(path).map_err(|e| Self::error(path, e))?;
+        Self::to_writer(path, Box::new(file), columns)
+    }
+
+    /// As [`CsvStream::create`], into `w`; `path` names it in errors.
+    fn to_writer(path: &Path, w: Box<dyn Write + Send>, columns: &[String]) -> std::io::Result<CsvStream> {
+        let width = 1 + columns.len();
+        let mut sink = std::io::BufWriter::with_capacity(1 << 16, w);
+        sink.write_all(&header_text(columns)?).map_err(|e| Self::error(path, e))?;
+        let mut empty = Vec::with_capacity(BLOCKS);
+        empty.extend((1..BLOCKS).map(|_| Vec::with_capacity(BLOCK_ROWS * width)));
+        let exchange = std::sync::Arc::new(Exchange {
+            queues: std::sync::Mutex::new(Queues {
+                full: std::collections::VecDeque::with_capacity(BLOCKS),
+                empty,
+                closed: false,
+                failed: false,
+            }),
+            changed: std::sync::Condvar::new(),
+        });
+        let x = exchange.clone();
+        let writer = std::thread::Builder::new()
+            .name("results".into())
+            .spawn(move || write_blocks(sink, width, &x))
+            .map_err(|e| Self::error(path, e))?;
+        Ok(CsvStream {
+            path: path.to_path_buf(),
+            width,
+            block: Vec::with_capacity(BLOCK_ROWS * width),
+            rows: 0,
+            exchange,
+            writer: Some(writer),
+        })
+    }
+
+    fn error(path: &Path, e: std::io::Error) -> std::io::Error {
+        std::io::Error::new(e.kind(), format!("writing {}: {e}", path.display()))
     }
 
     pub fn row(&mut self, t: f64, values: &[f64]) -> std::io::Result<()> {
-        write_row(&mut self.w, t, values).map_err(io)?;
+        assert_eq!(1 + values.len(), self.width, "a row of {} values for {} columns", values.len(), self.width - 1);
+        self.block.push(t);
+        self.block.extend_from_slice(values);
         self.rows += 1;
-        if self.rows % 1024 == 1 {
-            self.w.flush()?;
+        if self.rows == 1 {
+            // On disk before the run steps.
+            self.hand_over(BLOCKS)
+        } else if self.block.len() == BLOCK_ROWS * self.width {
+            self.hand_over(1)
+        } else {
+            Ok(())
         }
+    }
+
+    /// Hands the block to the writer and takes an empty one once `written`
+    /// blocks are written and waiting (the writer may be behind). A writer
+    /// that stopped: its error.
+    fn hand_over(&mut self, written: usize) -> std::io::Result<()> {
+        let x = self.exchange.clone();
+        let mut q = x.lock();
+        q.full.push_back(std::mem::take(&mut self.block));
+        x.changed.notify_all();
+        while q.empty.len() < written && !q.failed {
+            q = x.wait(q);
+        }
+        if q.failed {
+            drop(q);
+            return self.close();
+        }
+        self.block = q.empty.pop().expect("waited for");
         Ok(())
     }
 
+    /// Hands over the rows held, ends the writer and returns its error, if any.
+    fn close(&mut self) -> std::io::Result<()> {
+        let Some(writer) = self.writer.take() else { return Ok(()) };
+        let mut q = self.exchange.lock();
+        if !self.block.is_empty() {
+            q.full.push_back(std::mem::take(&mut self.block));
+        }
+        q.closed = true;
+        self.exchange.changed.notify_all();
+        drop(q);
+        match writer.join() {
+            Ok(Ok(())) => Ok(()),
+            Ok(Err(e)) => Err(Self::error(&self.path, e)),
+            Err(_) => Err(Self::error(&self.path, std::io::Error::other("the writer thread panicked"))),
+        }
+    }
+
     pub fn finish(mut self) -> std::io::Result<()> {
-        self.w.flush()
+        self.close()
+    }
+}
+
+impl Drop for CsvStream {
+    /// A run that failed: its rows are written all the same.
+    fn drop(&mut self) {
+        let _ = self.close();
     }
 }
 
@@ -259,10 +388,14 @@ pub fn read_rows(path: &Path, r: &mut RunResult) -> std::io::Result<()> {
 /// `results.csv` of a run kept in memory (the in-process reference), in the
 /// format of [`CsvStream`]; `r.columns` are the column headers.
 pub fn write_csv(path: &Path, r: &RunResult) -> std::io::Result<()> {
-    let mut w = csv_writer(path)?;
-    write_header(&mut w, &r.columns).map_err(io)?;
-    for (t, row) in r.times.iter().zip(&r.rows) {
-        write_row(&mut w, *t, row).map_err(io)?;
+    let mut w = std::io::BufWriter::with_capacity(1 << 16, std::fs::File::create(path)?);
+    w.write_all(&header_text(&r.columns)?)?;
+    let mut row = Vec::new();
+    for (t, values) in r.times.iter().zip(&r.rows) {
+        row.clear();
+        row.push(*t);
+        row.extend_from_slice(values);
+        write_row(&mut w, &row)?;
     }
     w.flush()
 }
@@ -408,4 +541,121 @@ pub fn report(s: &Scenario, r: &RunResult, figures: &[FigureValue]) -> String {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::{Arc, Mutex};
+
+    /// A file that takes `room` bytes, then reports a full disk.
+    struct Disk {
+        bytes: Arc<Mutex<Vec<u8>>>,
+        room: usize,
+    }
+
+    impl Write for Disk {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            let mut bytes = self.bytes.lock().unwrap();
+            if bytes.len() + buf.len() > self.room {
+                return Err(std::io::Error::new(std::io::ErrorKind::StorageFull, "no space left on device"));
+            }
+            bytes.extend_from_slice(buf);
+            Ok(buf.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    fn stream(room: usize) -> (CsvStream, Arc<Mutex<Vec<u8>>>) {
+        let bytes = Arc::new(Mutex::new(Vec::new()));
+        let disk = Disk { bytes: bytes.clone(), room };
+        let s = CsvStream::to_writer(Path::new("out/results.csv"), Box::new(disk), &["a [m]".into(), "b, c".into()])
+            .unwrap();
+        (s, bytes)
+    }
+
+    /// Rows with numbers of every size, and the file as std's `{}` and
+    /// `{:e}` write them (whichever is shorter where `{}` has a run of zeros).
+    fn rows(n: usize) -> (Vec<[f64; 3]>, String) {
+        let std_text = |v: f64| {
+            let (a, b) = (format!("{v}"), format!("{v:e}"));
+            if a.contains("00") && b.len() < a.len() {
+                b
+            } else {
+                a
+            }
+        };
+        let mut text = "time,a [m],\"b, c\"\n".to_string();
+        let rows: Vec<[f64; 3]> = (0..n)
+            .map(|i| {
+                let x = i as f64;
+                [x * 1e-4, (x * 0.37).sin() * 10f64.powi(i as i32 % 40 - 20), -1.0 / (1.0 + x)]
+            })
+            .collect();
+        for r in &rows {
+            text.push_str(&r.iter().map(|&v| std_text(v)).collect::<Vec<_>>().join(","));
+            text.push('\n');
+        }
+        (rows, text)
+    }
+
+    #[test]
+    fn the_stream_writes_every_row_in_order_across_blocks() {
+        for n in [0, 1, 2, BLOCK_ROWS, BLOCK_ROWS + 1, BLOCK_ROWS + 2, 5 * BLOCK_ROWS + 17] {
+            let (s, bytes) = stream(usize::MAX);
+            let mut s = s;
+            let (rows, expected) = rows(n);
+            for r in &rows {
+                s.row(r[0], &r[1..]).unwrap();
+            }
+            s.finish().unwrap();
+            assert_eq!(String::from_utf8(bytes.lock().unwrap().clone()).unwrap(), expected, "{n} rows");
+        }
+    }
+
+    #[test]
+    fn the_first_row_is_on_disk_before_the_second_comes() {
+        let (mut s, bytes) = stream(usize::MAX);
+        s.row(0.0, &[1.5, 2.0]).unwrap();
+        assert_eq!(String::from_utf8(bytes.lock().unwrap().clone()).unwrap(), "time,a [m],\"b, c\"\n0,1.5,2\n");
+        s.finish().unwrap();
+    }
+
+    #[test]
+    fn a_stream_dropped_unfinished_writes_its_rows() {
+        let (mut s, bytes) = stream(usize::MAX);
+        let (rows, expected) = rows(3 * BLOCK_ROWS + 5);
+        for r in &rows {
+            s.row(r[0], &r[1..]).unwrap();
+        }
+        drop(s);
+        assert_eq!(String::from_utf8(bytes.lock().unwrap().clone()).unwrap(), expected);
+    }
+
+    /// A full disk under the writer thread: the error reaches the run, with
+    /// the file's name, by a later row or by finish; the rows before it are
+    /// on disk.
+    #[test]
+    fn a_full_disk_is_reported_with_the_file_name() {
+        let (rows, expected) = rows(10 * BLOCK_ROWS);
+        for room in [expected.len() / 2, 200] {
+            let (mut s, bytes) = stream(room);
+            let error = rows.iter().find_map(|r| s.row(r[0], &r[1..]).err()).or_else(|| s.finish().err());
+            let error = error.expect("the full disk is reported");
+            assert_eq!(error.kind(), std::io::ErrorKind::StorageFull);
+            assert!(error.to_string().starts_with("writing out/results.csv: no space left"), "{error}");
+            let written = String::from_utf8(bytes.lock().unwrap().clone()).unwrap();
+            assert!(expected.starts_with(&written) && written.len() <= room, "{} bytes of {room}", written.len());
+        }
+    }
+
+    /// The disk fills while the header and first row are written.
+    #[test]
+    fn a_full_disk_at_the_first_row_is_reported_there() {
+        let (mut s, _) = stream(10);
+        let error = s.row(0.0, &[1.0, 2.0]).unwrap_err();
+        assert!(error.to_string().starts_with("writing out/results.csv: no space left"), "{error}");
+    }
 }

@@ -9,7 +9,8 @@
 //! same library, the same counter) to read it. The FMUs are dist/'s, as
 //! shipped (`FMU_DIST` names another folder). Each
 //! scenario runs 200 communication steps with its own algorithm, FMUs swapped
-//! for those of the dist folder, rows handed to a sink that only reads counters.
+//! for those of the dist folder, rows written to a results.csv as `harness
+//! run` writes them (its writer thread counted with the harness).
 
 use harness::master::Master;
 use harness::scenario::{Overrides, Scenario};
@@ -21,6 +22,9 @@ use std::path::{Path, PathBuf};
 static ALLOCATOR: fmu_builder::alloc_count::Counting = fmu_builder::alloc_count::Counting;
 
 const STEPS: f64 = 200.0;
+
+/// The counter counts every thread's allocations: the tests take turns.
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
@@ -62,7 +66,11 @@ fn allocations_after_the_first_step(path: &Path, dist: &Path) -> Vec<(String, u6
     let n = counters.len() + 1;
     let mut rows: Vec<u64> = Vec::with_capacity(n * (STEPS as usize + 8));
     let mut master = Master::new(&s).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let mut sink = |_t: f64, _row: &[f64]| {
+    let out = tempfile::tempdir().unwrap();
+    let columns: Vec<String> = s.record.iter().map(|p| p.name.clone()).collect();
+    let mut csv = harness::results::CsvStream::create(&out.path().join("results.csv"), &columns).unwrap();
+    let mut sink = |t: f64, row: &[f64]| {
+        csv.row(t, row)?;
         if rows.len() + n <= rows.capacity() {
             rows.push(fmu_builder::alloc_count::count());
             // SAFETY: the counter only reads an atomic.
@@ -71,6 +79,7 @@ fn allocations_after_the_first_step(path: &Path, dist: &Path) -> Vec<(String, u6
         Ok(())
     };
     let r = master.run_to(|_| {}, Some(&mut sink)).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    csv.finish().unwrap();
     assert!(r.steps as f64 >= STEPS.min((stop - e.start) / e.step) - 1.0, "{}: {} steps", path.display(), r.steps);
     let last = rows.len() / n - 1;
     assert!(last >= 2, "{}: {} rows", path.display(), last + 1);
@@ -80,6 +89,7 @@ fn allocations_after_the_first_step(path: &Path, dist: &Path) -> Vec<(String, u6
 
 #[test]
 fn no_allocation_per_macro_step_after_the_first_in_any_bundled_scenario() {
+    let _turn = ONE_AT_A_TIME.lock().unwrap();
     let dist = dist();
     let mut scenarios: Vec<PathBuf> = std::fs::read_dir(root().join("scenarios"))
         .unwrap()
@@ -106,6 +116,7 @@ fn no_allocation_per_macro_step_after_the_first_in_any_bundled_scenario() {
 /// is created, so the zero above is not the reading of a dead counter.
 #[test]
 fn the_counters_count() {
+    let _turn = ONE_AT_A_TIME.lock().unwrap();
     let dist = dist();
     let fmu = harness::fmu::Fmu::load(&dist.join("road.fmu")).unwrap();
     // SAFETY: as above.
@@ -116,4 +127,34 @@ fn the_counters_count() {
     let after = unsafe { count() };
     assert!(after > before, "instantiating allocated nothing? {before} -> {after}");
     drop(inst);
+}
+
+/// results.csv over many blocks (200 steps fill none): after the first
+/// row, neither the run's side nor the writer thread allocates, writer and
+/// run waiting for each other or not.
+#[test]
+fn the_results_stream_allocates_nothing_per_row() {
+    let _turn = ONE_AT_A_TIME.lock().unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let columns: Vec<String> = (0..40).map(|k| format!("u.y{k}")).collect();
+    let path = out.path().join("results.csv");
+    let mut csv = harness::results::CsvStream::create(&path, &columns).unwrap();
+    let mut row = vec![0.0; columns.len()];
+    let mut before = 0;
+    for i in 0..20_000 {
+        let t = i as f64 * 1e-4;
+        for (k, v) in row.iter_mut().enumerate() {
+            *v = (t * (k + 1) as f64).sin() * 10f64.powi(k as i32 - 20);
+        }
+        csv.row(t, &row).unwrap();
+        if i == 0 {
+            before = fmu_builder::alloc_count::count();
+        }
+    }
+    // Finished: the writer has written every block (and ended).
+    csv.finish().unwrap();
+    let after = fmu_builder::alloc_count::count();
+    assert_eq!(after - before, 0, "allocations in 19,999 rows");
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert_eq!(text.lines().count(), 20_001);
 }
