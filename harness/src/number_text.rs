@@ -40,18 +40,42 @@ pub fn format(v: f64, out: &mut [u8; MAX_LEN]) -> usize {
         // Ends in an even digit: adding one carries nowhere.
         digits.d[digits.n - 1] += 1;
     }
-    let len = n + positional(&digits.d[..digits.n], point, &mut out[n..]);
-    // The exponent form is shorter only where the positional one has a run
-    // of zeros ("0.00012", "1200000"): only then is it written too.
-    if out[n..len].windows(2).any(|z| z == b"00") {
-        let mut e = [0u8; 32];
-        let le = exponent(&digits.d[..digits.n], point, &mut e);
-        if n + le < len {
-            out[n..n + le].copy_from_slice(&e[..le]);
-            return n + le;
-        }
+    let d = &digits.d[..digits.n];
+    // The exponent form where it is shorter and the positional one has a
+    // run of zeros ("0.00012", "1200000"), as the text was chosen before.
+    if exponent_len(d, point) < positional_len(d, point) && positional_has_00(d, point) {
+        n + exponent(d, point, &mut out[n..])
+    } else {
+        n + positional(d, point, &mut out[n..])
     }
-    len
+}
+
+/// The length of [`positional`]'s text.
+fn positional_len(digits: &[u8], point: i32) -> usize {
+    let n = digits.len();
+    if point <= 0 {
+        2 + (-point) as usize + n
+    } else if (point as usize) < n {
+        n + 1
+    } else {
+        point as usize
+    }
+}
+
+/// The length of [`exponent`]'s text.
+fn exponent_len(digits: &[u8], point: i32) -> usize {
+    let e = point - 1;
+    let e_len = usize::from(e < 0) + if e.abs() >= 100 { 3 } else if e.abs() >= 10 { 2 } else { 1 };
+    digits.len() + usize::from(digits.len() > 1) + 1 + e_len
+}
+
+/// Whether [`positional`]'s text has "00": among the zeros before the digits
+/// ("0.00…"), among those after them ("…00"; the last digit is not 0), or
+/// two zero digits not parted by the point.
+fn positional_has_00(digits: &[u8], point: i32) -> bool {
+    point <= -2
+        || point - digits.len() as i32 >= 2
+        || digits.windows(2).enumerate().any(|(i, w)| w == b"00" && i as i32 + 1 != point)
 }
 
 /// Significant decimal digits, without leading or trailing zeros (at most 17).
