@@ -125,7 +125,8 @@ demo-diagnose: fmus
 
 # The same scenarios stepped by the harness, by fmpy (Python master), by
 # libcosim and by the in-process reference; prints the ratios and a sampled
-# profile per scenario (perf, when installed: share per FMU and for the master).
+# profile of the stepping loop per scenario (perf, when installed: share per
+# FMU, for the master and for the results writer thread).
 bench: fmus
 	$(VPY) scripts/bench.py --scenario speed_bump road_30kmh seat_regenerative full_vehicle_stack --stop 1.0
 

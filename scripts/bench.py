@@ -1,12 +1,16 @@
 """Benchmark: the same scenario stepped by the harness, by a Python master
 over fmpy (tests/pymaster.py, the same Jacobi algorithm), by libcosim
-(libcosimpy) and by the harness's in-process reference, at equal
-communication steps. Only the stepping loops are timed (loading and
-initialization are not). Prints the times and the ratios, then per scenario
-a sampled profile of `harness run --algorithm jacobi` (perf record, when perf
-is installed: Debian's linux-perf): the share of the samples in each FMU's
-binary, in the harness, and in the shared libraries and the kernel (libm's
-sin/cos, libc's malloc and memmove are counted there, whoever called them).
+(libcosimpy; mode switches set as Integers by their items' values) and by the
+harness's in-process reference, at equal communication steps. Only the
+stepping loops are timed (loading and initialization are not; the harness's
+time includes writing results.csv to its last row). Prints the times and the
+ratios, how close libcosim's last values come to fmpy's (the same model set
+up alike), then per scenario a sampled profile of `harness run --algorithm
+jacobi` (perf record, when perf is installed: Debian's linux-perf): the
+share of the stepping loop's samples in each FMU's binary, in the harness
+(the master), in the shared libraries and the kernel (libm's sin/cos and
+libc's memmove are counted there, whoever called them), and in the thread
+that writes results.csv.
 
     python scripts/bench.py [--scenario NAME ...] [--stop SECONDS]
 """
@@ -20,10 +24,12 @@ import sys
 import tempfile
 import time
 import tomllib
+import zipfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
+from modes import mode_items  # noqa: E402
 from pymaster import python_jacobi  # noqa: E402
 
 HARNESS = ROOT / "target" / "release" / "harness"
@@ -61,6 +67,11 @@ def calculated_value(fmu_path, parameters, name):
         var = vars_[k]
         if var.type == "Real":
             f.setReal([var.valueReference], [float(v)])
+        elif var.type == "Integer":
+            # A mode switch by its item's name, or a number.
+            f.setInteger([var.valueReference], [mode_items(fmu_path, k)[v] if isinstance(v, str) else int(v)])
+        elif var.type == "Boolean":
+            f.setBoolean([var.valueReference], [bool(v)])
     f.setupExperiment(startTime=0.0)
     f.enterInitializationMode()
     value = f.getReal([vars_[name].valueReference])[0]
@@ -70,38 +81,32 @@ def calculated_value(fmu_path, parameters, name):
     return value
 
 
-def libcosim_seconds(scenario, stop, step):
-    """The scenario in libcosim; None (with the reason) where libcosim cannot set it up."""
+def libcosim_seconds(scenario, stop, step, columns=None):
+    """The scenario in libcosim: (seconds of the stepping loop, why not, and
+    with `columns` the last values of those that are Real); None for the
+    time where libcosim failed. libcosim steps with its fixed-step algorithm
+    (Jacobi, inputs held over the step) and records nothing: the observer
+    that reads the last values (it copies every variable at every step) is
+    there only with `columns`."""
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
     from libcosimpy.CosimSlave import CosimLocalSlave
     log_output_level(CosimLogLevel.ERROR)
     spec = tomllib.loads(scenario.read_text())
     base = scenario.parent
     ex = CosimExecution.from_step_size(round(step * NS))
-    index, variables = {}, {}
-    copies = tempfile.mkdtemp()
+    index, variables, paths = {}, {}, {}
     for name, inst in sorted(spec["instances"].items()):
-        fmu = (base / inst["fmu"]).resolve()
-        # libcosimpy 0.0.6 cannot set FMI 2.0 enumerations: give it a
-        # calibrated copy of the FMU that starts at the scenario's items.
-        from fmpy import read_model_description
-        md = read_model_description(str(fmu))
-        enums = [f"{k}={v}" for k, v in inst.get("parameters", {}).items()
-                 if any(x.name == k and x.type == "Enumeration" for x in md.modelVariables)]
-        if enums:
-            copy = Path(copies) / f"{name}.fmu"
-            subprocess.run([str(HARNESS), "repack", str(fmu), *sum((["--set", e] for e in enums), []), "--out", str(copy)],
-                           check=True, capture_output=True, text=True)
-            fmu = copy
-        i = ex.add_local_slave(CosimLocalSlave(fmu_path=str(fmu), instance_name=name))
-        index[name] = i
-        variables[name] = {v.name.decode(): v for v in ex.slave_variables(i)}
+        paths[name] = (base / inst["fmu"]).resolve()
+        index[name] = ex.add_local_slave(CosimLocalSlave(fmu_path=str(paths[name]), instance_name=name))
+        variables[name] = {v.name.decode(): v for v in ex.slave_variables(index[name])}
     for name, inst in spec["instances"].items():
         for var, value in inst.get("parameters", {}).items():
-            if var not in variables[name]:
-                continue  # an enumeration: carried by the calibrated copy (see below)
             v = variables[name][var]
+            if isinstance(value, str) and v.type == 1:
+                # A mode switch (an Integer) by its item's name.
+                value = mode_items(paths[name], var)[value]
             if isinstance(value, bool):
                 ex.boolean_initial_value(index[name], v.reference, value)
             elif isinstance(value, int) and v.type == 1:
@@ -121,34 +126,102 @@ def libcosim_seconds(scenario, stop, step):
         va, vb = variables[fi][fv], variables[ti][tv]
         connect = {0: ex.connect_real_variables, 1: ex.connect_integer_variables, 3: ex.connect_boolean_variables}[va.type]
         connect(index[fi], va.reference, index[ti], vb.reference)
+    if columns:
+        observer = CosimObserver.create_last_value()
+        ex.add_observer(observer)
     n = round(stop / step)
     started = time.perf_counter()
     if not ex.step(n):
-        return None, "libcosim failed a step"
-    return time.perf_counter() - started, ""
+        return None, "libcosim failed a step", {}
+    seconds = time.perf_counter() - started
+    last = {}
+    for column in columns or []:
+        i, var = column.split(".", 1)
+        v = variables[i][var]
+        if v.type == 0:
+            last[column] = observer.last_real_values(index[i], [v.reference])[0]
+    return seconds, "", last
+
+
+FMU_LIBRARY = re.compile(r"(/\S*?)/binaries/linux64/(\w+)\.so")
+
+
+def restore_fmu_libraries(perf_data, scenario):
+    """Puts each FMU's library back where the run had extracted it (the
+    harness removes its extraction folders on exit; perf needs the files to
+    unwind through them). Returns the folders to remove afterwards."""
+    mmaps = subprocess.run(["perf", "script", "-i", str(perf_data), "--show-mmap-events", "-F", "comm"],
+                           capture_output=True, text=True).stdout
+    spec = tomllib.loads(scenario.read_text())
+    fmus = {inst["fmu"] for inst in spec["instances"].values()}
+    folders = set()
+    for folder, name in set(FMU_LIBRARY.findall(mmaps)):
+        member = f"binaries/linux64/{name}.so"
+        for fmu in fmus:
+            with zipfile.ZipFile(scenario.parent / fmu) as z:
+                if member in z.namelist():
+                    z.extract(member, folder)
+                    folders.add(folder)
+                    break
+    return folders
+
+
+# The profiled run is at least this many steps long (4,000 samples a second).
+PROFILE_STEPS = 5000
 
 
 def profile_summary(scenario, stop):
-    """Shares of perf's samples per binary (dso) over a whole `harness run`."""
+    """Where the stepping loop's time goes: perf's samples of `harness run
+    --algorithm jacobi` (call chains by DWARF unwinding), at least
+    PROFILE_STEPS steps long, in Master::run_to
+    and in the results writer thread, by the binary that was running: each
+    FMU, the master (the harness binary), the shared libraries and the
+    kernel (libm's sin/cos and libc's memmove are counted there, whoever
+    called them)."""
     if shutil.which("perf") is None:
         return "  profile: perf not found (apt-get install linux-perf)"
+    stop = max(stop, PROFILE_STEPS * tomllib.loads(scenario.read_text())["experiment"]["step"])
     with tempfile.TemporaryDirectory() as d:
         data = Path(d) / "perf.data"
-        rec = subprocess.run(["perf", "record", "-q", "-F", "999", "-o", str(data), "--", str(HARNESS), "run", str(scenario),
-                              "--algorithm", "jacobi", "--stop", str(stop), "--out", str(Path(d) / "out")],
+        rec = subprocess.run(["perf", "record", "-q", "-F", "4000", "--call-graph", "dwarf,16384", "-o", str(data), "--",
+                              str(HARNESS), "run", str(scenario), "--algorithm", "jacobi", "--stop", str(stop),
+                              "--out", str(Path(d) / "out")],
                              capture_output=True, text=True)
         if rec.returncode != 0:
             return f"  profile: perf record failed: {rec.stderr.strip()[-300:]}"
-        rep = subprocess.run(["perf", "report", "-i", str(data), "--stdio", "--sort", "dso"], capture_output=True, text=True)
-    shares = [(float(m.group(1)), m.group(2)) for m in re.finditer(r"^\s*([0-9.]+)%\s+(\S+)", rep.stdout, re.M)]
-    if not shares:
-        return "  profile: perf report gave no samples"
-    named = []
-    for share, dso in shares[:9]:
-        what = ("master" if dso == "harness" else "FMU " + dso.removesuffix(".so") if dso.endswith(".so") and not dso.startswith("lib")
-                else dso)
-        named.append(f"{what} {share:.0f} %")
-    return "  profile (perf, whole run): " + ", ".join(named)
+        folders = restore_fmu_libraries(data, scenario)
+        try:
+            script = subprocess.run(["perf", "script", "--no-inline", "-i", str(data), "-F", "comm,ip,sym,dso"],
+                                    capture_output=True, text=True).stdout
+        finally:
+            for folder in folders:
+                shutil.rmtree(folder, ignore_errors=True)
+    shares, outside, total = {}, 0, 0
+    for sample in script.split("\n\n"):
+        lines = [x for x in sample.strip().split("\n") if x.strip()]
+        if len(lines) < 2:
+            continue
+        total += 1
+        comm = lines[0].split()[0]
+        frames = lines[1:]
+        leaf = re.search(r"\(([^()]*)\)\s*$", frames[0])
+        dso = Path(leaf.group(1)).name if leaf else "?"
+        if comm == "results":
+            what = "results writer"
+        elif any("Master::run_to" in f for f in frames):
+            what = ("master" if dso == "harness" else "kernel" if dso == "[kernel.kallsyms]"
+                    else f"FMU {dso.removesuffix('.so')}" if FMU_LIBRARY.search(frames[0]) else dso)
+        else:
+            outside += 1
+            continue
+        shares[what] = shares.get(what, 0) + 1
+    looped = total - outside
+    if looped == 0:
+        return "  profile: perf gave no samples in the stepping loop"
+    named = ", ".join(f"{what} {100 * n / looped:.0f} %" for what, n in sorted(shares.items(), key=lambda x: -x[1])
+                      if 100 * n / looped >= 0.5)
+    return (f"  profile (perf, run to {stop:g} s: {looped} samples in the stepping loop and the results writer, "
+            f"{100 * outside / total:.0f} % of the run's samples outside them): {named}")
 
 
 def main():
@@ -165,9 +238,10 @@ def main():
         t_h, order, steps = harness_seconds(scenario, args.stop, [])
         t_ref, _, _ = harness_seconds(scenario, args.stop, ["--reference"], timeout=REFERENCE_TIMEOUT)
         timing = {}
-        python_jacobi(scenario, args.stop, step, order, timing)
+        columns, _, rows = python_jacobi(scenario, args.stop, step, order, timing)
         t_py = timing["loop"]
-        t_lc, why = libcosim_seconds(scenario, args.stop, step)
+        t_lc, why, _ = libcosim_seconds(scenario, args.stop, step)
+        _, _, last = libcosim_seconds(scenario, args.stop, step, columns)
         lc = f"{t_lc:10.3f}" if t_lc is not None else f"{'n/a':>10}"
         lc_ratio = f"{t_lc / t_h:16.1f}" if t_lc is not None else f"{'n/a':>16}"
         profiles.append(f"{name}:\n" + profile_summary(scenario, args.stop))
@@ -176,6 +250,13 @@ def main():
         print(f"{name:<18} {steps:>7} {t_h:10.3f} {ref} {t_py:10.3f} {lc}   {t_py / t_h:12.1f} {lc_ratio} {ref_ratio}")
         if why:
             print(f"  libcosim: {why}")
+        elif last:
+            # The same model? libcosim holds inputs over a step where the
+            # others extrapolate them: close, not equal.
+            ranges = rows.max(axis=0) - rows.min(axis=0)
+            diff = {c: abs(v - rows[-1, columns.index(c)]) / max(ranges[columns.index(c)], 1e-300) for c, v in last.items()}
+            worst = max(diff, key=diff.get)
+            print(f"  libcosim's last values against fmpy's: at most {100 * diff[worst]:.2g} % of the signal's range ({worst})")
     print("times in seconds of the stepping loop; ratios above 1 mean the harness is faster (last column: how many times the reference's time the harness takes)")
     print("\n".join(profiles))
 
