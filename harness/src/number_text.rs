@@ -65,7 +65,12 @@ fn positional_len(digits: &[u8], point: i32) -> usize {
 /// The length of [`exponent`]'s text.
 fn exponent_len(digits: &[u8], point: i32) -> usize {
     let e = point - 1;
-    let e_len = usize::from(e < 0) + if e.abs() >= 100 { 3 } else if e.abs() >= 10 { 2 } else { 1 };
+    let e_digits = match e.abs() {
+        0..=9 => 1,
+        10..=99 => 2,
+        _ => 3,
+    };
+    let e_len = usize::from(e < 0) + e_digits;
     digits.len() + usize::from(digits.len() > 1) + 1 + e_len
 }
 
