@@ -58,7 +58,10 @@ CASES = [
     {
         "name": "seat_regenerative",
         "scenario": ROOT / "scenarios" / "seat_regenerative.toml",
-        "set": ["bldc_actuator.t_cog=0.05"],
+        # 0.5 N m, about 5 % of the brake's torque, as the cogging test of
+        # harness/tests/diagnose.rs: at 0.05 N m the record was within the
+        # noise floor as declared (verdict none, no simulation traced).
+        "set": ["bldc_actuator.t_cog=0.5"],
         "drive": ["road.y"],
         "measure": ["seat.a1", "seat.travel", "bldc_actuator.f_act"],
         "every": 1,
