@@ -272,7 +272,14 @@ impl Evaluator {
     ) -> Result<Result<RunResult, f64>, DiagnoseError> {
         self.set(settings)?;
         let full_stop = self.scenario.experiment.stop;
-        let step = self.scenario.experiment.step.max(self.scenario.experiment.output_interval.unwrap_or(0.0));
+        let e = &self.scenario.experiment;
+        // The longest interval between two rows (the adaptive algorithm's
+        // longest step; master.rs's default is 100 steps).
+        let step = match e.algorithm {
+            crate::scenario::Algorithm::Adaptive => e.max_step.unwrap_or(100.0 * e.step),
+            _ => e.step,
+        }
+        .max(e.output_interval.unwrap_or(0.0));
         // Two rows past the last fit sample: the cubic of `error::sample`
         // reads two samples either side.
         self.scenario.experiment.stop = (cx.at[cx.split.fit.end - 1] + 3.0 * step).min(full_stop);
