@@ -570,6 +570,8 @@ pub struct Declarations {
     pub enum_types: Vec<EnumType>,
     /// Per state: the index in `variables` of the state and of its derivative.
     pub states: Vec<(usize, usize)>,
+    /// The states declared with [`Declarations::quadrature`], by state index.
+    pub quadratures: Vec<usize>,
     pub n_event_indicators: usize,
     /// A source's replay from a record (see [`Replay`]).
     pub replay: Option<Replay>,
@@ -701,6 +703,20 @@ impl Declarations {
         let der = self.add(der);
         self.states.push((var_pos, der_pos));
         State { index, var, der }
+    }
+
+    /// Declares a continuous state that is a quadrature: a running integral
+    /// (an accumulated energy, a charge count) that no derivative depends on,
+    /// its own included. It is a state like any other for the FMI side and
+    /// the model (`derivatives` gives its rate); an implicit integrator
+    /// (TR-BDF2) leaves it out of its Newton iteration and integrates it from
+    /// the converged stages, with the same formulas and error control. The
+    /// declaration is checked at every Jacobian: a derivative that moves with
+    /// a quadrature stops the step with an error naming its index.
+    pub fn quadrature(&mut self, var: Var<kind::Real>) -> State {
+        let s = self.state(var);
+        self.quadratures.push(s.index);
+        s
     }
 
     /// Declares how a record replays this source unit (see [`Replay`]).

@@ -5,7 +5,7 @@ use crate::declare::{Decl, Declarations, Kind, Real};
 use crate::describe::{self, FrameworkVars};
 use crate::logger::{Category, Logger};
 use crate::model::Model;
-use crate::solver::{Advance, Integrator, OdeSystem, Tolerances};
+use crate::solver::{Advance, Integrator, OdeSystem, SolverError, Tolerances};
 use crate::values::Values;
 use model_description::{BaseType, Causality, Initial};
 use std::ffi::CString;
@@ -609,7 +609,9 @@ impl<M: Model> Instance<M> {
     fn new_integrator(&self) -> Option<Integrator> {
         let n = self.stat.decls.n_states();
         let ne = self.stat.decls.n_event_indicators;
-        (n > 0 || ne > 0).then(|| Integrator::new(M::info().method, n, ne, self.tolerances()))
+        (n > 0 || ne > 0).then(|| {
+            Integrator::new(M::info().method, n, ne, self.tolerances()).with_quadratures(&self.stat.decls.quadratures)
+        })
     }
 
     pub fn do_step(&mut self, t_cp: f64, h: f64) -> Result<(), String> {
@@ -648,7 +650,12 @@ impl<M: Model> Instance<M> {
                         inputs: &sim.inputs,
                         real_inputs: &stat.real_inputs,
                     };
-                    integrator.advance(&mut ode, &mut sim.t, &mut sim.x, target).map_err(|e| e.to_string())?
+                    integrator.advance(&mut ode, &mut sim.t, &mut sim.x, target).map_err(|e| match e {
+                        SolverError::NotAQuadrature { state, .. } => {
+                            format!("{}: {e}", stat.decls.variables[stat.decls.states[state].0].name)
+                        }
+                        e => e.to_string(),
+                    })?
                 }
                 None => {
                     sim.t = target;

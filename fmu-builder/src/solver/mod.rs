@@ -86,6 +86,8 @@ pub enum SolverError {
     NotFinite { t: f64 },
     #[error("Newton iteration did not converge at t = {t} s")]
     NewtonFailed { t: f64 },
+    #[error("state {state} is declared a quadrature, but the derivatives change with it at t = {t} s (a quadrature is a state no derivative depends on: declare this one with `state`)")]
+    NotAQuadrature { state: usize, t: f64 },
 }
 
 /// One integrator instance: all work arrays allocated in `new`, none in `advance`.
@@ -118,6 +120,20 @@ impl Integrator {
         match method {
             Method::DormandPrince => Integrator::DormandPrince(DormandPrince::new(n_states, n_events, tol)),
             Method::TrBdf2 => Integrator::TrBdf2(TrBdf2::new(n_states, n_events, tol)),
+        }
+    }
+
+    /// Declares the states `states` quadratures: running integrals that no
+    /// derivative depends on (their own included), such as accumulated
+    /// energies. TR-BDF2 solves its implicit stages for the other states and
+    /// obtains the quadratures from the converged stages (`trbdf2.rs`), and
+    /// its Jacobians check the declaration (`SolverError::NotAQuadrature`).
+    /// DOPRI5 is explicit: every state is already computed that way, and the
+    /// declaration changes nothing.
+    pub fn with_quadratures(self, states: &[usize]) -> Self {
+        match self {
+            Integrator::DormandPrince(s) => Integrator::DormandPrince(s),
+            Integrator::TrBdf2(s) => Integrator::TrBdf2(s.with_quadratures(states)),
         }
     }
 

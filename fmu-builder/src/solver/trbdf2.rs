@@ -23,6 +23,20 @@
 //! iteration with a finite-difference Jacobian, whose convergence test and
 //! rate estimate follow Hairer & Wanner, *Solving ODEs II*, section IV.8.
 //! Dense output: the cubic Hermite interpolant of y_n, f_n, y_{n+1}, z/h.
+//!
+//! Quadratures: a state that no derivative depends on (a running integral,
+//! e.g. an energy) adds a zero column to J, so W is block lower triangular
+//! and the simplified Newton iteration of the other states does not involve
+//! it. Newton runs on the other states alone (W of their size); a
+//! quadrature's stage increment follows from the converged stage without
+//! iteration, `z_q = h f_q(t_stage, u)` with u the converged stage value
+//! (one more evaluation of f per stage). The error estimate applies the
+//! whole system's `W^-1` as before (`est_q = e_q + d h J_qN est_N`), so
+//! the step control is that of the whole system. Every Jacobian also
+//! perturbs the quadratures and refuses a declaration that the derivatives
+//! contradict (`SolverError::NotAQuadrature`); a dependence too weak to
+//! change f at the finite-difference increment goes unseen, as it would in
+//! the Jacobian.
 
 // Index loops over the states read like the formulas they implement.
 #![allow(clippy::needless_range_loop)]
@@ -176,15 +190,22 @@ enum Newton {
 /// stage solver can borrow them next to the stage vectors.
 #[derive(Debug)]
 struct NewtonWork {
+    /// The state indices, those Newton solves for first (`order[..m]`),
+    /// then the quadratures (`order[m..]`), each ascending.
+    order: Vec<usize>,
+    m: usize,
+    /// Jacobian df/dx restricted to the Newton states' columns: row i,
+    /// column c (state `order[c]`) at `jac[i * m + c]`.
+    jac: Vec<f64>,
     /// Stage argument `base + d z`.
     u: Vec<f64>,
     /// f at `u`.
     fu: Vec<f64>,
-    /// Newton correction.
+    /// Newton correction of the Newton states (first m entries used).
     delta: Vec<f64>,
     /// Tolerance scale of each state for the convergence test.
     sc: Vec<f64>,
-    /// LU factors of W = I - d h J, and pivots.
+    /// LU factors of the Newton states' W = I - d h J_NN (m x m), and pivots.
     lu: Vec<f64>,
     piv: Vec<usize>,
     /// Hairer's `FACCON`: the last contraction estimate theta/(1-theta),
@@ -192,13 +213,15 @@ struct NewtonWork {
     faccon: f64,
 }
 
-crate::clone_reusing!(NewtonWork { u, fu, delta, sc, lu, piv, faccon });
+crate::clone_reusing!(NewtonWork { order, m, jac, u, fu, delta, sc, lu, piv, faccon });
 
 impl NewtonWork {
     /// Solves `z = h f(tc, base + d z)` for z (initial guess in `z`) by
-    /// simplified Newton with the factored W.
+    /// simplified Newton with the factored W on the Newton states; the
+    /// quadratures' entries of z follow from the converged stage.
     fn solve(&mut self, sys: &mut dyn OdeSystem, tc: f64, h: f64, base: &[f64], z: &mut [f64]) -> Newton {
         let n = z.len();
+        let m = self.m;
         let mut eta = self.faccon.max(f64::EPSILON).powf(0.8);
         let mut norm_prev = 0.0;
         let mut theta_max: f64 = 0.0;
@@ -207,21 +230,22 @@ impl NewtonWork {
                 self.u[i] = base[i] + D * z[i];
             }
             sys.rhs(tc, &self.u, &mut self.fu);
-            for i in 0..n {
-                self.delta[i] = h * self.fu[i] - z[i];
+            let delta = &mut self.delta[..m];
+            for (d, &i) in delta.iter_mut().zip(&self.order[..m]) {
+                *d = h * self.fu[i] - z[i];
             }
-            if !control::all_finite(&self.delta) {
+            if !control::all_finite(delta) {
                 return Newton::Failed { non_finite: true };
             }
-            lu_solve(&self.lu, n, &self.piv, &mut self.delta);
+            lu_solve(&self.lu[..m * m], m, &self.piv, delta);
             let mut sum = 0.0;
-            for i in 0..n {
-                z[i] += self.delta[i];
+            for (d, &i) in delta.iter().zip(&self.order[..m]) {
+                z[i] += d;
                 // The change of the stage value is d * delta.
-                let r = D * self.delta[i] / self.sc[i];
+                let r = D * d / self.sc[i];
                 sum += r * r;
             }
-            let norm = if n > 0 { (sum / n as f64).sqrt() } else { 0.0 };
+            let norm = if m > 0 { (sum / m as f64).sqrt() } else { 0.0 };
             if !norm.is_finite() {
                 return Newton::Failed { non_finite: true };
             }
@@ -238,6 +262,7 @@ impl NewtonWork {
             // IV.8, (8.10)-(8.11)).
             if eta * norm <= KAPPA || norm == 0.0 {
                 self.faccon = eta;
+                self.quadrature_stages(sys, tc, h, base, z);
                 return Newton::Converged { theta: theta_max };
             }
             // Predicted error after the iterations left still too large: give
@@ -248,6 +273,46 @@ impl NewtonWork {
             norm_prev = norm;
         }
         Newton::Failed { non_finite: false }
+    }
+
+    /// The quadratures' stage increments `z_q = h f_q(tc, u)` at the
+    /// converged stage value `u = base + d z` (one evaluation of f; none
+    /// without quadratures). Linearizing instead from the last iterate with
+    /// the rows J_qN of the Jacobian would save the evaluation, but the
+    /// Jacobian is kept across inputs while J_qN holds them (d(v i)/dv = i),
+    /// and the last correction it multiplies can be as large as the
+    /// predictor's error: the ledgers of the bundled scenarios then reach 5e-6.
+    fn quadrature_stages(&mut self, sys: &mut dyn OdeSystem, tc: f64, h: f64, base: &[f64], z: &mut [f64]) {
+        if self.m == self.order.len() {
+            return;
+        }
+        for i in 0..z.len() {
+            self.u[i] = base[i] + D * z[i];
+        }
+        sys.rhs(tc, &self.u, &mut self.fu);
+        for &q in &self.order[self.m..] {
+            z[q] = h * self.fu[q];
+        }
+    }
+
+    /// `e <- W^-1 e` with W = I - d h_lu J of the whole system: the Newton
+    /// states through the LU factors, then the quadratures' rows, which W
+    /// couples to the Newton states only: `e_q + d h_lu J_qN (W_NN^-1 e_N)`.
+    fn apply_w_inverse(&mut self, h_lu: f64, e: &mut [f64]) {
+        let m = self.m;
+        let en = &mut self.delta[..m];
+        for (v, &i) in en.iter_mut().zip(&self.order[..m]) {
+            *v = e[i];
+        }
+        lu_solve(&self.lu[..m * m], m, &self.piv, en);
+        for (v, &i) in en.iter().zip(&self.order[..m]) {
+            e[i] = *v;
+        }
+        for &q in &self.order[m..] {
+            let row = &self.jac[q * m..(q + 1) * m];
+            let de: f64 = row.iter().zip(en.iter()).map(|(j, v)| j * v).sum();
+            e[q] += D * h_lu * de;
+        }
     }
 }
 
@@ -263,8 +328,6 @@ pub struct TrBdf2 {
     accepted: u64,
     rejected: u64,
     f0: Vec<f64>,
-    /// Jacobian df/dx, row-major.
-    jac: Vec<f64>,
     /// A Jacobian has been computed since `new`/`restart`.
     jac_valid: bool,
     /// The Jacobian was computed at the current (t, x).
@@ -299,7 +362,6 @@ crate::clone_reusing!(TrBdf2 {
     accepted,
     rejected,
     f0,
-    jac,
     jac_valid,
     jac_current,
     jac_wanted,
@@ -331,7 +393,6 @@ impl TrBdf2 {
             accepted: 0,
             rejected: 0,
             f0: v(),
-            jac: vec![0.0; n * n],
             jac_valid: false,
             jac_current: false,
             jac_wanted: false,
@@ -345,10 +406,35 @@ impl TrBdf2 {
             x_pert: v(),
             f_pert: v(),
             f_base: v(),
-            nw: NewtonWork { u: v(), fu: v(), delta: v(), sc: v(), lu: vec![0.0; n * n], piv: vec![0; n], faccon: 1.0 },
+            nw: NewtonWork {
+                order: (0..n).collect(),
+                m: n,
+                jac: vec![0.0; n * n],
+                u: v(),
+                fu: v(),
+                delta: v(),
+                sc: v(),
+                lu: vec![0.0; n * n],
+                piv: vec![0; n],
+                faccon: 1.0,
+            },
             dense: Hermite { t0: 0.0, h: 1.0, y0: v(), f0: v(), y1: v(), f1: v() },
             events: Events::new(n, n_events),
         }
+    }
+
+    /// Declares `states` quadratures: no derivative depends on them (their
+    /// own included). Newton then solves for the other states only; see the
+    /// module documentation. Panics on an index out of range (the unit's
+    /// declarations give valid ones).
+    pub fn with_quadratures(mut self, states: &[usize]) -> Self {
+        let n = self.n;
+        assert!(states.iter().all(|&q| q < n), "quadrature index out of range in {states:?} ({n} states)");
+        let (newton, quad): (Vec<usize>, Vec<usize>) = (0..n).partition(|i| !states.contains(i));
+        self.nw.m = newton.len();
+        self.nw.order = [newton, quad].concat();
+        self.restart();
+        self
     }
 
     /// Integrates from `*t` to exactly `t_end`, or to the first located event.
@@ -532,14 +618,16 @@ impl TrBdf2 {
             self.y_new[i] = self.base[i] + D * self.z[i];
             self.est[i] = E1 * self.zn[i] + E2 * self.zg[i] + E3 * self.z[i];
         }
-        lu_solve(&self.nw.lu, n, &self.nw.piv, &mut self.est);
+        self.nw.apply_w_inverse(self.lu_h, &mut self.est);
         if !control::all_finite(&self.y_new) {
             return Ok(f64::NAN);
         }
         Ok(control::rms_norm(&self.tol, &self.est, x, &self.y_new))
     }
 
-    /// Finite-difference Jacobian at (t, x): n + 1 evaluations of f. Increments as in SUNDIALS CVODE's `cvDlsDenseDQJac`:
+    /// Finite-difference Jacobian at (t, x): n + 1 evaluations of f (one per
+    /// Newton state for its column, one per quadrature to check that its
+    /// column is zero). Increments as in SUNDIALS CVODE's `cvDlsDenseDQJac`:
     /// `max(sqrt(eps) |x_j|, min_inc * scale_j)`, with `min_inc` tied to the
     /// size of a step's change so that states near zero still get an
     /// increment above the round-off of f.
@@ -557,19 +645,27 @@ impl TrBdf2 {
         // error, more than the differences the quotients are made of.
         sys.rhs(t, x, &mut self.f_base);
         self.x_pert.copy_from_slice(x);
-        for j in 0..n {
+        let m = self.nw.m;
+        for c in 0..n {
+            let j = self.nw.order[c];
             let xj = x[j];
             let inc = (srur * xj.abs()).max(min_inc * control::scale(&self.tol, xj, xj));
             self.x_pert[j] = xj + inc;
             // The increment actually represented.
             let inc = self.x_pert[j] - xj;
             sys.rhs(t, &self.x_pert, &mut self.f_pert);
-            for i in 0..n {
-                self.jac[i * n + j] = (self.f_pert[i] - self.f_base[i]) / inc;
-            }
             self.x_pert[j] = xj;
+            if c >= m {
+                if self.f_pert != self.f_base && control::all_finite(&self.f_base) {
+                    return Err(SolverError::NotAQuadrature { state: j, t });
+                }
+                continue;
+            }
+            for i in 0..n {
+                self.nw.jac[i * m + c] = (self.f_pert[i] - self.f_base[i]) / inc;
+            }
         }
-        if !control::all_finite(&self.jac) {
+        if !control::all_finite(&self.nw.jac[..n * m]) {
             return Err(SolverError::NotFinite { t });
         }
         self.jac_valid = true;
@@ -579,15 +675,16 @@ impl TrBdf2 {
         Ok(())
     }
 
-    /// Factors W = I - d h J for step h.
+    /// Factors W_NN = I - d h J_NN (the Newton states) for step h.
     fn factor(&mut self, h: f64) -> bool {
-        let n = self.n;
-        for i in 0..n {
-            for j in 0..n {
-                self.nw.lu[i * n + j] = -D * h * self.jac[i * n + j] + if i == j { 1.0 } else { 0.0 };
+        let nw = &mut self.nw;
+        let m = nw.m;
+        for (r, &i) in nw.order[..m].iter().enumerate() {
+            for c in 0..m {
+                nw.lu[r * m + c] = -D * h * nw.jac[i * m + c] + if r == c { 1.0 } else { 0.0 };
             }
         }
-        let ok = lu_factor(&mut self.nw.lu, n, &mut self.nw.piv);
+        let ok = lu_factor(&mut nw.lu[..m * m], m, &mut nw.piv[..m]);
         self.lu_h = if ok { h } else { f64::NAN };
         ok
     }
@@ -839,6 +936,108 @@ mod tests {
             rhs_keep + 3 * steps <= rhs_fresh,
             "{rhs_keep} rhs with the Jacobian kept, {rhs_fresh} with fresh ones"
         );
+    }
+
+    /// x0' = -x0, x1' = x0 with x1 a quadrature: x1 = 1 - e^-t, and x0 + x1 = 1
+    /// up to Newton's residual on x0 (x1's stages are taken at the converged
+    /// x0, so z_1 = -z_0 but for that residual, below KAPPA times the
+    /// tolerance per step; a full Newton iteration on both keeps this linear
+    /// invariant to rounding, since 1^T W = 1^T).
+    #[test]
+    fn quadrature_follows_the_converged_stages() {
+        let mut s = sys(|_, x: &[f64], dx: &mut [f64]| {
+            dx[0] = -x[0];
+            dx[1] = x[0];
+        });
+        let mut integ = Integrator::new(Method::TrBdf2, 2, 0, tol(1e-6, 1e-12)).with_quadratures(&[1]);
+        let (mut t, mut x) = (0.0, [1.0, 0.0]);
+        let mut worst_sum: f64 = 0.0;
+        let mut worst: f64 = 0.0;
+        for k in 1..=20 {
+            let te = 0.1 * k as f64;
+            assert_eq!(integ.advance(&mut s, &mut t, &mut x, te), Ok(Advance::Reached));
+            worst_sum = worst_sum.max((x[0] + x[1] - 1.0).abs());
+            worst = worst.max((x[1] - (1.0 - (-te).exp())).abs());
+        }
+        eprintln!(
+            "trbdf2 quadrature of e^-t: error {worst:e}, |x0 + x1 - 1| {worst_sum:e}, steps {:?}",
+            integ.counts()
+        );
+        let steps = integ.counts().0 as f64;
+        assert!(worst_sum < steps * super::KAPPA * 1e-6, "x0 + x1 - 1 = {worst_sum:e}");
+        assert!(worst < 2e-5, "error {worst:e}");
+    }
+
+    /// A declared quadrature that a derivative depends on is refused at the
+    /// first Jacobian, naming the state, whether another state's derivative
+    /// or its own reads it (x1 starts away from 0: at 0 its finite-difference
+    /// increment is below the rounding of f, and the dependence is as
+    /// invisible to the check as it would be to the Jacobian).
+    #[test]
+    fn a_wrong_quadrature_declaration_is_an_error() {
+        let f = |_: f64, x: &[f64], dx: &mut [f64]| {
+            dx[0] = -x[0];
+            dx[1] = x[0] - 1e-3 * x[1];
+        };
+        for q in [0, 1] {
+            let mut s = sys(f);
+            let mut integ = Integrator::new(Method::TrBdf2, 2, 0, tol(1e-6, 1e-12)).with_quadratures(&[q]);
+            let (mut t, mut x) = (0.0, [1.0, 0.5]);
+            let r = integ.advance(&mut s, &mut t, &mut x, 1.0);
+            assert!(matches!(r, Err(SolverError::NotAQuadrature { state, .. }) if state == q), "{q}: {r:?}");
+        }
+    }
+
+    /// The RC node of `inputs_changed_keeps_the_jacobian_and_the_accuracy`
+    /// with its two energies declared quadratures: the same closed form, the
+    /// same energy balance, and the same result as with all three states in
+    /// Newton to well within the tolerances.
+    #[test]
+    fn quadratures_keep_the_rc_node_and_its_energy_balance() {
+        use std::cell::Cell;
+        let (r, c, i0, w) = (8e4, 20e-9, 1e-4, 2.0 * PI * 100.0);
+        let tau = r * c;
+        let amp = i0 * r / (1.0 + (w * tau).powi(2)).sqrt();
+        let current = |t: f64| i0 * (w * t).sin();
+        let h = 1e-4;
+        let run = |quadratures: &[usize]| {
+            let input = Cell::new((0.0, 0.0, 0.0));
+            let mut s = sys(|t: f64, x: &[f64], dx: &mut [f64]| {
+                let (u, du, t0) = input.get();
+                let i = u + du * (t - t0);
+                dx[0] = (i - x[0] / r) / c;
+                dx[1] = x[0] * i;
+                dx[2] = x[0] * x[0] / r;
+            });
+            let mut integ = Integrator::new(Method::TrBdf2, 3, 0, Tolerances { rel: 1e-7, abs: 1e-14, max_step: 2e-5 })
+                .with_quadratures(quadratures);
+            let (mut t, mut x) = (0.0, [0.0; 3]);
+            let (mut worst, mut v_exact): (f64, f64) = (0.0, 0.0);
+            for k in 1..=1000 {
+                let (u, du) = (current(t), (current(t + h) - current(t)) / h);
+                input.set((u, du, t));
+                let base = r * (u - du * tau);
+                v_exact = base + r * du * h + (v_exact - base) * (-h / tau).exp();
+                integ.inputs_changed();
+                assert_eq!(integ.advance(&mut s, &mut t, &mut x, k as f64 * h), Ok(Advance::Reached));
+                worst = worst.max((x[0] - v_exact).abs());
+            }
+            let balance = (x[1] - 0.5 * c * x[0] * x[0] - x[2]) / x[1];
+            (worst, balance, x)
+        };
+        let (worst_q, bal_q, x_q) = run(&[1, 2]);
+        let (worst_n, bal_n, x_n) = run(&[]);
+        eprintln!(
+            "trbdf2 RC, energies as quadratures: {worst_q:e} V of {amp} V, balance {bal_q:e}; in Newton: {worst_n:e} V, balance {bal_n:e}; energies {:e} {:e} vs {:e} {:e}",
+            x_q[1], x_q[2], x_n[1], x_n[2]
+        );
+        for (worst, bal) in [(worst_q, bal_q), (worst_n, bal_n)] {
+            assert!(worst < 1e-5 * amp, "worst {worst:e} V");
+            assert!(bal.abs() < 1e-6, "balance {bal:e}");
+        }
+        for i in 1..3 {
+            assert!((x_q[i] - x_n[i]).abs() < 1e-6 * x_n[i], "energy {i}: {} vs {}", x_q[i], x_n[i]);
+        }
     }
 
     /// Robertson's chemical kinetics, the classic stiff test (Hairer & Wanner

@@ -452,19 +452,19 @@ impl Model for PowerElectronics {
         let v_p = d.state(Var::output("v_p", "V", "Electrode voltage, the voltage of c_p").nominal(10.0));
         let v_c_rect = d.state(Var::local("v_c_rect", "V", "Voltage of c_rect").nominal(10.0));
         let v_store = d.state(Var::local("v_c_store", "V", "Voltage of c_store").nominal(10.0));
-        let e_harvested = d.state(
+        let e_harvested = d.quadrature(
             Var::output("e_harvested", "J", "Energy delivered by the source current, integral of v_p i_p")
                 .display("mJ")
                 .ledger(LedgerRole::Injected)
                 .nominal(0.01),
         );
-        let e_load = d.state(
+        let e_load = d.quadrature(
             Var::output("e_load", "J", "Energy into the useful load (r_load or the consumer)")
                 .display("mJ")
                 .ledger(LedgerRole::Dissipated)
                 .nominal(0.01),
         );
-        let e_dissipated = d.state(
+        let e_dissipated = d.quadrature(
             Var::output(
                 "e_dissipated",
                 "J",
