@@ -146,34 +146,40 @@ pub(super) fn plan(t: f64, t_end: f64, hint: f64, max_step: f64) -> Plan {
     Plan { h: h_wanted, t_new: t + h_wanted, last: false, h_wanted }
 }
 
-/// The next step size after an accepted step of size `h` with error norm `err`
+/// The next step size after an accepted step `p` with error norm `err`
 /// (<= 1), for a local error of order `q` (error ~ h^q):
 /// `h * clamp(SAFETY * err^(-1/q), FAC_MIN, fac_max)`, no larger than `h` right
-/// after a rejection (Hairer et al. I, II.4). When the step was cut to land on
-/// `t_end`, the cut is no sign of difficulty: the growth limit is not applied
-/// to the step the controller had wanted, so one short last step does not make
-/// the next `advance` start small.
-pub(super) fn after_accept(
-    h: f64,
-    err: f64,
-    q: f64,
-    fac_max: f64,
-    after_reject: bool,
-    plan_last: bool,
-    h_wanted: f64,
-) -> f64 {
-    let fac_free = if err > 0.0 { SAFETY * err.powf(-1.0 / q) } else { f64::INFINITY };
-    let mut h_new = h * fac_free.clamp(FAC_MIN, fac_max);
-    if after_reject {
-        h_new = h_new.min(h);
+/// after a rejection (Hairer et al. I, II.4), nor than `max_step`. When the
+/// step was cut to land on `t_end`, the cut is no sign of difficulty: the
+/// growth limit is not applied to the step the controller had wanted, so one
+/// short last step does not make the next `advance` start small.
+///
+/// The result is a clamp of the free step `g = h SAFETY err^(-1/q)` (the
+/// limits are min/max of g with constants), so it equals its value for an
+/// infinite g, `h_max`, whenever g >= h_max, i.e. err <= (SAFETY h / h_max)^q:
+/// then the root (a libm `pow`, about 120 instructions) is not taken. Under a
+/// step cap that is most steps (power_electronics: 2e-5 s; the factor only
+/// needs to reach 1).
+pub(super) fn after_accept(p: &Plan, err: f64, q: i32, fac_max: f64, after_reject: bool, max_step: f64) -> f64 {
+    let h = p.h;
+    let limited = |g: f64| {
+        let mut h_new = g.clamp(h * FAC_MIN, h * fac_max);
+        if after_reject {
+            h_new = h_new.min(h);
+        }
+        if p.last && h < p.h_wanted {
+            h_new = h_new.max(p.h_wanted.min(g));
+        }
+        h_new.min(max_step)
+    };
+    let h_max = limited(f64::INFINITY);
+    if err <= (SAFETY * h / h_max).powi(q) {
+        return h_max;
     }
-    if plan_last && h < h_wanted {
-        h_new = h_new.max(h_wanted.min(h * fac_free));
-    }
-    h_new
+    limited(h * (SAFETY * err.powf(-1.0 / q as f64)))
 }
 
 /// The retry step size after a step rejected with error norm `err` (> 1).
-pub(super) fn after_reject(h: f64, err: f64, q: f64) -> f64 {
-    h * (SAFETY * err.powf(-1.0 / q)).clamp(FAC_MIN, 1.0)
+pub(super) fn after_reject(h: f64, err: f64, q: i32) -> f64 {
+    h * (SAFETY * err.powf(-1.0 / q as f64)).clamp(FAC_MIN, 1.0)
 }

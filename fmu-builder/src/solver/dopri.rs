@@ -57,7 +57,7 @@ const D6: f64 = -1453857185.0 / 822651844.0;
 const D7: f64 = 69997945.0 / 29380423.0;
 
 /// Order of the local error estimate (of the embedded 4th-order solution): err ~ h^5.
-const ERR_ORDER: f64 = 5.0;
+const ERR_ORDER: i32 = 5;
 /// Largest ratio new/old step (DOPRI5's default `FAC2`).
 const FAC_MAX: f64 = 10.0;
 /// Consecutive steps with NaN/inf stages (each cutting the step by 4) before
@@ -210,8 +210,7 @@ impl DormandPrince {
 
             // Accepted.
             self.accepted += 1;
-            self.h = control::after_accept(p.h, err, ERR_ORDER, FAC_MAX, self.rejected_last, p.last, p.h_wanted)
-                .min(self.tol.max_step);
+            self.h = control::after_accept(&p, err, ERR_ORDER, FAC_MAX, self.rejected_last, self.tol.max_step);
             self.rejected_last = false;
             let t0 = *t;
             if self.events.active() {

@@ -62,7 +62,7 @@ const P1: f64 = 1.0 - 1.0 / GAMMA;
 const P2: f64 = 1.0 / GAMMA;
 
 /// Local error ~ h^3.
-const ERR_ORDER: f64 = 3.0;
+const ERR_ORDER: i32 = 3;
 /// Largest ratio new/old step: an implicit method's step is limited more than
 /// an explicit one's, since a large jump also spoils the Newton predictor.
 const FAC_MAX: f64 = 5.0;
@@ -541,8 +541,7 @@ impl TrBdf2 {
                 }
                 Ok(err) => {
                     self.accepted += 1;
-                    self.h = control::after_accept(h, err, ERR_ORDER, FAC_MAX, self.rejected_last, p.last, p.h_wanted)
-                        .min(self.tol.max_step);
+                    self.h = control::after_accept(&p, err, ERR_ORDER, FAC_MAX, self.rejected_last, self.tol.max_step);
                     self.rejected_last = false;
                 }
             }
