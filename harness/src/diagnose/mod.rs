@@ -297,7 +297,6 @@ impl Evaluator {
         let result = {
             let mut sink = |t: f64, row: &[f64]| -> std::io::Result<()> {
                 partial.times.push(t);
-                partial.rows.push(row.to_vec());
                 for (column, v) in by_column.iter_mut().zip(row) {
                     column.push(*v);
                 }
@@ -316,7 +315,9 @@ impl Evaluator {
         match (result, passed) {
             (_, Some(lower)) => Ok(Err(lower)),
             (Ok(r), None) => {
-                Ok(Ok(RunResult { columns: partial.columns, times: partial.times, rows: partial.rows, ..r }))
+                // The rows of a run that went to its end, from its columns.
+                let rows = (0..partial.times.len()).map(|k| by_column.iter().map(|c| c[k]).collect()).collect();
+                Ok(Ok(RunResult { columns: partial.columns, times: partial.times, rows, ..r }))
             }
             (Err(e), None) => Err(DiagnoseError::Run(e.to_string())),
         }
