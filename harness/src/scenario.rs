@@ -949,20 +949,7 @@ impl Scenario {
         drop(fmu);
         let file = ScenarioFile {
             description: format!("{} alone", abs.display()),
-            experiment: ExperimentFile {
-                start,
-                stop,
-                step,
-                algorithm: Algorithm::GaussSeidel,
-                parallel: false,
-                extrapolate_inputs: false,
-                energy_tolerance: default_energy_tolerance(),
-                min_step: None,
-                max_step: None,
-                reference_tolerance: None,
-                max_steps: None,
-                output_interval: None,
-            },
+            experiment: ExperimentFile { extrapolate_inputs: false, ..ExperimentFile::fixed(start, stop, step) },
             instances: BTreeMap::from([(
                 name.clone(),
                 InstanceFile { fmu: abs.display().to_string(), parameters: BTreeMap::new(), ledger: None },
