@@ -29,19 +29,9 @@ import numpy as np
 import pytest
 
 from conftest import DIST, TESTS
+from test_harness import ROOT, harness
 
-ROOT = TESTS.parent
-HARNESS = ROOT / "target" / "release" / "harness"
 HAND = TESTS / "data" / "ssp" / "shaker"
-
-
-def harness(*args, check=True) -> subprocess.CompletedProcess:
-    if not HARNESS.exists():
-        pytest.fail(f"{HARNESS} is missing: run `make fmus` (it builds the harness too)")
-    r = subprocess.run([str(HARNESS), *map(str, args)], capture_output=True, text=True)
-    if check and r.returncode != 0:
-        raise AssertionError(f"harness {' '.join(map(str, args))} failed ({r.returncode}):\n{r.stdout}\n{r.stderr}")
-    return r
 
 
 def read_results(path: Path) -> dict[str, np.ndarray]:
