@@ -868,59 +868,71 @@ mod tests {
         }
     }
 
-    /// An RC node driven by a current given per communication step as a value
-    /// and a secant slope (as the FMU receives it), with the energies of the
-    /// node as quadrature states: x = (v, e_in = integral v i, e_r = integral v^2/R).
-    /// Run with `inputs_changed` (the Jacobian kept) and with `restart` (a
-    /// fresh finite-difference Jacobian each step): the first needs at least
-    /// n fewer evaluations per step, and both match the closed form of the RC
-    /// response to the piecewise-linear current, and the energy balance.
+    /// The RC node of the next tests: C v' = i - v / R with its energies
+    /// e_in' = v i and e_r' = v^2 / R, driven by i0 sin(w t) given per
+    /// communication step of `RC_STEP` as a value and a secant slope (as the
+    /// FMU receives it), under power_electronics's tolerances and 2e-5 s cap.
+    const RC: (f64, f64, f64, f64) = (8e4, 20e-9, 1e-4, 2.0 * PI * 100.0);
+    const RC_STEP: f64 = 1e-4;
+
+    /// The amplitude of the RC node's steady voltage.
+    fn rc_amplitude() -> f64 {
+        let (r, c, i0, w) = RC;
+        i0 * r / (1.0 + (w * r * c).powi(2)).sqrt()
+    }
+
+    /// Runs the RC node over `steps` communication steps with `quadratures`
+    /// declared, `between` called on the integrator before each step.
+    /// Returns the largest error of v against the closed form of the RC
+    /// response to the piecewise-linear current, the energy balance
+    /// (e_in - C v^2 / 2 - e_r) / e_in, the derivative calls, the final state.
+    fn rc_node(quadratures: &[usize], steps: usize, between: impl Fn(&mut Integrator)) -> (f64, f64, u64, [f64; 3]) {
+        use std::cell::Cell;
+        let (r, c, i0, w) = RC;
+        let (tau, h) = (r * c, RC_STEP);
+        let current = |t: f64| i0 * (w * t).sin();
+        // (value, slope, time set) of the held input
+        let input = Cell::new((0.0, 0.0, 0.0));
+        let mut s = sys(|t: f64, x: &[f64], dx: &mut [f64]| {
+            let (u, du, t0) = input.get();
+            let i = u + du * (t - t0);
+            dx[0] = (i - x[0] / r) / c;
+            dx[1] = x[0] * i;
+            dx[2] = x[0] * x[0] / r;
+        });
+        let mut integ = Integrator::new(Method::TrBdf2, 3, 0, Tolerances { rel: 1e-7, abs: 1e-14, max_step: 2e-5 })
+            .with_quadratures(quadratures);
+        let (mut t, mut x) = (0.0, [0.0; 3]);
+        let (mut worst, mut v_exact): (f64, f64) = (0.0, 0.0);
+        for k in 1..=steps {
+            let (u, du) = (current(t), (current(t + h) - current(t)) / h);
+            input.set((u, du, t));
+            // C v' = u + du s - v / R over the step: v = R (u - du tau) + R du s
+            // + (v0 - R (u - du tau)) e^(-s / tau).
+            let base = r * (u - du * tau);
+            v_exact = base + r * du * h + (v_exact - base) * (-h / tau).exp();
+            between(&mut integ);
+            assert_eq!(integ.advance(&mut s, &mut t, &mut x, k as f64 * h), Ok(Advance::Reached));
+            worst = worst.max((x[0] - v_exact).abs());
+        }
+        let balance = (x[1] - 0.5 * c * x[0] * x[0] - x[2]) / x[1];
+        (worst, balance, s.n_rhs, x)
+    }
+
+    /// The RC node (energies as ordinary states) run with `inputs_changed`
+    /// (the Jacobian kept) and with `restart` (a fresh finite-difference
+    /// Jacobian each step): the first needs at least n fewer evaluations per
+    /// step, and both match the closed form and the energy balance.
     #[test]
     fn inputs_changed_keeps_the_jacobian_and_the_accuracy() {
-        use std::cell::Cell;
-        let (r, c, i0, w) = (8e4, 20e-9, 1e-4, 2.0 * PI * 100.0);
-        let tau = r * c;
-        let amp = i0 * r / (1.0 + (w * tau).powi(2)).sqrt();
-        let current = |t: f64| i0 * (w * t).sin();
-        let h = 1e-4;
+        let amp = rc_amplitude();
         let steps = 500;
-        let run = |keep: bool| {
-            // (value, slope, time set) of the held input
-            let input = Cell::new((0.0, 0.0, 0.0));
-            let mut s = sys(|t: f64, x: &[f64], dx: &mut [f64]| {
-                let (u, du, t0) = input.get();
-                let i = u + du * (t - t0);
-                dx[0] = (i - x[0] / r) / c;
-                dx[1] = x[0] * i;
-                dx[2] = x[0] * x[0] / r;
-            });
-            let mut integ = Integrator::new(Method::TrBdf2, 3, 0, Tolerances { rel: 1e-7, abs: 1e-14, max_step: 2e-5 });
-            let (mut t, mut x) = (0.0, [0.0; 3]);
-            let mut worst: f64 = 0.0;
-            let mut v_exact = 0.0;
-            for k in 1..=steps {
-                let (u, du) = (current(t), (current(t + h) - current(t)) / h);
-                input.set((u, du, t));
-                // C v' = u + du s - v / R over the step: v = R (u - du tau) + R du s
-                // + (v0 - R (u - du tau)) e^(-s / tau).
-                let base = r * (u - du * tau);
-                v_exact = base + r * du * h + (v_exact - base) * (-h / tau).exp();
-                if keep {
-                    integ.inputs_changed();
-                } else {
-                    let hint = integ.step_hint();
-                    integ.restart();
-                    integ.set_step_hint(hint);
-                }
-                let te = k as f64 * h;
-                assert_eq!(integ.advance(&mut s, &mut t, &mut x, te), Ok(Advance::Reached));
-                worst = worst.max((x[0] - v_exact).abs());
-            }
-            let balance = (x[1] - 0.5 * c * x[0] * x[0] - x[2]) / x[1];
-            (worst, balance, s.n_rhs, x[0])
-        };
-        let (worst_keep, bal_keep, rhs_keep, v_keep) = run(true);
-        let (worst_fresh, bal_fresh, rhs_fresh, v_fresh) = run(false);
+        let (worst_keep, bal_keep, rhs_keep, x_keep) = rc_node(&[], steps, |integ| integ.inputs_changed());
+        let (worst_fresh, bal_fresh, rhs_fresh, x_fresh) = rc_node(&[], steps, |integ| {
+            let hint = integ.step_hint();
+            integ.restart();
+            integ.set_step_hint(hint);
+        });
         eprintln!(
             "trbdf2 RC with inputs per step: Jacobian kept {worst_keep:e} V of {amp} V, balance {bal_keep:e}, {rhs_keep} rhs; fresh {worst_fresh:e} V, balance {bal_fresh:e}, {rhs_fresh} rhs"
         );
@@ -930,9 +942,9 @@ mod tests {
         for bal in [bal_keep, bal_fresh] {
             assert!(bal.abs() < 1e-5, "balance {bal:e}");
         }
-        assert!((v_keep - v_fresh).abs() < 1e-6 * amp);
+        assert!((x_keep[0] - x_fresh[0]).abs() < 1e-6 * amp);
         assert!(
-            rhs_keep + 3 * steps <= rhs_fresh,
+            rhs_keep + 3 * steps as u64 <= rhs_fresh,
             "{rhs_keep} rhs with the Jacobian kept, {rhs_fresh} with fresh ones"
         );
     }
@@ -987,45 +999,14 @@ mod tests {
         }
     }
 
-    /// The RC node of `inputs_changed_keeps_the_jacobian_and_the_accuracy`
-    /// with its two energies declared quadratures: the same closed form, the
-    /// same energy balance, and the same result as with all three states in
-    /// Newton to well within the tolerances.
+    /// The RC node with its two energies declared quadratures: the same
+    /// closed form, the same energy balance, and the same result as with all
+    /// three states in Newton to well within the tolerances.
     #[test]
     fn quadratures_keep_the_rc_node_and_its_energy_balance() {
-        use std::cell::Cell;
-        let (r, c, i0, w) = (8e4, 20e-9, 1e-4, 2.0 * PI * 100.0);
-        let tau = r * c;
-        let amp = i0 * r / (1.0 + (w * tau).powi(2)).sqrt();
-        let current = |t: f64| i0 * (w * t).sin();
-        let h = 1e-4;
-        let run = |quadratures: &[usize]| {
-            let input = Cell::new((0.0, 0.0, 0.0));
-            let mut s = sys(|t: f64, x: &[f64], dx: &mut [f64]| {
-                let (u, du, t0) = input.get();
-                let i = u + du * (t - t0);
-                dx[0] = (i - x[0] / r) / c;
-                dx[1] = x[0] * i;
-                dx[2] = x[0] * x[0] / r;
-            });
-            let mut integ = Integrator::new(Method::TrBdf2, 3, 0, Tolerances { rel: 1e-7, abs: 1e-14, max_step: 2e-5 })
-                .with_quadratures(quadratures);
-            let (mut t, mut x) = (0.0, [0.0; 3]);
-            let (mut worst, mut v_exact): (f64, f64) = (0.0, 0.0);
-            for k in 1..=1000 {
-                let (u, du) = (current(t), (current(t + h) - current(t)) / h);
-                input.set((u, du, t));
-                let base = r * (u - du * tau);
-                v_exact = base + r * du * h + (v_exact - base) * (-h / tau).exp();
-                integ.inputs_changed();
-                assert_eq!(integ.advance(&mut s, &mut t, &mut x, k as f64 * h), Ok(Advance::Reached));
-                worst = worst.max((x[0] - v_exact).abs());
-            }
-            let balance = (x[1] - 0.5 * c * x[0] * x[0] - x[2]) / x[1];
-            (worst, balance, x)
-        };
-        let (worst_q, bal_q, x_q) = run(&[1, 2]);
-        let (worst_n, bal_n, x_n) = run(&[]);
+        let amp = rc_amplitude();
+        let (worst_q, bal_q, _, x_q) = rc_node(&[1, 2], 1000, |integ| integ.inputs_changed());
+        let (worst_n, bal_n, _, x_n) = rc_node(&[], 1000, |integ| integ.inputs_changed());
         eprintln!(
             "trbdf2 RC, energies as quadratures: {worst_q:e} V of {amp} V, balance {bal_q:e}; in Newton: {worst_n:e} V, balance {bal_n:e}; energies {:e} {:e} vs {:e} {:e}",
             x_q[1], x_q[2], x_n[1], x_n[2]
@@ -1173,6 +1154,7 @@ mod tests {
         let mut b = a.clone();
         let (mut tb, mut xb) = (t, x);
         let mut s2 = sys_ev(f, g);
+        let rhs_before_clone = s.n_rhs;
         for k in 1..=40 {
             let te = 30.0 + 2.5 * k as f64;
             loop {
@@ -1190,7 +1172,7 @@ mod tests {
             }
         }
         assert_eq!(a.counts(), b.counts());
-        assert_eq!(s.n_rhs - s2.n_rhs, s.n_rhs - s2.n_rhs);
+        assert_eq!(s.n_rhs - rhs_before_clone, s2.n_rhs);
     }
 
     #[test]
