@@ -108,7 +108,7 @@ impl<M: Model> Unit for Composed<M> {
         Tolerances {
             rel: fw.rel_tol.map_or(M::info().rel_tol, |h| self.inst.sim.values[h]),
             abs: fw.abs_tol.map_or(M::info().abs_tol, |h| self.inst.sim.values[h]),
-            max_step: M::info().max_step,
+            max_step: self.inst.sim.model.max_step(&self.inst.sim.values),
         }
     }
     fn n_states(&self) -> usize {

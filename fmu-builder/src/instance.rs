@@ -603,7 +603,7 @@ impl<M: Model> Instance<M> {
             (None, None) => info.rel_tol,
         };
         let abs = fw.abs_tol.map_or(info.abs_tol, |h| self.sim.values[h]);
-        Tolerances { rel, abs, max_step: info.max_step }
+        Tolerances { rel, abs, max_step: self.sim.model.max_step(&self.sim.values) }
     }
 
     fn new_integrator(&self) -> Option<Integrator> {

@@ -19,8 +19,6 @@ pub struct ModelInfo {
     /// Default solver tolerances; declared as the parameters `rel_tol` and `abs_tol`.
     pub rel_tol: f64,
     pub abs_tol: f64,
-    /// Largest internal step [s] (`f64::INFINITY` for none).
-    pub max_step: f64,
     /// DefaultExperiment: stop time and communication step [s].
     pub stop_time: f64,
     pub step_size: f64,
@@ -74,6 +72,14 @@ pub trait Model: Clone + Send + Sync + 'static {
     /// First time derivative of an output, for fmi2GetRealOutputDerivatives.
     fn output_derivative(&self, _t: f64, _x: &[f64], _v: &Values, _output: Real) -> Option<f64> {
         None
+    }
+
+    /// Largest internal step of the integrator [s] for these parameters
+    /// (`f64::INFINITY`, the default: none). Read when the integrator is made,
+    /// at the end of initialization, so it may depend on parameters, not on
+    /// inputs or states.
+    fn max_step(&self, _v: &Values) -> f64 {
+        f64::INFINITY
     }
 
     /// Warnings about the parameter set, logged once at the end of

@@ -25,7 +25,6 @@ macro_rules! switched {
                     method: $method,
                     rel_tol: 1e-10,
                     abs_tol: 1e-12,
-                    max_step: f64::INFINITY,
                     stop_time: 1.0,
                     step_size: 0.1,
                     max_output_derivative_order: 0,

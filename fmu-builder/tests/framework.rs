@@ -31,7 +31,6 @@ impl Model for Oscillator {
             method: Method::DormandPrince,
             rel_tol: 1e-10,
             abs_tol: 1e-12,
-            max_step: f64::INFINITY,
             stop_time: 1.0,
             step_size: 0.01,
             max_output_derivative_order: 1,

@@ -128,7 +128,6 @@ impl Model for Controller {
             method: Method::DormandPrince,
             rel_tol: 1e-6,
             abs_tol: 1e-9,
-            max_step: f64::INFINITY,
             stop_time: 1.0,
             step_size: 1e-3,
             max_output_derivative_order: 0,

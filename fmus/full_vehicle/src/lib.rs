@@ -150,7 +150,6 @@ impl Model for FullVehicle {
             method: Method::DormandPrince,
             rel_tol: 1e-8,
             abs_tol: 1e-10,
-            max_step: f64::INFINITY,
             stop_time: 2.0,
             step_size: 1e-3,
             max_output_derivative_order: 1,

@@ -269,7 +269,6 @@ impl Model for PiezoBeam {
             method: Method::DormandPrince,
             rel_tol: 1e-8,
             abs_tol: 1e-13,
-            max_step: f64::INFINITY,
             stop_time: 1.0,
             step_size: 1e-4,
             max_output_derivative_order: 0,

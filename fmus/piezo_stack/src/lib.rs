@@ -122,7 +122,6 @@ impl Model for PiezoStack {
             method: Method::DormandPrince,
             rel_tol: 1e-8,
             abs_tol: 1e-14,
-            max_step: f64::INFINITY,
             stop_time: 1.0,
             step_size: FIRST_STEP,
             max_output_derivative_order: 0,

@@ -335,10 +335,6 @@ impl Model for PowerElectronics {
             method: Method::TrBdf2,
             rel_tol: 1e-7,
             abs_tol: 1e-14,
-            // The energies are cumulative, so a relative tolerance on them lets
-            // their per-step error grow with the total: the ledger's accuracy
-            // is set by the step (TR-BDF2's h^3 error on v i), hence a cap.
-            max_step: 2e-5,
             stop_time: 1.0,
             step_size: 1e-4,
             max_output_derivative_order: 0,
@@ -663,6 +659,21 @@ impl Model for PowerElectronics {
             } else {
                 self.jumped(t, v)
             };
+        }
+    }
+
+    /// The energies are cumulative, so a relative tolerance on them lets
+    /// their per-step error grow with the total, and the ledger's accuracy is
+    /// set by the step (TR-BDF2's h^3 error on v i). Behind the bridge that
+    /// error piles up at the bridge's switching events, hence a cap; the
+    /// resistor has no events, its smooth power's quadrature errors cancel
+    /// from step to step, and the voltages' error control is enough (README,
+    /// "The step cap").
+    fn max_step(&self, v: &Values) -> f64 {
+        if self.has_bridge(v) {
+            2e-5
+        } else {
+            f64::INFINITY
         }
     }
 

@@ -69,29 +69,33 @@ impl Drive {
     }
 }
 
+/// At 1e-5 s communication steps and at the default step (1e-4 s), where the
+/// resistor runs without the bridge topologies' step cap.
 #[test]
 fn resistive_matches_the_rc_closed_form() {
     let r_load = 1.0 / (omega() * C_P); // the matched load, omega tau = 1
-    let h = 1e-5;
-    let mut d = Drive::new("resistive", &[("r_load", r_load)], h);
     let tau = r_load * C_P;
     let wt = omega() * tau;
     let amp = I0 * r_load / (1.0 + wt * wt);
-    let mut worst: f64 = 0.0;
-    while d.r.time() < 0.05 - 0.5 * h {
-        d.step();
-        let t = d.r.time();
-        let exact = amp * ((omega() * t).sin() - wt * (omega() * t).cos() + wt * (-t / tau).exp());
-        worst = worst.max((d.r.get("v_p").unwrap() - exact).abs());
-    }
     let peak = I0 * r_load / (1.0 + wt * wt).sqrt();
-    println!(
-        "resistive: R = {r_load:.0} Ohm, peak {peak:.4} V, worst |v - closed form| = {worst:.3e} V ({:.2e} of peak)",
-        worst / peak
-    );
-    assert!(worst < 1e-3 * peak, "worst error {worst} V against a peak of {peak} V");
-    let (eh, bal) = d.ledger();
-    assert!(bal.abs() < 1e-5 * eh, "ledger: {bal} J of {eh} J");
+    for h in [1e-5, <PowerElectronics as fmu_builder::Model>::info().step_size] {
+        let mut d = Drive::new("resistive", &[("r_load", r_load)], h);
+        let mut worst: f64 = 0.0;
+        while d.r.time() < 0.05 - 0.5 * h {
+            d.step();
+            let t = d.r.time();
+            let exact = amp * ((omega() * t).sin() - wt * (omega() * t).cos() + wt * (-t / tau).exp());
+            worst = worst.max((d.r.get("v_p").unwrap() - exact).abs());
+        }
+        let (eh, bal) = d.ledger();
+        println!(
+            "resistive at h = {h} s: R = {r_load:.0} Ohm, peak {peak:.4} V, worst |v - closed form| = {worst:.3e} V ({:.2e} of peak); ledger {:.1e} relative",
+            worst / peak,
+            bal / eh
+        );
+        assert!(worst < 1e-3 * peak, "h = {h} s: worst error {worst} V against a peak of {peak} V");
+        assert!(bal.abs() < 1e-5 * eh, "h = {h} s: ledger: {bal} J of {eh} J");
+    }
 }
 
 /// The standard rectifier with ideal diodes and a large c_rect (Shu & Lien
@@ -422,7 +426,8 @@ fn seh_with_held_inputs_switches_at_communication_points() {
 fn ledger_holds_at_the_default_communication_step() {
     let h = <PowerElectronics as fmu_builder::Model>::info().step_size;
     let r_opt = PI / (2.0 * omega() * C_P);
-    let cases: [(&str, &[(&str, f64)]); 3] = [
+    let cases: [(&str, &[(&str, f64)]); 4] = [
+        ("resistive", &[("r_load", r_opt)]),
         ("seh", &[("r_load", r_opt), ("c_rect", 2e-6)]),
         ("sshi", &[("r_load", r_opt), ("c_rect", 1e-6)]),
         (

@@ -126,7 +126,6 @@ impl Model for Road {
             method: Method::DormandPrince,
             rel_tol: 1e-6,
             abs_tol: 1e-9,
-            max_step: f64::INFINITY,
             stop_time: 2.0,
             step_size: 1e-3,
             max_output_derivative_order: 1,
