@@ -20,9 +20,10 @@
 //! step with too large a defect is rolled back from saved FMU states.
 //!
 //! An instance that answers fmi2Discard makes the master restore every FMU
-//! from the states saved at t and retry with half the step, if every FMU can
-//! get and set its state; otherwise the run stops, naming who discarded and
-//! who cannot restore.
+//! and retry with half the step, if every FMU can get and set its state;
+//! otherwise the run stops, naming who discarded and who cannot restore.
+//! Fixed steps save the states every CHECKPOINT_STEPS steps: the restore goes
+//! back there and repeats the steps since (`Master::roll_back`).
 //!
 //! Algebraic loops: connections and declared direct dependencies may close a
 //! loop at the variable level (an output depending directly on an input fed,
@@ -255,7 +256,10 @@ struct Node {
     feedthrough: bool,
     /// Whether `real_in.slope` was given to the FMU for the current step.
     slopes_applied: bool,
+    /// State saved for a rollback (see [`Master::run_to`]), with the inputs
+    /// of the step before it (what the next step extrapolates from).
     saved: Option<FmuState>,
+    saved_prev_inputs: Vec<f64>,
     /// The algebraic loop this instance is in, if any.
     in_loop: Option<usize>,
     /// State saved around a loop's fixed-point sweeps (apart from `saved`,
@@ -277,6 +281,7 @@ impl Node {
             feedthrough: false,
             slopes_applied: false,
             saved: None,
+            saved_prev_inputs: Vec::new(),
             in_loop: None,
             loop_saved: None,
         }
@@ -367,6 +372,7 @@ impl Node {
     }
 
     fn save(&mut self) -> Result<(), FmiError> {
+        self.saved_prev_inputs.clone_from(&self.real_in.prev);
         match self.saved.as_mut() {
             Some(s) => self.inst.update_state(s),
             None => {
@@ -378,6 +384,7 @@ impl Node {
 
     fn restore(&mut self) -> Result<(), FmiError> {
         let s = self.saved.as_ref().expect("saved before restore");
+        self.real_in.prev.clone_from(&self.saved_prev_inputs);
         self.inst.set_state(s)
     }
 
@@ -395,6 +402,18 @@ impl Node {
         let s = self.loop_saved.as_ref().expect("saved before restore");
         self.inst.set_state(s)
     }
+}
+
+/// Fixed steps between two saves of every FMU's state for a rollback.
+const CHECKPOINT_STEPS: usize = 32;
+
+/// Where a rollback restarts from: the signal table and the observed values
+/// when the FMU states were saved, and the steps taken since (start, size,
+/// the size of the step before, which the inputs' extrapolation uses).
+struct Checkpoint {
+    sig: Signals,
+    obs: Vec<f64>,
+    since: Vec<(f64, f64, f64)>,
 }
 
 /// Sweeps of a loop's fixed-point iteration at most.
@@ -1343,11 +1362,28 @@ impl<'s> Master<'s> {
         Ok(())
     }
 
-    fn restore_all(&mut self, sig: &Signals) -> Result<(), MasterError> {
+    /// Back to the last checkpoint (every FMU's state, the signal table and
+    /// the observed values saved there), then the steps taken since, again:
+    /// restored to the same states and given the same inputs, the FMUs
+    /// repeat them. Returns where the run was before the step that failed.
+    fn roll_back(&mut self, checkpoint: &Checkpoint, jacobi: bool) -> Result<(), MasterError> {
         for n in &mut self.nodes {
             n.restore()?;
         }
-        self.sig.clone_from(sig);
+        self.sig.clone_from(&checkpoint.sig);
+        self.obs.clone_from(&checkpoint.obs);
+        for &(t, h, h_prev) in &checkpoint.since {
+            self.obs_prev.clone_from(&self.obs);
+            self.apply_inputs(t)?;
+            if self.step(t, h, h_prev, jacobi)? == StepResult::Discard {
+                let who = self.discarded_by.map_or("an instance".to_string(), |i| self.nodes[i].name.clone());
+                return Err(MasterError::Coupling(format!(
+                    "{who} returned fmi2Discard for the step from t = {t} s of {h} s when it was repeated from the state \
+                     saved before it, though it had accepted that step: the FMU does not repeat a step from a restored state"
+                )));
+            }
+            self.observe()?;
+        }
         Ok(())
     }
 
@@ -1405,7 +1441,15 @@ impl<'s> Master<'s> {
         let mut t = e.start;
         let mut h = e.step;
         let mut h_prev = 0.0;
-        let mut sig_saved = self.sig.clone();
+        // Rollback (a discarded or, adaptive, a rejected step): the states
+        // are saved at a checkpoint, before every step when adaptive (where
+        // rejections are common), else every CHECKPOINT_STEPS steps, and the
+        // steps since are repeated after the restore (`roll_back`). Saving
+        // every FMU's state before each fixed step cost a tenth of the loop.
+        let checkpoint_every = if adaptive { 1 } else { CHECKPOINT_STEPS };
+        let mut checkpoint =
+            Checkpoint { sig: self.sig.clone(), obs: self.obs.clone(), since: Vec::with_capacity(checkpoint_every) };
+        let mut checkpointed = false;
         // The bonds' energies over the current step (reused: no allocation per step).
         let mut energies = Vec::with_capacity(s.bonds.len());
         let eps = 1e-12 * e.stop.abs().max(1.0);
@@ -1426,9 +1470,12 @@ impl<'s> Master<'s> {
             }
             let t_grid = (e.start + (grid_k + 1) as f64 * e.step).min(e.stop);
             let h_try = if adaptive { h.min(e.stop - t) } else { (t_grid - t).min(retry_limit) };
-            if rollback {
+            if rollback && (!checkpointed || checkpoint.since.len() >= checkpoint_every) {
                 self.save_all()?;
-                sig_saved.clone_from(&self.sig);
+                checkpoint.sig.clone_from(&self.sig);
+                checkpoint.obs.clone_from(&self.obs);
+                checkpoint.since.clear();
+                checkpointed = true;
             }
             self.obs_prev.clone_from(&self.obs);
             self.apply_inputs(t)?;
@@ -1450,8 +1497,7 @@ impl<'s> Master<'s> {
                             "fmi2Discard at t = {t} s even with a step of {h_try} s (minimum {h_min} s)"
                         )));
                     }
-                    self.restore_all(&sig_saved)?;
-                    self.obs.clone_from(&self.obs_prev);
+                    self.roll_back(&checkpoint, jacobi)?;
                     result.retried += 1;
                     h = h_try / 2.0;
                     retry_limit = h_try / 2.0;
@@ -1477,8 +1523,7 @@ impl<'s> Master<'s> {
                     }
                 }
                 if err > 1.0 && h_try > h_min && rollback {
-                    self.restore_all(&sig_saved)?;
-                    self.obs.clone_from(&self.obs_prev);
+                    self.roll_back(&checkpoint, jacobi)?;
                     result.rejected += 1;
                     h = (h_try * (0.9 / err.sqrt()).max(0.2)).max(h_min);
                     continue;
@@ -1492,6 +1537,7 @@ impl<'s> Master<'s> {
                 bond_energy[k].1 += eb;
                 bond_energy[k].2 += 0.5 * (ea.abs() + eb.abs());
             }
+            let t_step = t;
             if !adaptive && t + h_try >= t_grid - eps {
                 // The reduced step after a discard is kept: the FMU refused
                 // the longer one, and asking again each interval costs steps.
@@ -1500,6 +1546,7 @@ impl<'s> Master<'s> {
             } else {
                 t += h_try;
             }
+            checkpoint.since.push((t_step, h_try, h_prev));
             h_prev = h_try;
             result.steps += 1;
             // --output-interval: a row at each multiple of it (the first

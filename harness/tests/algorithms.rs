@@ -286,6 +286,55 @@ fn discarded_steps_are_retried_from_saved_states() {
     }
 }
 
+/// A discard long after the last checkpoint (the master saves the states
+/// every 32 fixed steps, not before each): the steps since the checkpoint
+/// are repeated from the restored states, then the refused one is retried.
+/// Steps of 0.01 s are accepted up to t_strict = 0.5 s (the 51st step is the
+/// first refused, 18 steps after the checkpoint at 0.32 s); from there 0.01
+/// and 0.005 are refused and 0.0025 is taken. With the internal Euler step
+/// h_int = 0.0025 the lag is the same explicit Euler throughout, so x at
+/// every point is its closed form: a checkpoint restored without the
+/// repeated steps would leave x 18 steps behind.
+#[test]
+fn a_step_discarded_after_a_checkpoint_is_retried_after_repeating_the_steps_since() {
+    const H_INT: f64 = 0.0025;
+    let dir = tempfile::tempdir().unwrap();
+    fmu_in("lag", dir.path(), |x| x);
+    for algorithm in ["gauss-seidel", "jacobi"] {
+        fmu_in("gain", dir.path(), |x| x);
+        let s = scenario(
+            dir.path(),
+            &format!("late_{}", algorithm.replace('-', "_")),
+            &format!(
+                r#"
+description = "a constant source into a lag that discards steps above 3 ms from t = 0.5 s"
+connections = ["src.y -> lag.u"]
+record = ["lag.x"]
+[experiment]
+stop = 1.2
+step = 0.01
+algorithm = "{algorithm}"
+[instances.src]
+fmu = "gain.fmu"
+parameters = {{ k = 0.0, c = 1.0 }}
+[instances.lag]
+fmu = "lag.fmu"
+parameters = {{ tau = {TAU}, x0 = 0.0, h_int = {H_INT}, h_max = 0.003, t_strict = 0.5 }}
+"#
+            ),
+        );
+        let r = run(&s).unwrap();
+        assert_eq!(r.retried, 2, "{algorithm}");
+        assert_eq!(r.steps, 50 + 280, "{algorithm}: 50 steps of 0.01 s, then 280 of 0.0025 s");
+        let x = r.column("lag.x").unwrap();
+        assert!(r.times.windows(2).all(|w| w[1] > w[0]), "{algorithm}: every time once, in order");
+        for (k, &t) in r.times.iter().enumerate() {
+            let closed = 1.0 - (1.0 - H_INT / TAU).powi((t / H_INT).round() as i32);
+            assert!((x[k] - closed).abs() < 1e-12, "{algorithm} t = {t}: {} vs closed form {closed}", x[k]);
+        }
+    }
+}
+
 #[test]
 fn discarded_step_without_state_is_a_clear_error() {
     let dir = tempfile::tempdir().unwrap();

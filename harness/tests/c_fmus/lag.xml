@@ -27,6 +27,9 @@
     <ScalarVariable name="h_max" valueReference="5" causality="parameter" variability="fixed" description="largest communication step accepted [s]">
       <Real start="1e300"/>
     </ScalarVariable>
+    <ScalarVariable name="t_strict" valueReference="6" causality="parameter" variability="fixed" description="steps starting before this time are accepted whatever their size [s]">
+      <Real start="0"/>
+    </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
