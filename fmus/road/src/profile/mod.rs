@@ -40,12 +40,15 @@
 //!   Cost: the direct sum ([`Profile::sample_direct`]) takes one sin/cos pair
 //!   and six flops per component per sample, 684 components for the defaults
 //!   (about 20–60 µs per sample here); [`Profile::sample`] interpolates tiles
-//!   of that sum instead (`table.rs`: quintic Hermite on 32 nodes per shortest
-//!   wavelength, y, y_dot, y_ddot within 1e-9, 1e-7, 1e-5 of their RMS of the
-//!   direct sum): O(1) per sample, plus the filling of a 32-node tile (one
-//!   sin/cos and 32 rotations per component) when a sample leaves the tiles
-//!   kept, once every 54 mm of road for the defaults (every 66 steps of 1e-4 s
-//!   at 30 km/h). The same holds for band_random (tiles in time).
+//!   of that sum instead (`table.rs`: the components in bands of a factor 4 in
+//!   wavenumber, each band's sum by quintic Hermite on 40 nodes per its
+//!   shortest wavelength; y, y_dot, y_ddot within 1e-9, 1e-7, 1e-5 of their
+//!   RMS of the direct sum): O(1) per sample, plus the filling of a 32-node
+//!   tile of a band (one sin/cos and 32 rotations per component of the band)
+//!   when a sample leaves that band's tiles. The finest band (the top two
+//!   octaves) fills a tile every 43 mm of road for the defaults (every 52
+//!   steps of 1e-4 s at 30 km/h); each band below it four times less often.
+//!   The same holds for band_random (tiles in time).
 //!
 //! # Time-based profiles (lab shaker, seat floor)
 //!
@@ -452,7 +455,7 @@ impl Profile {
         let patch = non_negative("contact_length", p.contact_length, "m")?;
         let mut rng = rng_for(p.seed);
         let mut comps = Vec::with_capacity(n);
-        let mut offset = 0.0;
+        let mut direct_offset = 0.0;
         for i in 0..n {
             let lo = n_min * ratio.powi(i as i32);
             let hi = if i + 1 == n { n_max } else { n_min * ratio.powi(i as i32 + 1) };
@@ -464,10 +467,15 @@ impl Profile {
             let half = 0.5 * k * patch;
             let envelope = if half > 0.0 { half.sin() / half } else { 1.0 };
             let amp = (2.0 * c * (1.0 / lo - 1.0 / hi)).sqrt() * envelope;
-            offset += amp * phase.cos();
+            direct_offset += amp * phase.cos();
             comps.push(Component { amp, k, phase, a1: amp * k, a2: amp * k * k });
         }
         let table = SineTable::new(comps.iter().map(|c| (c.amp, c.k, c.phase)));
+        // The same sum as the table adds it (by band), so that the tiled
+        // profile is exactly 0 at x = 0; the direct sum's order differs from
+        // it by a rounding (1e-18 m for the defaults).
+        let offset = table.eval(0.0)[0];
+        debug_assert!((offset - direct_offset).abs() <= 1e-12 * direct_offset.abs().max(1e-3));
         Ok(Shape::Iso { comps, offset, band: (n_min, n_max), table })
     }
 
