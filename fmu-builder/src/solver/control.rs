@@ -36,8 +36,8 @@ pub(super) fn rms_norm(tol: &Tolerances, e: &[f64], a: &[f64], b: &[f64]) -> f64
         return 0.0;
     }
     let mut sum = 0.0;
-    for i in 0..e.len() {
-        let r = e[i] / scale(tol, a[i], b[i]);
+    for ((e, a), b) in e.iter().zip(&a[..e.len()]).zip(&b[..e.len()]) {
+        let r = e / scale(tol, *a, *b);
         sum += r * r;
     }
     (sum / e.len() as f64).sqrt()

@@ -241,8 +241,13 @@ impl DormandPrince {
         // Stage times stay within [t, t_new] even after rounding, so rhs is
         // never called beyond t_end.
         let at = |c: f64| (t + c * h).min(p.t_new);
+        // Every vector cut to n, so that the loops below run without bounds
+        // checks (the same operations in the same order).
+        let x = &x[..n];
         let [k1, k2, k3, k4, k5, k6, k7] = &mut self.k;
-        let y = &mut self.y_stage;
+        let (k1, k2, k3, k4, k5, k6, k7) =
+            (&mut k1[..n], &mut k2[..n], &mut k3[..n], &mut k4[..n], &mut k5[..n], &mut k6[..n], &mut k7[..n]);
+        let y = &mut self.y_stage[..n];
 
         for i in 0..n {
             y[i] = x[i] + h * (A21 * k1[i]);
@@ -264,27 +269,32 @@ impl DormandPrince {
             y[i] = x[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
         }
         sys.rhs(p.t_new, y, k6);
-        let y_new = &mut self.y_new;
+        let y_new = &mut self.y_new[..n];
         for i in 0..n {
             y_new[i] = x[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
         }
         sys.rhs(p.t_new, y_new, k7);
+        let err = &mut self.err[..n];
         for i in 0..n {
-            self.err[i] = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
+            err[i] = h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
         }
         if !control::all_finite(y_new) || !control::all_finite(k7) {
             return f64::NAN;
         }
-        control::rms_norm(&self.tol, &self.err, x, y_new)
+        control::rms_norm(&self.tol, err, x, y_new)
     }
 
     /// The continuous extension of the step just accepted (before x and k are
     /// moved on): DOPRI5's `RCONT` arrays.
     fn build_dense(&mut self, t0: f64, h: f64, x: &[f64]) {
+        let n = self.n;
         let [k1, _, k3, k4, k5, k6, k7] = &self.k;
+        let (k1, k3, k4, k5, k6, k7) = (&k1[..n], &k3[..n], &k4[..n], &k5[..n], &k6[..n], &k7[..n]);
         let [r1, r2, r3, r4, r5] = &mut self.dense.r;
-        for i in 0..self.n {
-            let ydiff = self.y_new[i] - x[i];
+        let (r1, r2, r3, r4, r5) = (&mut r1[..n], &mut r2[..n], &mut r3[..n], &mut r4[..n], &mut r5[..n]);
+        let (x, y_new) = (&x[..n], &self.y_new[..n]);
+        for i in 0..n {
+            let ydiff = y_new[i] - x[i];
             let bspl = h * k1[i] - ydiff;
             r1[i] = x[i];
             r2[i] = ydiff;
