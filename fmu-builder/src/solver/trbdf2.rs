@@ -226,8 +226,8 @@ impl NewtonWork {
         let mut norm_prev = 0.0;
         let mut theta_max: f64 = 0.0;
         for k in 0..MAX_NEWTON {
-            for i in 0..n {
-                self.u[i] = base[i] + D * z[i];
+            for (u, (b, z)) in self.u[..n].iter_mut().zip(base[..n].iter().zip(&z[..n])) {
+                *u = b + D * z;
             }
             sys.rhs(tc, &self.u, &mut self.fu);
             let delta = &mut self.delta[..m];
@@ -587,14 +587,23 @@ impl TrBdf2 {
     /// Err(non-finite?) when a Newton iteration failed.
     fn try_step(&mut self, sys: &mut dyn OdeSystem, t: f64, x: &[f64], h: f64, t_new: f64) -> Result<f64, bool> {
         let n = self.n;
-        for i in 0..n {
-            self.nw.sc[i] = control::scale(&self.tol, x[i], x[i]);
-            self.zn[i] = h * self.f0[i];
+        // Vectors cut to n, so that the loops run without bounds checks (the
+        // same operations in the same order).
+        let x = &x[..n];
+        {
+            let (sc, zn, f0) = (&mut self.nw.sc[..n], &mut self.zn[..n], &self.f0[..n]);
+            for i in 0..n {
+                sc[i] = control::scale(&self.tol, x[i], x[i]);
+                zn[i] = h * f0[i];
+            }
         }
         // TR stage: z_g = h f(t + gamma h, x + d z_n + d z_g), guess z_g = z_n.
-        for i in 0..n {
-            self.base[i] = x[i] + D * self.zn[i];
-            self.zg[i] = self.zn[i];
+        {
+            let (base, zg, zn) = (&mut self.base[..n], &mut self.zg[..n], &self.zn[..n]);
+            for i in 0..n {
+                base[i] = x[i] + D * zn[i];
+                zg[i] = zn[i];
+            }
         }
         let tg = (t + GAMMA * h).min(t_new);
         let theta1 = match self.nw.solve(sys, tg, h, &self.base, &mut self.zg) {
@@ -602,9 +611,12 @@ impl TrBdf2 {
             Newton::Failed { non_finite } => return Err(non_finite),
         };
         // BDF2 stage: z = h f(t + h, x + w z_n + w z_g + d z).
-        for i in 0..n {
-            self.base[i] = x[i] + W * (self.zn[i] + self.zg[i]);
-            self.z[i] = P1 * self.zn[i] + P2 * self.zg[i];
+        {
+            let (base, z, zn, zg) = (&mut self.base[..n], &mut self.z[..n], &self.zn[..n], &self.zg[..n]);
+            for i in 0..n {
+                base[i] = x[i] + W * (zn[i] + zg[i]);
+                z[i] = P1 * zn[i] + P2 * zg[i];
+            }
         }
         let theta2 = match self.nw.solve(sys, t_new, h, &self.base, &mut self.z) {
             Newton::Converged { theta } => theta,
@@ -613,9 +625,13 @@ impl TrBdf2 {
         if theta1.max(theta2) > THETA_SLOW {
             self.jac_wanted = true;
         }
-        for i in 0..n {
-            self.y_new[i] = self.base[i] + D * self.z[i];
-            self.est[i] = E1 * self.zn[i] + E2 * self.zg[i] + E3 * self.z[i];
+        {
+            let (y_new, est, base) = (&mut self.y_new[..n], &mut self.est[..n], &self.base[..n]);
+            let (z, zn, zg) = (&self.z[..n], &self.zn[..n], &self.zg[..n]);
+            for i in 0..n {
+                y_new[i] = base[i] + D * z[i];
+                est[i] = E1 * zn[i] + E2 * zg[i] + E3 * z[i];
+            }
         }
         self.nw.apply_w_inverse(self.lu_h, &mut self.est);
         if !control::all_finite(&self.y_new) {
