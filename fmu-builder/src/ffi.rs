@@ -415,7 +415,7 @@ pub unsafe fn get_real<M: Model>(
         call::<M>(c, "fmi2GetReal", instance::GET, |inst| {
             let vrs = slice(vr, n, "vr")?;
             let out = slice_mut(out, n, "value")?;
-            inst.refresh()?;
+            inst.refresh_reals(vrs)?;
             for (&r, o) in vrs.iter().zip(out.iter_mut()) {
                 inst.decl(model_description::BaseType::Real, r)?;
                 *o = inst.sim.values.reals[r as usize];

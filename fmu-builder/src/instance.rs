@@ -73,6 +73,8 @@ pub struct Static<M: Model> {
     pub real_inputs: Vec<Real>,
     /// Real value reference -> position in `real_inputs`.
     pub input_slot: Vec<Option<usize>>,
+    /// Real value reference -> whether it is a state's derivative `der(x)`.
+    pub is_derivative: Vec<bool>,
 }
 
 /// The per-FMU holder, a `static` in the unit's library (see `export_fmu!`).
@@ -149,6 +151,10 @@ impl<M: Model> Fmu<M> {
         for (slot, r) in real_inputs.iter().enumerate() {
             input_slot[r.0 as usize] = Some(slot);
         }
+        let mut is_derivative = vec![false; by_vr[0].len()];
+        for &(_, der_pos) in &decls.states {
+            is_derivative[decls.variables[der_pos].value_reference as usize] = true;
+        }
         Static {
             prototype,
             documentation: CString::new(M::info().documentation).unwrap_or_default(),
@@ -159,6 +165,7 @@ impl<M: Model> Fmu<M> {
             by_vr,
             real_inputs,
             input_slot,
+            is_derivative,
         }
     }
 }
@@ -198,6 +205,10 @@ pub struct Sim<M: Model> {
     pub phase: Phase,
     /// Inputs or parameters changed since outputs were last computed.
     pub dirty: bool,
+    /// The `der(x)` values are not those of the current (t, x, inputs): they
+    /// are computed when read (`Instance::refresh_derivatives`), not with
+    /// every output, since a master seldom asks for them.
+    pub derivatives_stale: bool,
     pub(crate) dx: Vec<f64>,
 }
 
@@ -266,7 +277,7 @@ pub(crate) const MAX_EVENTS_PER_STEP: usize = 100_000;
 
 impl<M: Model> Clone for Sim<M> {
     fn clone(&self) -> Self {
-        let Sim { model, values, x, t, inputs, integrator, phase, dirty, dx } = self;
+        let Sim { model, values, x, t, inputs, integrator, phase, dirty, derivatives_stale, dx } = self;
         Sim {
             model: model.clone(),
             values: values.clone(),
@@ -276,12 +287,13 @@ impl<M: Model> Clone for Sim<M> {
             integrator: integrator.clone(),
             phase: *phase,
             dirty: *dirty,
+            derivatives_stale: *derivatives_stale,
             dx: dx.clone(),
         }
     }
 
     fn clone_from(&mut self, s: &Self) {
-        let Sim { model, values, x, t, inputs, integrator, phase, dirty, dx } = self;
+        let Sim { model, values, x, t, inputs, integrator, phase, dirty, derivatives_stale, dx } = self;
         model.clone_from(&s.model);
         values.clone_from(&s.values);
         x.clone_from(&s.x);
@@ -290,6 +302,7 @@ impl<M: Model> Clone for Sim<M> {
         integrator.clone_from(&s.integrator);
         *phase = s.phase;
         *dirty = s.dirty;
+        *derivatives_stale = s.derivatives_stale;
         dx.clone_from(&s.dx);
     }
 }
@@ -312,6 +325,7 @@ impl<M: Model> Sim<M> {
             integrator: None,
             phase: Phase::Instantiated,
             dirty: true,
+            derivatives_stale: true,
             dx: vec![0.0; n],
         }
     }
@@ -541,20 +555,41 @@ impl<M: Model> Instance<M> {
         Ok(())
     }
 
-    /// Outputs, states and derivatives into the values, at the current time.
+    /// Outputs and states into the values, at the current time; the
+    /// derivatives when they are read (`refresh_derivatives`).
     fn compute_outputs(&mut self) {
         let sim = &mut self.sim;
         apply_inputs(&sim.inputs, &self.stat.real_inputs, &mut sim.values, sim.t);
         sim.model.outputs(sim.t, &sim.x, &mut sim.values);
-        if !sim.x.is_empty() {
-            sim.model.derivatives(sim.t, &sim.x, &sim.values, &mut sim.dx);
-            for (i, &(var_pos, der_pos)) in self.stat.decls.states.iter().enumerate() {
-                let var = self.stat.decls.variables[var_pos].value_reference as usize;
-                let der = self.stat.decls.variables[der_pos].value_reference as usize;
-                sim.values.reals[var] = sim.x[i];
-                sim.values.reals[der] = sim.dx[i];
-            }
+        for (i, &(var_pos, _)) in self.stat.decls.states.iter().enumerate() {
+            sim.values.reals[self.stat.decls.variables[var_pos].value_reference as usize] = sim.x[i];
         }
+        sim.derivatives_stale = !sim.x.is_empty();
+    }
+
+    /// Brings outputs up to date, and the `der(x)` values too when one of
+    /// `vrs` (Real value references) is one: what a get of those needs.
+    pub fn refresh_reals(&mut self, vrs: &[u32]) -> Result<(), String> {
+        self.refresh()?;
+        if self.sim.derivatives_stale
+            && self.sim.phase == Phase::StepComplete
+            && vrs.iter().any(|&r| self.stat.is_derivative.get(r as usize).copied().unwrap_or(false))
+        {
+            self.refresh_derivatives();
+        }
+        Ok(())
+    }
+
+    /// The `der(x)` values at the current (t, x), from the inputs and outputs
+    /// `compute_outputs` left in the values.
+    fn refresh_derivatives(&mut self) {
+        let sim = &mut self.sim;
+        apply_inputs(&sim.inputs, &self.stat.real_inputs, &mut sim.values, sim.t);
+        sim.model.derivatives(sim.t, &sim.x, &sim.values, &mut sim.dx);
+        for (i, &(_, der_pos)) in self.stat.decls.states.iter().enumerate() {
+            sim.values.reals[self.stat.decls.variables[der_pos].value_reference as usize] = sim.dx[i];
+        }
+        sim.derivatives_stale = false;
     }
 
     pub fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> Result<(), String> {

@@ -111,7 +111,7 @@ impl<M: Model> Runner<M> {
     /// A Real value (outputs brought up to date first).
     pub fn get(&mut self, name: &str) -> Result<f64, String> {
         let vr = self.vr(name, BaseType::Real)?;
-        self.inst.refresh()?;
+        self.inst.refresh_reals(&[vr])?;
         Ok(self.inst.sim.values.reals[vr as usize])
     }
 

@@ -350,6 +350,34 @@ fn direct_feedthrough_output_follows_a_new_input_without_a_step() {
     assert!((i.get("a") - (a0 + 3.0)).abs() < 1e-12, "a must see the new f at once (m = 1)");
 }
 
+/// der(x) and der(v) are computed when read (not with every output): they
+/// are those of the current state and input, after a step, after a new
+/// input, and from a restored FMU state.
+#[test]
+fn state_derivatives_are_those_of_the_current_point() {
+    let i = instantiate("derivatives");
+    i.init();
+    let k = 4.0 * std::f64::consts::PI.powi(2);
+    let check = |i: &Inst, f: f64, what: &str| {
+        let (x, v) = (i.get("x"), i.get("v"));
+        assert_eq!(i.get("der(x)"), v, "{what}: der(x) = v");
+        assert_eq!(i.get("der(v)"), f - k * x, "{what}: der(v) = f - k x (m = 1, c = 0)");
+        assert_eq!(i.get("der(v)"), i.get("a"), "{what}: der(v) = a");
+    };
+    check(&i, 0.0, "at the start");
+    i.run(0.0, 0.13, 0.01);
+    check(&i, 0.0, "after 13 steps");
+    let mut state: fmi2FMUstate = std::ptr::null_mut();
+    assert_eq!(unsafe { fmi2GetFMUstate(i.c, &mut state) }, fmi2Status_fmi2OK);
+    assert_eq!(i.set("f", 3.0), fmi2Status_fmi2OK);
+    check(&i, 3.0, "after a new input, without a step");
+    i.run(0.13, 0.2, 0.01);
+    check(&i, 3.0, "after more steps");
+    assert_eq!(unsafe { fmi2SetFMUstate(i.c, state) }, fmi2Status_fmi2OK);
+    check(&i, 0.0, "from the state saved at 0.13 s");
+    assert_eq!(unsafe { fmi2FreeFMUstate(i.c, &mut state) }, fmi2Status_fmi2OK);
+}
+
 #[test]
 fn input_derivatives_extrapolate_a_ramp() {
     // m x'' + k x = f0 + s t from rest at x0 = 0, with k = (2 pi)^2:
