@@ -1365,7 +1365,7 @@ impl<'s> Master<'s> {
     /// Back to the last checkpoint (every FMU's state, the signal table and
     /// the observed values saved there), then the steps taken since, again:
     /// restored to the same states and given the same inputs, the FMUs
-    /// repeat them. Returns where the run was before the step that failed.
+    /// repeat them. The run is then where it was before the step that failed.
     fn roll_back(&mut self, checkpoint: &Checkpoint, jacobi: bool) -> Result<(), MasterError> {
         for n in &mut self.nodes {
             n.restore()?;
