@@ -1546,7 +1546,9 @@ impl<'s> Master<'s> {
             } else {
                 t += h_try;
             }
-            checkpoint.since.push((t_step, h_try, h_prev));
+            if rollback {
+                checkpoint.since.push((t_step, h_try, h_prev));
+            }
             h_prev = h_try;
             result.steps += 1;
             // --output-interval: a row at each multiple of it (the first

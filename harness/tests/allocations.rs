@@ -12,6 +12,8 @@
 //! for those of the dist folder, rows written to a results.csv as `harness
 //! run` writes them (its writer thread counted with the harness).
 
+mod common;
+
 use harness::master::Master;
 use harness::scenario::{Overrides, Scenario};
 use std::path::{Path, PathBuf};
@@ -110,6 +112,55 @@ fn no_allocation_per_macro_step_after_the_first_in_any_bundled_scenario() {
         }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// An FMU that cannot save its state turns the master's checkpoints off
+/// (no rollback): the steps since the last checkpoint must not pile up
+/// then. Another tool's C FMUs (their mallocs are not counted: the
+/// harness's are), 300 steps.
+#[test]
+fn a_run_without_rollback_allocates_nothing_per_step_either() {
+    let _turn = ONE_AT_A_TIME.lock().unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    for name in ["gain", "lag"] {
+        let xml = std::fs::read_to_string(common::c_fmus().join(format!("{name}.xml"))).unwrap();
+        let stateless = xml.replace("canGetAndSetFMUstate=\"true\"", "canGetAndSetFMUstate=\"false\"");
+        assert_ne!(stateless, xml);
+        common::c_fmu(name, dir.path(), &[], Some(&stateless));
+    }
+    let path = dir.path().join("stateless.toml");
+    std::fs::write(
+        &path,
+        r#"
+description = "a constant source into a lag, neither able to save its state"
+connections = ["src.y -> lag.u"]
+record = ["lag.x"]
+[experiment]
+stop = 3.0
+step = 0.01
+algorithm = "gauss-seidel"
+[instances.src]
+fmu = "gain.fmu"
+parameters = { k = 0.0, c = 1.0 }
+[instances.lag]
+fmu = "lag.fmu"
+parameters = { tau = 0.5, h_int = 0.01 }
+"#,
+    )
+    .unwrap();
+    let s = Scenario::load(&path, &Overrides::default()).unwrap_or_else(|e| panic!("{e}"));
+    let mut counts: Vec<u64> = Vec::with_capacity(400);
+    let mut sink = |_: f64, _: &[f64]| {
+        if counts.len() < counts.capacity() {
+            counts.push(fmu_builder::alloc_count::count());
+        }
+        Ok(())
+    };
+    let mut master = Master::new(&s).unwrap_or_else(|e| panic!("{e}"));
+    let r = master.run_to(|_| {}, Some(&mut sink)).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(r.steps, 300);
+    assert_eq!(counts.len(), 301);
+    assert_eq!(counts[300] - counts[1], 0, "the harness allocated in steps 2 to 300");
 }
 
 /// The counter counts: an FMU's library allocates when an instance
