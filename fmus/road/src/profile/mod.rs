@@ -42,8 +42,9 @@
 //!   (about 20–60 µs per sample here); [`Profile::sample`] interpolates tiles
 //!   of that sum instead (`table.rs`: the components in bands of a factor 4 in
 //!   wavenumber, each band's sum by quintic Hermite on 40 nodes per its
-//!   shortest wavelength; y, y_dot, y_ddot within 1e-9, 1e-7, 1e-5 of their
-//!   RMS of the direct sum): O(1) per sample, plus the filling of a 32-node
+//!   shortest wavelength; band_random in one table of 32 nodes per period;
+//!   y, y_dot, y_ddot within 1e-9, 1e-7, 1e-5 of their RMS of the direct
+//!   sum): O(1) per sample, plus the filling of a 32-node
 //!   tile of a band (one sin/cos and 32 rotations per component of the band)
 //!   when a sample leaves that band's tiles. The finest band (the top two
 //!   octaves) fills a tile every 43 mm of road for the defaults (every 52

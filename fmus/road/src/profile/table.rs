@@ -4,8 +4,8 @@
 //! f(s) = Σ_i B_i·cos(k_i·s + ψ_i) with f' and f'' is split into bands of
 //! wavenumber, each a factor BAND_RATIO = 4 wide (band j holds the terms with
 //! k in (k_max/4^(j+1), k_max/4^j]). Each band's sum is tabulated on its own
-//! nodes s_m = m·h_j, h_j = 1/(NODES_PER_PERIOD·k_j/2π) with k_j the band's
-//! highest wavenumber, and interpolated between two nodes by the quintic
+//! nodes s_m = m·h_j, h_j = 1/(40·k_j/2π) with k_j the band's highest
+//! wavenumber, and interpolated between two nodes by the quintic
 //! Hermite polynomial that matches f, f', f'' at both; f is the sum of the
 //! bands' interpolants. Each is C² (y, y_dot, y_ddot continuous), and its
 //! first and second derivatives are the exact derivatives of the interpolated
@@ -13,7 +13,8 @@
 //!
 //! Error of a quintic Hermite interpolant of cos(ks): ≤ (kh)⁶/46 080 of the
 //! amplitude for f (the remainder f⁽⁶⁾·(u(1−u))³h⁶/6!), and O((kh)⁴) for f''.
-//! Every term has at least 40 nodes per period (kh ≤ 2π/40 = 0.157). The tests
+//! Every term has at least 40 nodes per period in a banded table (kh ≤ 2π/40
+//! = 0.157), 32 in a table of one band (see below). The tests
 //! measure the error of y, y_dot, y_ddot against the direct sum below 1e-9,
 //! 1e-7, 1e-5 of each signal's RMS (`tiled_sum_matches_the_direct_sum` in
 //! `tests.rs`; measured 2.2e-10, 8.7e-9, 6.2e-7 for iso8608 with a point
@@ -33,6 +34,13 @@
 //! and y_dot's and y_ddot's are smaller (2.8e-8 and 1.6e-6 then). Ratios of 2
 //! and 8 between the bands cost 9 % more.
 //!
+//! The bands are used only where they fill less than one table at 32 nodes
+//! per period would (terms × nodes per unit length, summed over the bands):
+//! iso8608's log-spaced lines, where a quarter of the cost remains. For
+//! band_random's evenly spaced lines most terms are in the top band, and the
+//! banded table at 40 nodes cost 15 % more in seat_regenerative's road than
+//! the single one, which it keeps (32 nodes, the errors as before the bands).
+//!
 //! The nodes are filled on demand, TILE nodes at a time, into SLOTS tiles per
 //! band allocated when the profile is built (nothing is allocated afterwards); a
 //! tile's nodes start from one direct sin/cos per component at its first node,
@@ -45,8 +53,11 @@
 
 use std::sync::{Arc, Mutex};
 
-/// Nodes per period of the highest component of each band.
-pub const NODES_PER_PERIOD: f64 = 40.0;
+/// Nodes per period of the highest component of each band, when the terms
+/// are split into bands.
+const NODES_PER_PERIOD_BANDED: f64 = 40.0;
+/// Nodes per period of the highest component with one band.
+const NODES_PER_PERIOD_ONE_BAND: f64 = 32.0;
 /// Ratio of the highest to the lowest wavenumber of a band.
 const BAND_RATIO: f64 = 4.0;
 /// Intervals per tile.
@@ -115,10 +126,11 @@ fn term(b: f64, k: f64, psi: f64, h: f64) -> Term {
     Term { b, bk: b * k, bk2: b * k * k, k, psi, cos_kh, sin_kh }
 }
 
-/// Node spacing for a band whose highest wavenumber is `k_max`.
-fn spacing_for(k_max: f64) -> f64 {
+/// Node spacing for a band whose highest wavenumber is `k_max`, at `nodes`
+/// nodes per its period.
+fn spacing_for(k_max: f64, nodes: f64) -> f64 {
     if k_max > 0.0 {
-        std::f64::consts::TAU / (NODES_PER_PERIOD * k_max)
+        std::f64::consts::TAU / (nodes * k_max)
     } else {
         1.0
     }
@@ -141,15 +153,27 @@ impl SineTable {
         for &t in &raw {
             members[band_of(t.1)].push(t);
         }
+        members.retain(|m| !m.is_empty());
+        // Bands pay when the long waves hold many of the terms (iso8608's
+        // log-spaced lines); for lines spaced evenly (band_random) most terms
+        // sit in the top band and the finer nodes of the banded table would
+        // cost more than they save. Filling cost per unit length: terms x
+        // nodes per unit length, summed over the bands.
+        let band_max = |m: &[(f64, f64, f64)]| m.iter().map(|t| t.1.abs()).fold(0.0, f64::max);
+        let banded_cost: f64 = members.iter().map(|m| m.len() as f64 * NODES_PER_PERIOD_BANDED * band_max(m)).sum();
+        let one_band_cost = raw.len() as f64 * NODES_PER_PERIOD_ONE_BAND * k_max;
+        if banded_cost >= one_band_cost {
+            members = vec![raw.clone()];
+        }
+        let nodes = if members.len() > 1 { NODES_PER_PERIOD_BANDED } else { NODES_PER_PERIOD_ONE_BAND };
         let bands: Vec<Band> = members
             .into_iter()
-            .filter(|m| !m.is_empty())
             .map(|m| {
-                let h = spacing_for(m.iter().map(|t| t.1.abs()).fold(0.0, f64::max));
+                let h = spacing_for(band_max(&m), nodes);
                 Band { terms: m.into_iter().map(|(b, k, psi)| term(b, k, psi, h)).collect(), h }
             })
             .collect();
-        let h = spacing_for(k_max);
+        let h = spacing_for(k_max, nodes);
         let terms = raw.into_iter().map(|(b, k, psi)| term(b, k, psi, h)).collect();
         let tiles = (0..bands.len().max(1))
             .map(|_| Tiles {
