@@ -212,6 +212,19 @@ const H_INT: f64 = 0.005;
 const H_MAX: f64 = 0.03;
 
 fn lag_scenario(dir: &Path, name: &str, lag_fmu: &str, step: f64, algorithm: &str) -> Scenario {
+    lag_scenario_with(dir, name, lag_fmu, step, algorithm, &format!("h_int = {H_INT}, h_max = {H_MAX}"))
+}
+
+/// A constant source into the lag, whose parameters besides tau and x0 are
+/// `lag_parameters` (TOML keys).
+fn lag_scenario_with(
+    dir: &Path,
+    name: &str,
+    lag_fmu: &str,
+    step: f64,
+    algorithm: &str,
+    lag_parameters: &str,
+) -> Scenario {
     fmu_in("gain", dir, |x| x);
     scenario(
         dir,
@@ -230,7 +243,7 @@ fmu = "gain.fmu"
 parameters = {{ k = 0.0, c = 1.0 }}
 [instances.lag]
 fmu = "{lag_fmu}"
-parameters = {{ tau = {TAU}, x0 = 0.0, h_int = {H_INT}, h_max = {H_MAX} }}
+parameters = {{ tau = {TAU}, x0 = 0.0, {lag_parameters} }}
 "#
         ),
     )
@@ -301,27 +314,13 @@ fn a_step_discarded_after_a_checkpoint_is_retried_after_repeating_the_steps_sinc
     let dir = tempfile::tempdir().unwrap();
     fmu_in("lag", dir.path(), |x| x);
     for algorithm in ["gauss-seidel", "jacobi"] {
-        fmu_in("gain", dir.path(), |x| x);
-        let s = scenario(
+        let s = lag_scenario_with(
             dir.path(),
             &format!("late_{}", algorithm.replace('-', "_")),
-            &format!(
-                r#"
-description = "a constant source into a lag that discards steps above 3 ms from t = 0.5 s"
-connections = ["src.y -> lag.u"]
-record = ["lag.x"]
-[experiment]
-stop = 1.2
-step = 0.01
-algorithm = "{algorithm}"
-[instances.src]
-fmu = "gain.fmu"
-parameters = {{ k = 0.0, c = 1.0 }}
-[instances.lag]
-fmu = "lag.fmu"
-parameters = {{ tau = {TAU}, x0 = 0.0, h_int = {H_INT}, h_max = 0.003, t_strict = 0.5 }}
-"#
-            ),
+            "lag.fmu",
+            0.01,
+            algorithm,
+            &format!("h_int = {H_INT}, h_max = 0.003, t_strict = 0.5"),
         );
         let r = run(&s).unwrap();
         assert_eq!(r.retried, 2, "{algorithm}");
