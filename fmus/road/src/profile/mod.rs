@@ -456,7 +456,6 @@ impl Profile {
         let patch = non_negative("contact_length", p.contact_length, "m")?;
         let mut rng = rng_for(p.seed);
         let mut comps = Vec::with_capacity(n);
-        let mut direct_offset = 0.0;
         for i in 0..n {
             let lo = n_min * ratio.powi(i as i32);
             let hi = if i + 1 == n { n_max } else { n_min * ratio.powi(i as i32 + 1) };
@@ -468,15 +467,13 @@ impl Profile {
             let half = 0.5 * k * patch;
             let envelope = if half > 0.0 { half.sin() / half } else { 1.0 };
             let amp = (2.0 * c * (1.0 / lo - 1.0 / hi)).sqrt() * envelope;
-            direct_offset += amp * phase.cos();
             comps.push(Component { amp, k, phase, a1: amp * k, a2: amp * k * k });
         }
         let table = SineTable::new(comps.iter().map(|c| (c.amp, c.k, c.phase)));
-        // The same sum as the table adds it (by band), so that the tiled
-        // profile is exactly 0 at x = 0; the direct sum's order differs from
-        // it by a rounding (1e-18 m for the defaults).
+        // Σ A_i cos φ_i as the table adds it (by band), so that the tiled
+        // profile is exactly 0 at x = 0; summed in the components' order it
+        // differs by a rounding (1e-18 m for the defaults).
         let offset = table.eval(0.0)[0];
-        debug_assert!((offset - direct_offset).abs() <= 1e-12 * direct_offset.abs().max(1e-3));
         Ok(Shape::Iso { comps, offset, band: (n_min, n_max), table })
     }
 

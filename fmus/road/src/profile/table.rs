@@ -101,9 +101,7 @@ struct Tiles {
 /// f(s) = Σ B_i·cos(k_i s + ψ_i) and its first two derivatives, tabulated.
 #[derive(Clone)]
 pub struct SineTable {
-    /// Every term in the order given (the direct sum).
-    terms: Vec<Term>,
-    /// The same terms by band, the highest wavenumbers first.
+    /// The terms by band, the highest wavenumbers first (at least one band).
     bands: Vec<Band>,
     /// The tiles of each band, in the order of `bands`.
     tiles: Arc<Mutex<Vec<Tiles>>>,
@@ -111,13 +109,14 @@ pub struct SineTable {
 
 impl std::fmt::Debug for SineTable {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "SineTable({} terms in {} bands, h = {})", self.terms.len(), self.bands.len(), self.spacing())
+        let terms: usize = self.bands.iter().map(|b| b.terms.len()).sum();
+        write!(f, "SineTable({terms} terms in {} bands, h = {})", self.bands.len(), self.spacing())
     }
 }
 
 impl PartialEq for SineTable {
     fn eq(&self, other: &Self) -> bool {
-        self.terms == other.terms && self.bands == other.bands
+        self.bands == other.bands
     }
 }
 
@@ -163,7 +162,7 @@ impl SineTable {
         let banded_cost: f64 = members.iter().map(|m| m.len() as f64 * NODES_PER_PERIOD_BANDED * band_max(m)).sum();
         let one_band_cost = raw.len() as f64 * NODES_PER_PERIOD_ONE_BAND * k_max;
         if banded_cost >= one_band_cost {
-            members = vec![raw.clone()];
+            members = vec![raw];
         }
         let nodes = if members.len() > 1 { NODES_PER_PERIOD_BANDED } else { NODES_PER_PERIOD_ONE_BAND };
         let bands: Vec<Band> = members
@@ -173,26 +172,25 @@ impl SineTable {
                 Band { terms: m.into_iter().map(|(b, k, psi)| term(b, k, psi, h)).collect(), h }
             })
             .collect();
-        let h = spacing_for(k_max, nodes);
-        let terms = raw.into_iter().map(|(b, k, psi)| term(b, k, psi, h)).collect();
-        let tiles = (0..bands.len().max(1))
+        let tiles = (0..bands.len())
             .map(|_| Tiles {
                 slots: (0..SLOTS).map(|_| Tile { index: i64::MIN, nodes: vec![[0.0; 3]; TILE + 1] }).collect(),
                 next: 0,
             })
             .collect();
-        SineTable { terms, bands, tiles: Arc::new(Mutex::new(tiles)) }
+        SineTable { bands, tiles: Arc::new(Mutex::new(tiles)) }
     }
 
     /// Node spacing of the band of the highest wavenumbers (the finest).
     pub fn spacing(&self) -> f64 {
-        self.bands.first().map_or(1.0, |b| b.h)
+        self.bands[0].h
     }
 
-    /// f, f', f'' by the direct sum (one sin/cos pair per term).
+    /// f, f', f'' by the direct sum (one sin/cos pair per term, band by band):
+    /// where the tiles' index range ends.
     pub fn direct(&self, s: f64) -> [f64; 3] {
         let (mut f, mut d1, mut d2) = (0.0, 0.0, 0.0);
-        for t in &self.terms {
+        for t in self.bands.iter().flat_map(|b| &b.terms) {
             let (sn, co) = (t.k * s + t.psi).sin_cos();
             f += t.b * co;
             d1 -= t.bk * sn;
