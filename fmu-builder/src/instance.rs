@@ -205,9 +205,10 @@ pub struct Sim<M: Model> {
     pub phase: Phase,
     /// Inputs or parameters changed since outputs were last computed.
     pub dirty: bool,
-    /// The `der(x)` values are not those of the current (t, x, inputs): they
-    /// are computed when read (`Instance::refresh_derivatives`), not with
-    /// every output, since a master seldom asks for them.
+    /// Outputs were computed since the `der(x)` values were: those are
+    /// computed when read (`Instance::refresh_reals`), or serialized
+    /// (`serial::serialize`), not with every output, since a master seldom
+    /// asks for them.
     pub derivatives_stale: bool,
     pub(crate) dx: Vec<f64>,
 }
@@ -308,6 +309,18 @@ impl<M: Model> Clone for Sim<M> {
 }
 
 impl<M: Model> Sim<M> {
+    /// The `der(x)` values at the current (t, x), from the inputs and outputs
+    /// `compute_outputs` left in the values: what it used to compute with
+    /// every output.
+    fn refresh_derivatives(&mut self, stat: &Static<M>) {
+        apply_inputs(&self.inputs, &stat.real_inputs, &mut self.values, self.t);
+        self.model.derivatives(self.t, &self.x, &self.values, &mut self.dx);
+        for (i, &(_, der_pos)) in stat.decls.states.iter().enumerate() {
+            self.values.reals[stat.decls.variables[der_pos].value_reference as usize] = self.dx[i];
+        }
+        self.derivatives_stale = false;
+    }
+
     pub fn new(stat: &'static Static<M>) -> Self {
         let n = stat.decls.n_states();
         let n_in = stat.real_inputs.len();
@@ -325,7 +338,7 @@ impl<M: Model> Sim<M> {
             integrator: None,
             phase: Phase::Instantiated,
             dirty: true,
-            derivatives_stale: true,
+            derivatives_stale: false,
             dx: vec![0.0; n],
         }
     }
@@ -572,24 +585,11 @@ impl<M: Model> Instance<M> {
     pub fn refresh_reals(&mut self, vrs: &[u32]) -> Result<(), String> {
         self.refresh()?;
         if self.sim.derivatives_stale
-            && self.sim.phase == Phase::StepComplete
             && vrs.iter().any(|&r| self.stat.is_derivative.get(r as usize).copied().unwrap_or(false))
         {
-            self.refresh_derivatives();
+            self.sim.refresh_derivatives(self.stat);
         }
         Ok(())
-    }
-
-    /// The `der(x)` values at the current (t, x), from the inputs and outputs
-    /// `compute_outputs` left in the values.
-    fn refresh_derivatives(&mut self) {
-        let sim = &mut self.sim;
-        apply_inputs(&sim.inputs, &self.stat.real_inputs, &mut sim.values, sim.t);
-        sim.model.derivatives(sim.t, &sim.x, &sim.values, &mut sim.dx);
-        for (i, &(_, der_pos)) in self.stat.decls.states.iter().enumerate() {
-            sim.values.reals[self.stat.decls.variables[der_pos].value_reference as usize] = sim.dx[i];
-        }
-        sim.derivatives_stale = false;
     }
 
     pub fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> Result<(), String> {
@@ -867,6 +867,17 @@ pub mod serial {
     }
 
     pub fn serialize<M: Model>(inst: &Instance<M>, sim: &Sim<M>) -> Vec<u8> {
+        // The der(x) values as they are when read: a deserialized state
+        // starts with them up to date.
+        let fresh;
+        let sim = if sim.derivatives_stale {
+            let mut s = sim.clone();
+            s.refresh_derivatives(inst.stat);
+            fresh = s;
+            &fresh
+        } else {
+            sim
+        };
         let mut out = Vec::new();
         out.extend_from_slice(MAGIC);
         let guid = inst.stat.description.guid.as_bytes();

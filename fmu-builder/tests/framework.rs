@@ -352,12 +352,19 @@ fn direct_feedthrough_output_follows_a_new_input_without_a_step() {
 
 /// der(x) and der(v) are computed when read (not with every output): they
 /// are those of the current state and input, after a step, after a new
-/// input, and from a restored FMU state.
+/// input, from a restored FMU state, in Initialization Mode and from a state
+/// serialized without them having been read.
 #[test]
 fn state_derivatives_are_those_of_the_current_point() {
-    let i = instantiate("derivatives");
-    i.init();
     let k = 4.0 * std::f64::consts::PI.powi(2);
+    let i = instantiate("derivatives");
+    unsafe {
+        assert_eq!(fmi2SetupExperiment(i.c, 0, 0.0, 0.0, 0, 0.0), fmi2Status_fmi2OK);
+        assert_eq!(fmi2EnterInitializationMode(i.c), fmi2Status_fmi2OK);
+    }
+    assert_eq!(i.get("der(v)"), -k * i.get("x"), "Initialization Mode: der(v) = -k x0");
+    assert_eq!(i.get("x"), 1.0, "x0");
+    assert_eq!(unsafe { fmi2ExitInitializationMode(i.c) }, fmi2Status_fmi2OK);
     let check = |i: &Inst, f: f64, what: &str| {
         let (x, v) = (i.get("x"), i.get("v"));
         assert_eq!(i.get("der(x)"), v, "{what}: der(x) = v");
@@ -373,6 +380,16 @@ fn state_derivatives_are_those_of_the_current_point() {
     check(&i, 3.0, "after a new input, without a step");
     i.run(0.13, 0.2, 0.01);
     check(&i, 3.0, "after more steps");
+    // Serialized after steps whose derivatives nobody read, restored into
+    // an instance that never ran.
+    i.run(0.2, 0.25, 0.01);
+    let bytes = serialized_state(&i);
+    let j = instantiate("derivatives2");
+    let mut restored: fmi2FMUstate = std::ptr::null_mut();
+    assert_eq!(unsafe { fmi2DeSerializeFMUstate(j.c, bytes.as_ptr(), bytes.len(), &mut restored) }, fmi2Status_fmi2OK);
+    assert_eq!(unsafe { fmi2SetFMUstate(j.c, restored) }, fmi2Status_fmi2OK);
+    check(&j, 3.0, "deserialized from 0.25 s");
+    assert_eq!(unsafe { fmi2FreeFMUstate(j.c, &mut restored) }, fmi2Status_fmi2OK);
     assert_eq!(unsafe { fmi2SetFMUstate(i.c, state) }, fmi2Status_fmi2OK);
     check(&i, 0.0, "from the state saved at 0.13 s");
     assert_eq!(unsafe { fmi2FreeFMUstate(i.c, &mut state) }, fmi2Status_fmi2OK);
