@@ -668,7 +668,7 @@ impl Model for PowerElectronics {
     /// error piles up at the bridge's switching events, hence a cap; the
     /// resistor has no events, its smooth power's quadrature errors cancel
     /// from step to step, and the voltages' error control is enough (README,
-    /// "The step cap").
+    /// "Round 3: no step cap for the resistor").
     fn max_step(&self, v: &Values) -> f64 {
         if self.has_bridge(v) {
             2e-5
