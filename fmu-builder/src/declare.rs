@@ -215,7 +215,7 @@ pub mod kind {
 /// chained methods, register with [`Declarations::add`].
 #[derive(Debug)]
 pub struct Var<K> {
-    decl: Decl,
+    pub(crate) decl: Decl,
     /// Enumerations: the name of the start item, resolved against its type on `add`.
     start_item: Option<String>,
     _kind: PhantomData<K>,

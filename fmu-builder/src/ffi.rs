@@ -10,11 +10,10 @@ use crate::instance::{self, Allowed, Fmu, Instance, Phase};
 use crate::logger::{Category, Logger};
 use crate::model::Model;
 use fmi_sys::fmi2::*;
-use std::cell::Cell;
 use std::collections::{HashMap, HashSet};
 use std::ffi::{c_char, c_int, c_void, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
 pub const OK: fmi2Status = fmi2Status_fmi2OK;
@@ -25,56 +24,57 @@ pub const FATAL: fmi2Status = fmi2Status_fmi2Fatal;
 
 /// Addresses of the live instances of this library. Guards against calls
 /// with a freed or foreign pointer (a double free is refused, not a crash).
-/// It is the only process-wide mutable state, and it holds no simulation data.
+/// With its lock-free copy below and the states' registry, it is the only
+/// process-wide mutable state, and it holds no simulation data.
 static LIVE: Mutex<Option<HashSet<usize>>> = Mutex::new(None);
 
-/// Changed (under LIVE's lock) whenever an instance is added or removed, so
-/// that a thread may trust the instances it found live while it is unchanged.
-static LIVE_GENERATION: AtomicU64 = AtomicU64::new(0);
+/// A lock-free copy of LIVE for the check every FMI call makes: a lock and a
+/// hash per call cost 8 % of a macro step, and the diagnosis's worker
+/// threads, each stepping its own instances, contended for the lock (a
+/// thread-local cache of LIVE instead reached its variables through
+/// `__tls_get_addr`, another 70 instructions a call from a shared library).
+/// An instance is written into one of `LIVE_PROBES` slots from its address's
+/// hash when it is created and cleared before it is freed, both under LIVE's
+/// lock. A slot holding the address proves the instance live; an address in
+/// none of its slots (they were taken) is looked up in LIVE.
+const LIVE_SLOTS: usize = 64;
+const LIVE_PROBES: usize = 4;
+static LIVE_FAST: [AtomicUsize; LIVE_SLOTS] = [const { AtomicUsize::new(0) }; LIVE_SLOTS];
 
-/// Instances of this library that this thread found live, and the
-/// generation they were found in. Every FMI call checks its instance; a
-/// lock and a hash per call cost 8 % of a macro step, and two threads
-/// stepping their own instances (the diagnosis's workers) contended for the
-/// lock. A generation that has not changed is a load of a line no thread
-/// writes while the instances stay the same.
-const LIVE_CACHE: usize = 8;
-thread_local! {
-    static LIVE_SEEN: Cell<(u64, [usize; LIVE_CACHE])> = const { Cell::new((u64::MAX, [0; LIVE_CACHE])) };
+/// The first slot for the address `p`: Fibonacci hashing of its 16-byte
+/// granules, so that instances a few kilobytes apart land apart.
+fn live_slot(p: usize) -> usize {
+    ((p as u64 >> 4).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - LIVE_SLOTS.trailing_zeros())) as usize
 }
 
-fn live_set(change: impl FnOnce(&mut HashSet<usize>) -> bool) -> bool {
-    let mut guard = LIVE.lock().unwrap_or_else(|e| e.into_inner());
-    let changed = change(guard.get_or_insert_with(HashSet::new));
-    if changed {
-        LIVE_GENERATION.fetch_add(1, Ordering::AcqRel);
-    }
-    changed
+fn live_probes(p: usize) -> impl Iterator<Item = &'static AtomicUsize> {
+    let first = live_slot(p);
+    (0..LIVE_PROBES).map(move |k| &LIVE_FAST[(first + k) % LIVE_SLOTS])
 }
+
 fn live_insert(p: usize) {
-    live_set(|s| s.insert(p));
+    let mut guard = LIVE.lock().unwrap_or_else(|e| e.into_inner());
+    guard.get_or_insert_with(HashSet::new).insert(p);
+    if let Some(slot) = live_probes(p).find(|s| s.load(Ordering::Relaxed) == 0) {
+        slot.store(p, Ordering::Release);
+    }
 }
 fn live_remove(p: usize) -> bool {
-    live_set(|s| s.remove(&p))
-}
-fn is_live(p: usize) -> bool {
-    // The generation is read before the set: a change after it makes the
-    // cached entry stale rather than wrong.
-    let generation = LIVE_GENERATION.load(Ordering::Acquire);
-    let (seen_in, mut seen) = LIVE_SEEN.with(Cell::get);
-    if seen_in == generation && seen.contains(&p) {
-        return true;
-    }
-    let live = LIVE.lock().unwrap_or_else(|e| e.into_inner()).as_ref().is_some_and(|s| s.contains(&p));
-    if live {
-        if seen_in != generation {
-            seen = [0; LIVE_CACHE];
+    let mut guard = LIVE.lock().unwrap_or_else(|e| e.into_inner());
+    for slot in live_probes(p) {
+        if slot.load(Ordering::Relaxed) == p {
+            slot.store(0, Ordering::Release);
         }
-        let slot = seen.iter().position(|&x| x == 0).unwrap_or(p / 8 % LIVE_CACHE);
-        seen[slot] = p;
-        LIVE_SEEN.with(|c| c.set((generation, seen)));
     }
-    live
+    guard.as_mut().is_some_and(|s| s.remove(&p))
+}
+#[inline]
+fn is_live(p: usize) -> bool {
+    p != 0 && (live_probes(p).any(|s| s.load(Ordering::Acquire) == p) || is_live_locked(p))
+}
+#[cold]
+fn is_live_locked(p: usize) -> bool {
+    LIVE.lock().unwrap_or_else(|e| e.into_inner()).as_ref().is_some_and(|s| s.contains(&p))
 }
 
 /// The live FMU states of this library (address -> the instance that made
@@ -125,8 +125,10 @@ unsafe fn live_state<'a, M: Model>(state: fmi2FMUstate) -> Result<&'a mut instan
 /// Frees the registries of live instances and states (the library is being
 /// unloaded: `export_fmu!`'s destructor calls it with [`Fmu::release`]).
 pub fn release_globals() {
-    LIVE.lock().unwrap_or_else(|e| e.into_inner()).take();
-    LIVE_GENERATION.fetch_add(1, Ordering::AcqRel);
+    let mut guard = LIVE.lock().unwrap_or_else(|e| e.into_inner());
+    guard.take();
+    LIVE_FAST.iter().for_each(|s| s.store(0, Ordering::Release));
+    drop(guard);
     states().take();
 }
 

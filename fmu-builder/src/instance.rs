@@ -75,6 +75,74 @@ pub struct Static<M: Model> {
     pub input_slot: Vec<Option<usize>>,
     /// Real value reference -> whether it is a state's derivative `der(x)`.
     pub is_derivative: Vec<bool>,
+    /// Real value reference -> the values fmi2SetReal accepts without a
+    /// closer look (`RealRange`).
+    pub real_ranges: Vec<RealRange>,
+    /// The value references of each state and of its derivative, in state order.
+    pub state_vrs: Vec<(usize, usize)>,
+}
+
+/// When a Real may be set, and the values it takes: what `set_reals` checks
+/// on every call, kept per value reference so that a plainly acceptable
+/// value costs a few comparisons. A value outside it goes through the
+/// declaration's checks, which say what is wrong.
+#[derive(Debug, Clone, Copy)]
+pub struct RealRange {
+    settable: Settable,
+    lo: f64,
+    /// `lo` itself is excluded (a positive variable: lo = 0).
+    lo_open: bool,
+    hi: f64,
+    hi_open: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Settable {
+    Always,
+    BeforeInit,
+    Never,
+}
+
+impl RealRange {
+    const NONE: RealRange = RealRange {
+        settable: Settable::Never,
+        lo: f64::NEG_INFINITY,
+        lo_open: false,
+        hi: f64::INFINITY,
+        hi_open: false,
+    };
+
+    fn of(d: &Decl) -> RealRange {
+        let settable = match d.causality {
+            Causality::Input => Settable::Always,
+            Causality::Parameter => Settable::BeforeInit,
+            Causality::Local if matches!(d.initial, Some(Initial::Exact) | Some(Initial::Approx)) => {
+                Settable::BeforeInit
+            }
+            _ => Settable::Never,
+        };
+        let Kind::Real { min, max, positive, below_max, .. } = &d.kind else { return RealRange::NONE };
+        let mut lo = min.unwrap_or(f64::NEG_INFINITY);
+        let mut lo_open = false;
+        if *positive && lo <= 0.0 {
+            (lo, lo_open) = (0.0, true);
+        }
+        RealRange { settable, lo, lo_open, hi: max.unwrap_or(f64::INFINITY), hi_open: *below_max }
+    }
+
+    /// Whether `value` may be set now with no further check.
+    #[inline]
+    fn admits(&self, value: f64, before_init: bool) -> bool {
+        let settable = match self.settable {
+            Settable::Always => true,
+            Settable::BeforeInit => before_init,
+            Settable::Never => false,
+        };
+        settable
+            && value.is_finite()
+            && (value > self.lo || !self.lo_open && value == self.lo)
+            && (value < self.hi || !self.hi_open && value == self.hi)
+    }
 }
 
 /// The per-FMU holder, a `static` in the unit's library (see `export_fmu!`).
@@ -155,6 +223,12 @@ impl<M: Model> Fmu<M> {
         for &(_, der_pos) in &decls.states {
             is_derivative[decls.variables[der_pos].value_reference as usize] = true;
         }
+        let mut real_ranges = vec![RealRange::NONE; by_vr[0].len()];
+        for d in decls.variables.iter().filter(|d| matches!(d.kind, Kind::Real { .. })) {
+            real_ranges[d.value_reference as usize] = RealRange::of(d);
+        }
+        let vr_at = |pos: usize| decls.variables[pos].value_reference as usize;
+        let state_vrs = decls.states.iter().map(|&(var, der)| (vr_at(var), vr_at(der))).collect();
         Static {
             prototype,
             documentation: CString::new(M::info().documentation).unwrap_or_default(),
@@ -166,6 +240,8 @@ impl<M: Model> Fmu<M> {
             real_inputs,
             input_slot,
             is_derivative,
+            real_ranges,
+            state_vrs,
         }
     }
 }
@@ -240,10 +316,12 @@ impl<M: Model> Ode<'_, M> {
     }
 }
 
+#[inline]
 fn apply_inputs(inputs: &Inputs, real_inputs: &[Real], values: &mut Values, t: f64) {
-    for (slot, r) in real_inputs.iter().enumerate() {
-        if inputs.slope[slot] != 0.0 {
-            values[*r] = inputs.value[slot] + inputs.slope[slot] * (t - inputs.t_set[slot]);
+    let slots = real_inputs.iter().zip(&inputs.value).zip(&inputs.slope).zip(&inputs.t_set);
+    for (((r, value), slope), t_set) in slots {
+        if *slope != 0.0 {
+            values[*r] = value + slope * (t - t_set);
         }
     }
 }
@@ -257,6 +335,34 @@ impl<M: Model> OdeSystem for Ode<'_, M> {
         self.apply_inputs(t);
         self.model.event_indicators(t, x, self.values, z);
     }
+}
+
+/// Whether `value` is in the range a Real declaration gives it; the error says why not.
+fn check_real_value(d: &Decl, value: f64) -> Result<(), String> {
+    if let Kind::Real { min, max, positive, below_max, unit, .. } = &d.kind {
+        // Formatted only into an error message: nothing allocated per call.
+        let unit = SpacedUnit(unit);
+        if !value.is_finite() {
+            return Err(format!("'{}' = {value} is not a finite number", d.name));
+        }
+        if *positive && value <= 0.0 {
+            return Err(format!("'{}' = {value}{unit} must be greater than 0", d.name));
+        }
+        if let Some(lo) = min {
+            if value < *lo {
+                return Err(format!("'{}' = {value}{unit} is below its minimum {lo}{unit}", d.name));
+            }
+        }
+        if let Some(hi) = max {
+            if *below_max && value >= *hi {
+                return Err(format!("'{}' = {value}{unit} must be below {hi}{unit}", d.name));
+            }
+            if value > *hi {
+                return Err(format!("'{}' = {value}{unit} is above its maximum {hi}{unit}", d.name));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// A unit after a space in a message, or nothing for no unit.
@@ -315,8 +421,8 @@ impl<M: Model> Sim<M> {
     fn refresh_derivatives(&mut self, stat: &Static<M>) {
         apply_inputs(&self.inputs, &stat.real_inputs, &mut self.values, self.t);
         self.model.derivatives(self.t, &self.x, &self.values, &mut self.dx);
-        for (i, &(_, der_pos)) in stat.decls.states.iter().enumerate() {
-            self.values.reals[stat.decls.variables[der_pos].value_reference as usize] = self.dx[i];
+        for (&(_, der_vr), dx) in stat.state_vrs.iter().zip(&self.dx) {
+            self.values.reals[der_vr] = *dx;
         }
         self.derivatives_stale = false;
     }
@@ -361,18 +467,25 @@ impl<M: Model> Instance<M> {
         self.sim.phase
     }
 
+    #[inline]
     pub fn check_phase(&self, function: &str, allowed: Allowed) -> Result<(), String> {
         if allowed.0.contains(&self.sim.phase) {
             Ok(())
         } else {
-            Err(format!(
-                "{function} is not allowed in the {} state (allowed in: {})",
-                self.sim.phase.name(),
-                allowed.0.iter().map(|p| p.name()).collect::<Vec<_>>().join(", ")
-            ))
+            Err(self.phase_refusal(function, allowed))
         }
     }
 
+    #[cold]
+    fn phase_refusal(&self, function: &str, allowed: Allowed) -> String {
+        format!(
+            "{function} is not allowed in the {} state (allowed in: {})",
+            self.sim.phase.name(),
+            allowed.0.iter().map(|p| p.name()).collect::<Vec<_>>().join(", ")
+        )
+    }
+
+    #[inline]
     pub fn log(&self, category: Category, message: &str) {
         self.logger.log(category, message);
     }
@@ -413,31 +526,11 @@ impl<M: Model> Instance<M> {
 
     pub fn set_reals(&mut self, vrs: &[u32], vals: &[f64]) -> Result<(), String> {
         // Validate everything first, so that a refused call changes nothing.
+        let before_init = matches!(self.sim.phase, Phase::Instantiated | Phase::InitializationMode);
         for (&vr, &value) in vrs.iter().zip(vals) {
-            let d = self.decl(BaseType::Real, vr)?;
-            self.check_settable(d)?;
-            if let Kind::Real { min, max, positive, below_max, unit, .. } = &d.kind {
-                // Formatted only into an error message: nothing allocated per call.
-                let unit = SpacedUnit(unit);
-                if !value.is_finite() {
-                    return Err(format!("'{}' = {value} is not a finite number", d.name));
-                }
-                if *positive && value <= 0.0 {
-                    return Err(format!("'{}' = {value}{unit} must be greater than 0", d.name));
-                }
-                if let Some(lo) = min {
-                    if value < *lo {
-                        return Err(format!("'{}' = {value}{unit} is below its minimum {lo}{unit}", d.name));
-                    }
-                }
-                if let Some(hi) = max {
-                    if *below_max && value >= *hi {
-                        return Err(format!("'{}' = {value}{unit} must be below {hi}{unit}", d.name));
-                    }
-                    if value > *hi {
-                        return Err(format!("'{}' = {value}{unit} is above its maximum {hi}{unit}", d.name));
-                    }
-                }
+            let admitted = self.stat.real_ranges.get(vr as usize).is_some_and(|r| r.admits(value, before_init));
+            if !admitted {
+                self.check_real(vr, value)?;
             }
         }
         let mut input_changed = false;
@@ -455,6 +548,15 @@ impl<M: Model> Instance<M> {
         }
         self.sim.dirty = true;
         Ok(())
+    }
+
+    /// The declaration's checks of a Real value to be set, with the reason
+    /// of a refusal: for a value outside its `RealRange`.
+    #[cold]
+    fn check_real(&self, vr: u32, value: f64) -> Result<(), String> {
+        let d = self.decl(BaseType::Real, vr)?;
+        self.check_settable(d)?;
+        check_real_value(d, value)
     }
 
     /// A new input value or slope makes the integrator's cached f(t, x) (FSAL)
@@ -574,8 +676,8 @@ impl<M: Model> Instance<M> {
         let sim = &mut self.sim;
         apply_inputs(&sim.inputs, &self.stat.real_inputs, &mut sim.values, sim.t);
         sim.model.outputs(sim.t, &sim.x, &mut sim.values);
-        for (i, &(var_pos, _)) in self.stat.decls.states.iter().enumerate() {
-            sim.values.reals[self.stat.decls.variables[var_pos].value_reference as usize] = sim.x[i];
+        for (&(x_vr, _), x) in self.stat.state_vrs.iter().zip(&sim.x) {
+            sim.values.reals[x_vr] = *x;
         }
         sim.derivatives_stale = !sim.x.is_empty();
     }
@@ -1037,5 +1139,45 @@ pub mod serial {
             sim = tmp.sim;
         }
         Ok(sim)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{check_real_value, RealRange};
+    use crate::declare::Var;
+
+    /// The quick check `set_reals` makes lets a value through exactly when
+    /// the declaration's own checks would, on both sides of every bound.
+    #[test]
+    fn the_quick_range_check_agrees_with_the_declaration_s() {
+        let vars = [
+            Var::parameter("free", "m", 0.0, ""),
+            Var::parameter("min", "m", 1.0, "").min(-2.0),
+            Var::parameter("max", "m", 1.0, "").max(3.0),
+            Var::parameter("below", "m", 0.5, "").below(1.0),
+            Var::parameter("positive", "m", 1.0, "").positive(),
+            Var::parameter("positive_min_below_0", "m", 1.0, "").positive().min(-1.0),
+            Var::parameter("positive_min_0", "m", 1.0, "").positive().min(0.0),
+            Var::parameter("positive_min_above_0", "m", 1.0, "").positive().min(0.25),
+            Var::parameter("min_and_below", "m", 1.0, "").min(0.0).below(1.0),
+        ];
+        let mut values = vec![f64::NAN, f64::INFINITY, f64::NEG_INFINITY, f64::MAX, -f64::MAX];
+        for bound in [-2.0, -1.0, 0.0, 0.25, 1.0, 3.0] {
+            values.extend([bound, f64::next_down(bound), f64::next_up(bound)]);
+        }
+        let mut admitted = 0;
+        for var in &vars {
+            let d = &var.decl;
+            let range = RealRange::of(d);
+            for &value in &values {
+                let expected = check_real_value(d, value).is_ok();
+                assert_eq!(range.admits(value, true), expected, "'{}' = {value:e}", d.name);
+                admitted += expected as usize;
+                // A parameter after initialization: never without a closer look.
+                assert!(!range.admits(value, false), "'{}' = {value:e} after initialization", d.name);
+            }
+        }
+        assert!(admitted > vars.len() * values.len() / 3, "the values reach both sides of the bounds");
     }
 }

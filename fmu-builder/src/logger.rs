@@ -68,6 +68,7 @@ impl Logger {
 
     /// Whether a message of `category` goes out (see [`Logger::log`]): for the
     /// messages of the stepping loop, formatted only when they do.
+    #[inline]
     pub fn enabled(&self, category: Category) -> bool {
         matches!(category, Category::Warning | Category::Error | Category::Fatal)
             || self.debug && self.enabled[category as usize]
@@ -76,10 +77,15 @@ impl Logger {
     /// Sends a message. Warnings, errors and fatal errors always go out (a
     /// master must learn why a call failed); events and calls only when debug
     /// logging is on for their category.
+    #[inline]
     pub fn log(&self, category: Category, message: &str) {
-        if !self.enabled(category) {
-            return;
+        if self.enabled(category) {
+            self.send(category, message);
         }
+    }
+
+    #[cold]
+    fn send(&self, category: Category, message: &str) {
         let Some(cb) = self.callback else { return };
         let cat = CString::new(category.name()).unwrap_or_default();
         let msg = CString::new(message.replace('\0', " ")).unwrap_or_default();
