@@ -267,6 +267,33 @@ pub struct Inputs {
 
 crate::clone_reusing!(Inputs { value, slope, t_set });
 
+/// The Real inputs over a step, for [`Model::exact_step`]: each the value
+/// set at its time plus its slope (fmi2SetRealInputDerivatives) since.
+pub struct InputRamps<'a> {
+    inputs: &'a Inputs,
+    input_slot: &'a [Option<usize>],
+}
+
+impl InputRamps<'_> {
+    fn slot(&self, r: Real) -> usize {
+        match self.input_slot.get(r.0 as usize) {
+            Some(Some(slot)) => *slot,
+            _ => panic!("value reference {} is not a Real input", r.0),
+        }
+    }
+
+    /// The input `r` at time `t`.
+    pub fn at(&self, r: Real, t: f64) -> f64 {
+        let k = self.slot(r);
+        self.inputs.value[k] + self.inputs.slope[k] * (t - self.inputs.t_set[k])
+    }
+
+    /// Its rate of change over the step.
+    pub fn slope(&self, r: Real) -> f64 {
+        self.inputs.slope[self.slot(r)]
+    }
+}
+
 /// Everything that evolves: what an FMU state saves. The model (tables
 /// derived from the parameters, not changed during a simulation) is shared
 /// by the states through an `Arc`; the rest is copied, into the vectors of
@@ -778,6 +805,17 @@ impl<M: Model> Instance<M> {
             // this step, so that the next step's `next_time_event` (strictly
             // after its start) does not skip it.
             let t_event = sim.model.next_time_event(sim.t, &sim.values).filter(|&te| te > sim.t && te <= t_end);
+            if t_event.is_none() {
+                let ramps = InputRamps { inputs: &sim.inputs, input_slot: &stat.input_slot };
+                if sim.model.exact_step(sim.t, t_end - sim.t, &mut sim.x, &sim.values, &ramps) {
+                    sim.t = t_end;
+                    // The states moved without the integrator: its cached f(t, x) is stale.
+                    if let Some(i) = sim.integrator.as_mut() {
+                        i.restart();
+                    }
+                    break;
+                }
+            }
             let target = t_event.unwrap_or(t_end);
             let hit = match sim.integrator.as_mut() {
                 Some(integrator) => {

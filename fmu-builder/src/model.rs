@@ -1,6 +1,7 @@
 //! What a unit implements: its declaration and its dynamics in ODE form.
 
 use crate::declare::{Declarations, Real};
+use crate::instance::InputRamps;
 use crate::solver::Method;
 use crate::values::Values;
 
@@ -72,6 +73,19 @@ pub trait Model: Clone + Send + Sync + 'static {
     /// First time derivative of an output, for fmi2GetRealOutputDerivatives.
     fn output_derivative(&self, _t: f64, _x: &[f64], _v: &Values, _output: Real) -> Option<f64> {
         None
+    }
+
+    /// Integrates the states over `[t, t + h]` itself, in closed form, and
+    /// returns true; false (the default) leaves the step to the integrator.
+    /// For dynamics simple enough to solve exactly (a linear circuit under a
+    /// linear source): the integrator's truncation error and its cost go. The
+    /// Real inputs vary over the step as `inputs` gives them; `v` holds the
+    /// parameters and discrete variables. The framework offers it only for a
+    /// step with no time event in it; a model with event indicators to watch
+    /// returns false. Whether a model takes its steps itself depends on its
+    /// parameters only, so a simulation uses one or the other throughout.
+    fn exact_step(&self, _t: f64, _h: f64, _x: &mut [f64], _v: &Values, _inputs: &InputRamps) -> bool {
+        false
     }
 
     /// Largest internal step of the integrator [s] for these parameters

@@ -69,31 +69,50 @@ impl Drive {
     }
 }
 
-/// At 1e-5 s communication steps and at the default step (1e-4 s), where the
-/// resistor runs without the bridge topologies' step cap.
+/// The resistor with a leak across it, at 1e-5 s communication steps and at
+/// the default step (1e-4 s): v against the RC node's closed form under the
+/// sinusoidal current, the mean load power against the steady state's, and
+/// the leak's share of the energy against the ratio of the conductances.
 #[test]
 fn resistive_matches_the_rc_closed_form() {
-    let r_load = 1.0 / (omega() * C_P); // the matched load, omega tau = 1
-    let tau = r_load * C_P;
+    let r_load = 1.0 / (omega() * C_P); // the matched load, omega tau = 1 without the leak
+                                        // A leak 40 times the load: it takes 1/40 of the load's energy.
+    let r_leak = 40.0 * r_load;
+    let r_total = r_load * r_leak / (r_load + r_leak);
+    let tau = r_total * C_P;
     let wt = omega() * tau;
-    let amp = I0 * r_load / (1.0 + wt * wt);
-    let peak = I0 * r_load / (1.0 + wt * wt).sqrt();
+    let amp = I0 * r_total / (1.0 + wt * wt);
+    let peak = I0 * r_total / (1.0 + wt * wt).sqrt();
+    // Mean power into the load in the steady state, and two whole periods
+    // from t = 0.03 s (18 time constants in).
+    let p_load = peak * peak / (2.0 * r_load);
+    let (t_from, t_to) = (0.03, 0.05);
     for h in [1e-5, <PowerElectronics as fmu_builder::Model>::info().step_size] {
-        let mut d = Drive::new("resistive", &[("r_load", r_load)], h);
+        let mut d = Drive::new("resistive", &[("r_load", r_load), ("r_leak", r_leak)], h);
         let mut worst: f64 = 0.0;
-        while d.r.time() < 0.05 - 0.5 * h {
+        let mut e_from = 0.0;
+        while d.r.time() < t_to - 0.5 * h {
             d.step();
             let t = d.r.time();
             let exact = amp * ((omega() * t).sin() - wt * (omega() * t).cos() + wt * (-t / tau).exp());
             worst = worst.max((d.r.get("v_p").unwrap() - exact).abs());
+            if (t - t_from).abs() < 0.5 * h {
+                e_from = d.r.get("e_load").unwrap();
+            }
         }
+        let e_load = d.r.get("e_load").unwrap();
+        let mean = (e_load - e_from) / (t_to - t_from);
+        let leak_share = d.r.get("e_dissipated").unwrap() / e_load;
         let (eh, bal) = d.ledger();
         println!(
-            "resistive at h = {h} s: R = {r_load:.0} Ohm, peak {peak:.4} V, worst |v - closed form| = {worst:.3e} V ({:.2e} of peak); ledger {:.1e} relative",
+            "resistive at h = {h} s: R = {r_load:.0} Ohm, peak {peak:.4} V, worst |v - closed form| = {worst:.3e} V ({:.2e} of peak); mean load power {:+.2e} off the closed form; leak/load {leak_share:.6}; ledger {:.1e} relative",
             worst / peak,
+            mean / p_load - 1.0,
             bal / eh
         );
         assert!(worst < 1e-3 * peak, "h = {h} s: worst error {worst} V against a peak of {peak} V");
+        assert!((mean / p_load - 1.0).abs() < 2e-3, "h = {h} s: mean load power {mean} W, closed form {p_load} W");
+        assert!((leak_share - 1.0 / 40.0).abs() < 1e-12, "h = {h} s: leak/load energy {leak_share}");
         assert!(bal.abs() < 1e-5 * eh, "h = {h} s: ledger: {bal} J of {eh} J");
     }
 }
