@@ -882,20 +882,10 @@ impl<M: Model> Instance<M> {
 
     pub fn set_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], vals: &[f64]) -> Result<(), String> {
         for ((&vr, &order), &value) in vrs.iter().zip(orders).zip(vals) {
-            let d = self.decl(BaseType::Real, vr)?;
-            let Some(slot) = self.stat.input_slot.get(vr as usize).copied().flatten() else {
-                return Err(format!("'{}' is not a Real input: input derivatives are for inputs only", d.name));
-            };
-            if order != 1 {
-                return Err(format!(
-                    "'{}': derivative order {order} given; this FMU interpolates inputs to first order only",
-                    d.name
-                ));
+            let is_input = self.stat.input_slot.get(vr as usize).is_some_and(Option::is_some);
+            if !(is_input && order == 1 && value.is_finite()) {
+                return Err(self.input_derivative_refusal(vr, order, value));
             }
-            if !value.is_finite() {
-                return Err(format!("'{}': derivative {value} is not finite", d.name));
-            }
-            let _ = slot;
         }
         for (&vr, &value) in vrs.iter().zip(vals) {
             let slot = self.stat.input_slot[vr as usize].expect("checked");
@@ -908,6 +898,22 @@ impl<M: Model> Instance<M> {
             self.inputs_changed();
         }
         Ok(())
+    }
+
+    /// Why fmi2SetRealInputDerivatives refused a value.
+    #[cold]
+    fn input_derivative_refusal(&self, vr: u32, order: i32, value: f64) -> String {
+        let d = match self.decl(BaseType::Real, vr) {
+            Ok(d) => d,
+            Err(e) => return e,
+        };
+        if self.stat.input_slot.get(vr as usize).copied().flatten().is_none() {
+            format!("'{}' is not a Real input: input derivatives are for inputs only", d.name)
+        } else if order != 1 {
+            format!("'{}': derivative order {order} given; this FMU interpolates inputs to first order only", d.name)
+        } else {
+            format!("'{}': derivative {value} is not finite", d.name)
+        }
     }
 
     pub fn get_output_derivatives(&mut self, vrs: &[u32], orders: &[i32], out: &mut [f64]) -> Result<(), String> {

@@ -413,7 +413,26 @@ fn input_derivatives_extrapolate_a_ramp() {
     let exact = f0 / k * (1.0 - (w * t).cos()) + s / k * (t - (w * t).sin() / w);
     assert!((i.get("x") - exact).abs() < 1e-8, "x = {} exact {exact}", i.get("x"));
     assert_eq!(unsafe { fmi2SetRealInputDerivatives(i.c, &vr("x"), 1, &1, &s) }, fmi2Status_fmi2Error, "not an input");
+    assert!(logged("ramp", "'x' is not a Real input: input derivatives are for inputs only"));
     assert_eq!(unsafe { fmi2SetRealInputDerivatives(i.c, &vr("f"), 1, &2, &s) }, fmi2Status_fmi2Error, "second order");
+    assert!(logged("ramp", "'f': derivative order 2 given"));
+    assert_eq!(
+        unsafe { fmi2SetRealInputDerivatives(i.c, &vr("f"), 1, &1, &f64::INFINITY) },
+        fmi2Status_fmi2Error,
+        "not finite"
+    );
+    assert!(logged("ramp", "'f': derivative inf is not finite"));
+    assert_eq!(unsafe { fmi2SetRealInputDerivatives(i.c, &77_777, 1, &1, &s) }, fmi2Status_fmi2Error);
+    assert!(logged("ramp", "no Real variable with value reference 77777"));
+    // A refused call changes nothing, its valid first value included: the
+    // ramp goes on with the slope s over the next step.
+    let vrs = [vr("f"), vr("x")];
+    let refused = unsafe { fmi2SetRealInputDerivatives(i.c, vrs.as_ptr(), 2, [1, 1].as_ptr(), [-50.0, 0.0].as_ptr()) };
+    assert_eq!(refused, fmi2Status_fmi2Error);
+    assert_eq!(unsafe { fmi2DoStep(i.c, 0.5, 0.5, 1) }, fmi2Status_fmi2OK);
+    let t: f64 = 1.0;
+    let exact = f0 / k * (1.0 - (w * t).cos()) + s / k * (t - (w * t).sin() / w);
+    assert!((i.get("x") - exact).abs() < 1e-8, "after the refused call: x = {} exact {exact}", i.get("x"));
 }
 
 #[test]
