@@ -93,35 +93,32 @@ struct Digits {
 /// "0.001", "1.0", "1e-7", "1.5e16") and the position of the decimal point:
 /// the value is 0.DIGITS times ten to the power returned.
 fn shortest_digits(text: &[u8]) -> (Digits, i32) {
-    let (mantissa, exp) = match text.iter().position(|&c| c == b'e') {
-        Some(k) => (&text[..k], parse_exponent(&text[k + 1..])),
-        None => (text, 0),
-    };
-    let mut digits = Digits { d: [0; 24], n: 0 };
-    // Digits before the point, leading zeros dropped.
-    let mut point = exp;
+    // One pass, the count and the point in locals (the writer thread runs
+    // this for every value of every row).
+    let mut d = [0u8; 24];
+    let mut n = 0;
+    let mut point = 0;
     let mut after_point = false;
-    for &c in mantissa {
-        if c == b'.' {
-            after_point = true;
-            continue;
-        }
-        if digits.n == 0 && c == b'0' {
-            if after_point {
-                point -= 1;
+    for (i, &c) in text.iter().enumerate() {
+        match c {
+            b'.' => after_point = true,
+            b'e' => {
+                point += parse_exponent(&text[i + 1..]);
+                break;
             }
-            continue;
-        }
-        digits.d[digits.n] = c;
-        digits.n += 1;
-        if !after_point {
-            point += 1;
+            // Leading zeros dropped.
+            b'0' if n == 0 => point -= i32::from(after_point),
+            _ => {
+                d[n] = c;
+                n += 1;
+                point += i32::from(!after_point);
+            }
         }
     }
-    while digits.n > 1 && digits.d[digits.n - 1] == b'0' {
-        digits.n -= 1;
+    while n > 1 && d[n - 1] == b'0' {
+        n -= 1;
     }
-    (digits, point)
+    (Digits { d, n }, point)
 }
 
 /// Whether |v| is exactly 0.DIGITS5 x 10^point, halfway between the digits
