@@ -1194,7 +1194,7 @@ mod tests {
     /// The quick check `set_reals` makes lets a value through exactly when
     /// the declaration's own checks would, on both sides of every bound.
     #[test]
-    fn the_quick_range_check_agrees_with_the_declaration_s() {
+    fn the_quick_range_check_agrees_with_the_declaration() {
         let vars = [
             Var::parameter("free", "m", 0.0, ""),
             Var::parameter("min", "m", 1.0, "").min(-2.0),
