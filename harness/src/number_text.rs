@@ -93,28 +93,30 @@ struct Digits {
 /// "0.001", "1.0", "1e-7", "1.5e16") and the position of the decimal point:
 /// the value is 0.DIGITS times ten to the power returned.
 fn shortest_digits(text: &[u8]) -> (Digits, i32) {
-    // One pass, the count and the point in locals (the writer thread runs
-    // this for every value of every row).
+    // ryu writes "I.F" (I without leading zeros, "0" below 1; F "0" for an
+    // integer) or "M[.F]eX": split at the marks instead of reading every
+    // character (the writer thread runs this for each value of each row).
+    let (mantissa, exp) = match text.iter().position(|&c| c == b'e') {
+        Some(k) => (&text[..k], parse_exponent(&text[k + 1..])),
+        None => (text, 0),
+    };
+    let (int, frac) = match mantissa.iter().position(|&c| c == b'.') {
+        Some(p) => (&mantissa[..p], &mantissa[p + 1..]),
+        None => (mantissa, &[][..]),
+    };
+    let frac = if frac == b"0" { &[][..] } else { frac };
     let mut d = [0u8; 24];
-    let mut n = 0;
-    let mut point = 0;
-    let mut after_point = false;
-    for (i, &c) in text.iter().enumerate() {
-        match c {
-            b'.' => after_point = true,
-            b'e' => {
-                point += parse_exponent(&text[i + 1..]);
-                break;
-            }
-            // Leading zeros dropped.
-            b'0' if n == 0 => point -= i32::from(after_point),
-            _ => {
-                d[n] = c;
-                n += 1;
-                point += i32::from(!after_point);
-            }
-        }
-    }
+    let (n, point) = if int == b"0" {
+        let zeros = frac.iter().take_while(|&&c| c == b'0').count();
+        let digits = &frac[zeros..];
+        d[..digits.len()].copy_from_slice(digits);
+        (digits.len(), exp - zeros as i32)
+    } else {
+        d[..int.len()].copy_from_slice(int);
+        d[int.len()..int.len() + frac.len()].copy_from_slice(frac);
+        (int.len() + frac.len(), exp + int.len() as i32)
+    };
+    let mut n = n;
     while n > 1 && d[n - 1] == b'0' {
         n -= 1;
     }
