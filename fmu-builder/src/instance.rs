@@ -88,7 +88,9 @@ pub struct Static<M: Model> {
 /// declaration's checks, which say what is wrong.
 #[derive(Debug, Clone, Copy)]
 pub struct RealRange {
-    settable: Settable,
+    /// `settable` before and after fmi2ExitInitializationMode.
+    settable_before_init: bool,
+    settable_after_init: bool,
     lo: f64,
     /// `lo` itself is excluded (a positive variable: lo = 0).
     lo_open: bool,
@@ -96,16 +98,10 @@ pub struct RealRange {
     hi_open: bool,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Settable {
-    Always,
-    BeforeInit,
-    Never,
-}
-
 impl RealRange {
     const NONE: RealRange = RealRange {
-        settable: Settable::Never,
+        settable_before_init: false,
+        settable_after_init: false,
         lo: f64::NEG_INFINITY,
         lo_open: false,
         hi: f64::INFINITY,
@@ -113,35 +109,41 @@ impl RealRange {
     };
 
     fn of(d: &Decl) -> RealRange {
-        let settable = match d.causality {
-            Causality::Input => Settable::Always,
-            Causality::Parameter => Settable::BeforeInit,
-            Causality::Local if matches!(d.initial, Some(Initial::Exact) | Some(Initial::Approx)) => {
-                Settable::BeforeInit
-            }
-            _ => Settable::Never,
-        };
         let Kind::Real { min, max, positive, below_max, .. } = &d.kind else { return RealRange::NONE };
         let mut lo = min.unwrap_or(f64::NEG_INFINITY);
         let mut lo_open = false;
         if *positive && lo <= 0.0 {
             (lo, lo_open) = (0.0, true);
         }
-        RealRange { settable, lo, lo_open, hi: max.unwrap_or(f64::INFINITY), hi_open: *below_max }
+        RealRange {
+            settable_before_init: settable(d, true),
+            settable_after_init: settable(d, false),
+            lo,
+            lo_open,
+            hi: max.unwrap_or(f64::INFINITY),
+            hi_open: *below_max,
+        }
     }
 
     /// Whether `value` may be set now with no further check.
     #[inline]
     fn admits(&self, value: f64, before_init: bool) -> bool {
-        let settable = match self.settable {
-            Settable::Always => true,
-            Settable::BeforeInit => before_init,
-            Settable::Never => false,
-        };
+        let settable = if before_init { self.settable_before_init } else { self.settable_after_init };
         settable
             && value.is_finite()
             && (value > self.lo || !self.lo_open && value == self.lo)
             && (value < self.hi || !self.hi_open && value == self.hi)
+    }
+}
+
+/// Whether a variable may be set: inputs always, parameters and locals with
+/// an exact or approximate start value before fmi2ExitInitializationMode.
+fn settable(d: &Decl, before_init: bool) -> bool {
+    match d.causality {
+        Causality::Input => true,
+        Causality::Parameter => before_init,
+        Causality::Local => before_init && matches!(d.initial, Some(Initial::Exact) | Some(Initial::Approx)),
+        _ => false,
     }
 }
 
@@ -219,16 +221,16 @@ impl<M: Model> Fmu<M> {
         for (slot, r) in real_inputs.iter().enumerate() {
             input_slot[r.0 as usize] = Some(slot);
         }
+        let vr_at = |pos: usize| decls.variables[pos].value_reference as usize;
+        let state_vrs: Vec<(usize, usize)> = decls.states.iter().map(|&(var, der)| (vr_at(var), vr_at(der))).collect();
         let mut is_derivative = vec![false; by_vr[0].len()];
-        for &(_, der_pos) in &decls.states {
-            is_derivative[decls.variables[der_pos].value_reference as usize] = true;
+        for &(_, der_vr) in &state_vrs {
+            is_derivative[der_vr] = true;
         }
         let mut real_ranges = vec![RealRange::NONE; by_vr[0].len()];
         for d in decls.variables.iter().filter(|d| matches!(d.kind, Kind::Real { .. })) {
             real_ranges[d.value_reference as usize] = RealRange::of(d);
         }
-        let vr_at = |pos: usize| decls.variables[pos].value_reference as usize;
-        let state_vrs = decls.states.iter().map(|&(var, der)| (vr_at(var), vr_at(der))).collect();
         Static {
             prototype,
             documentation: CString::new(M::info().documentation).unwrap_or_default(),
@@ -527,18 +529,18 @@ impl<M: Model> Instance<M> {
     }
 
     /// Whether the variable may be set now; the error says why not.
+    fn before_init(&self) -> bool {
+        matches!(self.sim.phase, Phase::Instantiated | Phase::InitializationMode)
+    }
+
+    /// Whether the variable may be set now (`settable`); the error says why not.
     fn check_settable(&self, d: &Decl) -> Result<(), String> {
-        let before_init = matches!(self.sim.phase, Phase::Instantiated | Phase::InitializationMode);
-        match d.causality {
-            Causality::Input => Ok(()),
-            Causality::Parameter if before_init => Ok(()),
-            Causality::Parameter => {
-                Err(format!("parameter '{}' is fixed: it can only be set before fmi2ExitInitializationMode", d.name))
-            }
-            Causality::Local if before_init && matches!(d.initial, Some(Initial::Exact) | Some(Initial::Approx)) => {
-                Ok(())
-            }
-            _ => Err(format!(
+        if settable(d, self.before_init()) {
+            Ok(())
+        } else if d.causality == Causality::Parameter {
+            Err(format!("parameter '{}' is fixed: it can only be set before fmi2ExitInitializationMode", d.name))
+        } else {
+            Err(format!(
                 "'{}' is a{} {:?} variable and cannot be set",
                 d.name,
                 if matches!(d.causality, Causality::Output | Causality::Input | Causality::Independent) {
@@ -547,13 +549,13 @@ impl<M: Model> Instance<M> {
                     ""
                 },
                 d.causality
-            )),
+            ))
         }
     }
 
     pub fn set_reals(&mut self, vrs: &[u32], vals: &[f64]) -> Result<(), String> {
         // Validate everything first, so that a refused call changes nothing.
-        let before_init = matches!(self.sim.phase, Phase::Instantiated | Phase::InitializationMode);
+        let before_init = self.before_init();
         for (&vr, &value) in vrs.iter().zip(vals) {
             let admitted = self.stat.real_ranges.get(vr as usize).is_some_and(|r| r.admits(value, before_init));
             if !admitted {
