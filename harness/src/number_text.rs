@@ -106,7 +106,7 @@ fn shortest_digits(text: &[u8]) -> (Digits, i32) {
     };
     let frac = if frac == b"0" { &[][..] } else { frac };
     let mut d = [0u8; 24];
-    let (n, point) = if int == b"0" {
+    let (mut n, point) = if int == b"0" {
         let zeros = frac.iter().take_while(|&&c| c == b'0').count();
         let digits = &frac[zeros..];
         d[..digits.len()].copy_from_slice(digits);
@@ -116,7 +116,6 @@ fn shortest_digits(text: &[u8]) -> (Digits, i32) {
         d[int.len()..int.len() + frac.len()].copy_from_slice(frac);
         (int.len() + frac.len(), exp + int.len() as i32)
     };
-    let mut n = n;
     while n > 1 && d[n - 1] == b'0' {
         n -= 1;
     }

@@ -75,8 +75,9 @@ impl Drive {
 /// the leak's share of the energy against the ratio of the conductances.
 #[test]
 fn resistive_matches_the_rc_closed_form() {
-    let r_load = 1.0 / (omega() * C_P); // the matched load, omega tau = 1 without the leak
-                                        // A leak 40 times the load: it takes 1/40 of the load's energy.
+    // The matched load (omega tau = 1 without the leak), and a leak 40 times
+    // the load: it takes 1/40 of the load's energy.
+    let r_load = 1.0 / (omega() * C_P);
     let r_leak = 40.0 * r_load;
     let r_total = r_load * r_leak / (r_load + r_leak);
     let tau = r_total * C_P;
