@@ -5,6 +5,7 @@ use crate::declare::{Decl, Declarations, Kind, Real};
 use crate::describe::{self, FrameworkVars};
 use crate::logger::{Category, Logger};
 use crate::model::Model;
+use crate::solver::linear::{LinearStep, LinearSystem, Probe};
 use crate::solver::{Advance, Integrator, OdeSystem, SolverError, Tolerances};
 use crate::values::Values;
 use model_description::{BaseType, Causality, Initial};
@@ -269,33 +270,6 @@ pub struct Inputs {
 
 crate::clone_reusing!(Inputs { value, slope, t_set });
 
-/// The Real inputs over a step, for [`Model::exact_step`]: each the value
-/// set at its time plus its slope (fmi2SetRealInputDerivatives) since.
-pub struct InputRamps<'a> {
-    inputs: &'a Inputs,
-    input_slot: &'a [Option<usize>],
-}
-
-impl InputRamps<'_> {
-    fn slot(&self, r: Real) -> usize {
-        match self.input_slot.get(r.0 as usize) {
-            Some(Some(slot)) => *slot,
-            _ => panic!("value reference {} is not a Real input", r.0),
-        }
-    }
-
-    /// The input `r` at time `t`.
-    pub fn at(&self, r: Real, t: f64) -> f64 {
-        let k = self.slot(r);
-        self.inputs.value[k] + self.inputs.slope[k] * (t - self.inputs.t_set[k])
-    }
-
-    /// Its rate of change over the step.
-    pub fn slope(&self, r: Real) -> f64 {
-        self.inputs.slope[self.slot(r)]
-    }
-}
-
 /// Everything that evolves: what an FMU state saves. The model (tables
 /// derived from the parameters, not changed during a simulation) is shared
 /// by the states through an `Arc`; the rest is copied, into the vectors of
@@ -307,6 +281,10 @@ pub struct Sim<M: Model> {
     pub t: f64,
     pub inputs: Inputs,
     pub integrator: Option<Integrator>,
+    /// The exact stepper of a unit that is linear at its parameters
+    /// (`Model::linear`, checked when it is built); it takes the steps
+    /// without a time event, the integrator the others.
+    pub linear: Option<LinearStep>,
     pub phase: Phase,
     /// Inputs or parameters changed since outputs were last computed.
     pub dirty: bool,
@@ -366,6 +344,60 @@ impl<M: Model> OdeSystem for Ode<'_, M> {
     }
 }
 
+/// The model's rates as functions of the states and the Real inputs, for
+/// probing its linearity: the inputs written into a copy of the values.
+struct ModelProbe<'a, M: Model> {
+    model: &'a M,
+    values: Values,
+    real_inputs: &'a [Real],
+}
+
+impl<M: Model> Probe for ModelProbe<'_, M> {
+    fn rates(&mut self, t: f64, x: &[f64], u: &[f64], dx: &mut [f64]) {
+        for (r, &u) in self.real_inputs.iter().zip(u) {
+            self.values[*r] = u;
+        }
+        self.model.derivatives(t, x, &self.values, dx);
+    }
+    fn indicators(&mut self, t: f64, x: &[f64], u: &[f64], z: &mut [f64]) {
+        for (r, &u) in self.real_inputs.iter().zip(u) {
+            self.values[*r] = u;
+        }
+        self.model.event_indicators(t, x, &self.values, z);
+    }
+}
+
+/// The exact stepper for the model at the values in `sim`: `Ok(None)` when
+/// the model does not claim to be linear there, `Err` (for the log) when it
+/// claims it and the probes disprove it.
+fn linear_step<M: Model>(stat: &Static<M>, sim: &Sim<M>) -> Result<Option<LinearStep>, String> {
+    if !sim.model.linear(&sim.values) {
+        return Ok(None);
+    }
+    let mut probe = ModelProbe { model: &*sim.model, values: sim.values.clone(), real_inputs: &stat.real_inputs };
+    let (n, m, n_z) = (stat.decls.n_states(), stat.real_inputs.len(), stat.decls.n_event_indicators);
+    LinearSystem::probe(&mut probe, sim.t, n, m, n_z).map(|s| Some(LinearStep::new(s))).map_err(|e| {
+        let name = |state: usize| &stat.decls.variables[stat.decls.states[state].0].name;
+        let text = e.to_string();
+        match e {
+            crate::solver::linear::NotLinear::IntegralRead { state }
+            | crate::solver::linear::NotLinear::Rate { state, .. }
+            | crate::solver::linear::NotLinear::NotFinite { state } => {
+                text.replace(&format!("state {state}"), &format!("state '{}'", name(state)))
+            }
+            crate::solver::linear::NotLinear::Indicator { .. } => text,
+        }
+    })
+}
+
+/// The stepper, or none with the reason logged as a warning.
+fn logged(linear: Result<Option<LinearStep>, String>, logger: &Logger) -> Option<LinearStep> {
+    linear.unwrap_or_else(|e| {
+        logger.log(Category::Warning, &format!("declared linear, but {e}: stepping with the integrator"));
+        None
+    })
+}
+
 /// Whether `value` is in the range a Real declaration gives it; the error says why not.
 fn check_real_value(d: &Decl, value: f64) -> Result<(), String> {
     if let Kind::Real { min, max, positive, below_max, unit, .. } = &d.kind {
@@ -413,7 +445,7 @@ pub(crate) const MAX_EVENTS_PER_STEP: usize = 100_000;
 
 impl<M: Model> Clone for Sim<M> {
     fn clone(&self) -> Self {
-        let Sim { model, values, x, t, inputs, integrator, phase, dirty, derivatives_stale, dx } = self;
+        let Sim { model, values, x, t, inputs, integrator, linear, phase, dirty, derivatives_stale, dx } = self;
         Sim {
             model: model.clone(),
             values: values.clone(),
@@ -421,6 +453,7 @@ impl<M: Model> Clone for Sim<M> {
             t: *t,
             inputs: inputs.clone(),
             integrator: integrator.clone(),
+            linear: linear.clone(),
             phase: *phase,
             dirty: *dirty,
             derivatives_stale: *derivatives_stale,
@@ -429,13 +462,14 @@ impl<M: Model> Clone for Sim<M> {
     }
 
     fn clone_from(&mut self, s: &Self) {
-        let Sim { model, values, x, t, inputs, integrator, phase, dirty, derivatives_stale, dx } = self;
+        let Sim { model, values, x, t, inputs, integrator, linear, phase, dirty, derivatives_stale, dx } = self;
         model.clone_from(&s.model);
         values.clone_from(&s.values);
         x.clone_from(&s.x);
         *t = s.t;
         inputs.clone_from(&s.inputs);
         integrator.clone_from(&s.integrator);
+        linear.clone_from(&s.linear);
         *phase = s.phase;
         *dirty = s.dirty;
         *derivatives_stale = s.derivatives_stale;
@@ -471,6 +505,7 @@ impl<M: Model> Sim<M> {
             x: vec![0.0; n],
             t: 0.0,
             integrator: None,
+            linear: None,
             phase: Phase::Instantiated,
             dirty: true,
             derivatives_stale: false,
@@ -579,6 +614,16 @@ impl<M: Model> Instance<M> {
         Ok(())
     }
 
+    /// An Integer or Boolean input changed: besides the integrator's
+    /// caches, the exact stepper's matrices may be stale (the rates may read
+    /// the input), so it is built again once it exists.
+    fn discrete_input_changed(&mut self) {
+        self.inputs_changed();
+        if self.sim.phase == Phase::StepComplete {
+            self.rebuild_linear();
+        }
+    }
+
     /// The declaration's checks of a Real value to be set, with the reason
     /// of a refusal: for a value outside its `RealRange`.
     #[cold]
@@ -593,7 +638,9 @@ impl<M: Model> Instance<M> {
     /// it whenever they are set; Integer and Boolean inputs when their value
     /// changes.
     fn inputs_changed(&mut self) {
-        if let Some(i) = self.sim.integrator.as_mut() {
+        // With an exact stepper the integrator is restarted before each step
+        // it takes instead (`integrate`).
+        if let (Some(i), None) = (self.sim.integrator.as_mut(), &self.sim.linear) {
             i.inputs_changed();
         }
     }
@@ -634,7 +681,7 @@ impl<M: Model> Instance<M> {
                 old != value && self.decl(BaseType::Integer, vr).is_ok_and(|d| d.causality == Causality::Input);
         }
         if input_changed {
-            self.inputs_changed();
+            self.discrete_input_changed();
         }
         self.sim.dirty = true;
         Ok(())
@@ -654,7 +701,7 @@ impl<M: Model> Instance<M> {
                 old != value && self.decl(BaseType::Boolean, vr).is_ok_and(|d| d.causality == Causality::Input);
         }
         if input_changed {
-            self.inputs_changed();
+            self.discrete_input_changed();
         }
         self.sim.dirty = true;
         Ok(())
@@ -755,6 +802,7 @@ impl<M: Model> Instance<M> {
             self.log(Category::Warning, &w);
         }
         self.sim.integrator = self.new_integrator();
+        self.rebuild_linear();
         self.sim.dirty = false;
         self.sim.phase = Phase::StepComplete;
         Ok(())
@@ -770,6 +818,13 @@ impl<M: Model> Instance<M> {
         };
         let abs = fw.abs_tol.map_or(info.abs_tol, |h| self.sim.values[h]);
         Tolerances { rel, abs, max_step: self.sim.model.max_step(&self.sim.values) }
+    }
+
+    /// The exact stepper for the current parameters and discrete values;
+    /// a model that claims linearity and fails the check is logged and keeps
+    /// its integrator.
+    fn rebuild_linear(&mut self) {
+        self.sim.linear = logged(linear_step(self.stat, &self.sim), &self.logger);
     }
 
     fn new_integrator(&self) -> Option<Integrator> {
@@ -789,7 +844,7 @@ impl<M: Model> Instance<M> {
             return Err(format!("currentCommunicationPoint = {t_cp} s does not match the instance's time {t} s"));
         }
         self.sim.t = t_cp;
-        let result = self.integrate(t_cp + h);
+        let result = self.integrate(t_cp + h, h);
         if result.is_err() {
             // The states may be anywhere between the two points now.
             self.sim.phase = Phase::Error;
@@ -797,8 +852,9 @@ impl<M: Model> Instance<M> {
         result
     }
 
-    /// Integrates from the current time to `t_end`, handling events.
-    fn integrate(&mut self, t_end: f64) -> Result<(), String> {
+    /// Integrates from the current time to `t_end`, handling events. `h` is
+    /// the master's step: the exact stepper keys its matrices on it.
+    fn integrate(&mut self, t_end: f64, h: f64) -> Result<(), String> {
         let stat = self.stat;
         let sim = &mut self.sim;
         let mut events = 0usize;
@@ -807,16 +863,16 @@ impl<M: Model> Instance<M> {
             // this step, so that the next step's `next_time_event` (strictly
             // after its start) does not skip it.
             let t_event = sim.model.next_time_event(sim.t, &sim.values).filter(|&te| te > sim.t && te <= t_end);
-            if t_event.is_none() {
-                let ramps = InputRamps { inputs: &sim.inputs, input_slot: &stat.input_slot };
-                if sim.model.exact_step(sim.t, t_end - sim.t, &mut sim.x, &sim.values, &ramps) {
+            if let (None, Some(linear), 0) = (t_event, sim.linear.as_mut(), events) {
+                let inputs = &sim.inputs;
+                if linear.step(h, sim.t, &mut sim.x, &inputs.value, &inputs.slope, &inputs.t_set) {
                     sim.t = t_end;
-                    // The states moved without the integrator: its cached f(t, x) is stale.
-                    if let Some(i) = sim.integrator.as_mut() {
-                        i.restart();
-                    }
                     break;
                 }
+            }
+            if let (Some(_), Some(i), 0) = (&sim.linear, sim.integrator.as_mut(), events) {
+                // The states moved and the inputs changed without it.
+                i.restart();
             }
             let target = t_event.unwrap_or(t_end);
             let hit = match sim.integrator.as_mut() {
@@ -871,6 +927,8 @@ impl<M: Model> Instance<M> {
                 if let Some(i) = sim.integrator.as_mut() {
                     i.restart();
                 }
+                // The discrete values may have changed the rates.
+                sim.linear = logged(linear_step(stat, sim), &self.logger);
             }
         }
         sim.t = t_end;
@@ -1182,6 +1240,7 @@ pub mod serial {
             if let Some(i) = tmp.sim.integrator.as_mut() {
                 i.set_step_hint(hint);
             }
+            tmp.rebuild_linear();
             sim = tmp.sim;
         }
         Ok(sim)

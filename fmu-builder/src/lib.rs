@@ -47,7 +47,6 @@ pub use declare::{
     kind, Bool, Declarations, Enum, Enumeration, Int, LedgerRole, Real, Replay, Search, State, Str, Var, VarRef,
 };
 pub use fmi_sys;
-pub use instance::InputRamps;
 pub use model::{Model, ModelInfo};
 pub use runner::Runner;
 pub use solver::Method;

@@ -1,7 +1,6 @@
 //! What a unit implements: its declaration and its dynamics in ODE form.
 
 use crate::declare::{Declarations, Real};
-use crate::instance::InputRamps;
 use crate::solver::Method;
 use crate::values::Values;
 
@@ -75,16 +74,21 @@ pub trait Model: Clone + Send + Sync + 'static {
         None
     }
 
-    /// Integrates the states over `[t, t + h]` itself, in closed form, and
-    /// returns true; false (the default) leaves the step to the integrator.
-    /// For dynamics simple enough to solve exactly (a linear circuit under a
-    /// linear source): the integrator's truncation error and its cost go. The
-    /// Real inputs vary over the step as `inputs` gives them; `v` holds the
-    /// parameters and discrete variables. The framework offers it only for a
-    /// step with no time event in it; a model with event indicators to watch
-    /// returns false. Whether a model takes its steps itself depends on its
-    /// parameters only, so a simulation uses one or the other throughout.
-    fn exact_step(&self, _t: f64, _h: f64, _x: &mut [f64], _v: &Values, _inputs: &InputRamps) -> bool {
+    /// True when, at these parameters and discrete values, the unit is
+    /// linear: every state's rate is affine in the states and the Real
+    /// inputs, except integrals (an energy ledger's states), whose rates may
+    /// be quadratic in them and which no rate reads; the rates do not depend
+    /// on time, and the event indicators do not change. The rates may read
+    /// the parameters and discrete variables (the stepper is built again
+    /// after an event and when an Integer or Boolean input changes), but no
+    /// Real variable that the unit computes itself, such as an output kept
+    /// in the values: the probes cannot move it. The framework then
+    /// takes every step without a time event exactly (`solver::linear`): no
+    /// truncation error, no step control, a few matrix-vector products. It
+    /// reads the matrices off `derivatives`, checks the claim at points of
+    /// its own, and keeps the integrator (with a logged warning) when the
+    /// check fails. False (the default) leaves every step to the integrator.
+    fn linear(&self, _v: &Values) -> bool {
         false
     }
 

@@ -36,6 +36,7 @@
 mod control;
 mod dopri;
 mod events;
+pub mod linear;
 #[cfg(test)]
 mod test_support;
 mod trbdf2;

@@ -7,11 +7,8 @@
 //! consumer's duty cycle) happens at located events inside `fmi2DoStep`, on
 //! discrete locals; the ideal diodes are constraints, not stiff resistors.
 
-mod rc;
-
 use fmu_builder::{
-    Bool, Declarations, Enum, Enumeration, InputRamps, Int, LedgerRole, Method, Model, ModelInfo, Real, Search, State,
-    Values, Var,
+    Bool, Declarations, Enum, Enumeration, Int, LedgerRole, Method, Model, ModelInfo, Real, Search, State, Values, Var,
 };
 
 /// The `topology` enumeration.
@@ -665,21 +662,11 @@ impl Model for PowerElectronics {
         }
     }
 
-    /// The resistor's step in closed form (rc.rs); the bridge topologies
-    /// switch at events, and TR-BDF2 takes them.
-    fn exact_step(&self, t: f64, h: f64, x: &mut [f64], v: &Values, inputs: &InputRamps) -> bool {
-        if self.has_bridge(v) {
-            return false;
-        }
-        let (c, g_load, g_leak) = (v[self.c_p], 1.0 / v[self.r_load], self.g_leak(v));
-        let g = g_load + g_leak;
-        let v0 = x[self.v_p.index];
-        let end = rc::step(c, g, v0, inputs.at(self.i_p, t), inputs.slope(self.i_p), h);
-        x[self.v_p.index] = end.v;
-        x[self.e_harvested.index] += 0.5 * c * (end.v * end.v - v0 * v0) + g * end.v_squared;
-        x[self.e_load.index] += g_load * end.v_squared;
-        x[self.e_dissipated.index] += g_leak * end.v_squared;
-        true
+    /// The resistor is a linear RC node with quadratic powers: the
+    /// framework steps it exactly. The bridge topologies switch at events,
+    /// and TR-BDF2 takes them.
+    fn linear(&self, v: &Values) -> bool {
+        !self.has_bridge(v)
     }
 
     /// The energies are cumulative, so a relative tolerance on them lets

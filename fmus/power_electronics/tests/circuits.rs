@@ -463,3 +463,15 @@ fn ledger_holds_at_the_default_communication_step() {
         assert!(bal.abs() < 1e-4 * eh, "{topology}: ledger {bal} J of {eh} J");
     }
 }
+
+/// The resistor is linear, so the framework steps it exactly (the RC closed
+/// form above tests that stepper); the bridges switch, and TR-BDF2 takes them.
+#[test]
+fn the_resistor_is_stepped_exactly_and_the_bridges_by_the_integrator() {
+    for (topology, exact) in [("resistive", true), ("seh", false), ("sshi", false), ("ltc3588", false)] {
+        let mut r: Runner<PowerElectronics> = Runner::new();
+        r.set_enum("topology", topology).unwrap();
+        r.init(0.0).unwrap();
+        assert_eq!(r.instance().sim.linear.is_some(), exact, "{topology}");
+    }
+}

@@ -1,0 +1,158 @@
+//! `Model::linear` through an instance: a damped oscillator under a force
+//! held on lines by the master, with the energy its damper dissipates.
+//!
+//! - Declared linear, its steps are exact: the displacement under a constant
+//!   force from rest against the closed form, and the dissipated energy
+//!   against the ledger (work of the force minus the energy stored).
+//! - The same unit with the claim switched off (a parameter) is stepped by
+//!   Dormand-Prince, and agrees to its tolerance.
+//! - A unit that claims linearity with a cubic spring is caught at
+//!   initialization and stepped by the integrator, exactly as the honest one.
+//! - A saved FMU state continues bit for bit.
+
+use fmu_builder::instance::serial;
+use fmu_builder::{Bool, Declarations, Method, Model, ModelInfo, Real, Runner, State, Values, Var};
+
+const OMEGA: f64 = 40.0;
+const ZETA: f64 = 0.05;
+
+macro_rules! oscillator {
+    ($name:ident, $cubic:expr) => {
+        #[derive(Clone)]
+        pub struct $name {
+            exact: Bool,
+            force: Real,
+            x: State,
+            v: State,
+            e_damper: State,
+            e_force: State,
+        }
+
+        impl Model for $name {
+            fn info() -> ModelInfo {
+                ModelInfo {
+                    name: "oscillator",
+                    description: "Test unit: x'' + 2 zeta omega x' + omega^2 x (+ cubic) = force",
+                    version: "1",
+                    documentation: "# oscillator\nA test unit.",
+                    method: Method::DormandPrince,
+                    rel_tol: 1e-10,
+                    abs_tol: 1e-14,
+                    stop_time: 1.0,
+                    step_size: 1e-3,
+                    max_output_derivative_order: 0,
+                }
+            }
+            fn declare(d: &mut Declarations) -> Self {
+                let exact = d.add(Var::bool_parameter("exact", true, "Claim linearity"));
+                let force = d.add(Var::input("force", "m/s2", 0.0, "Force per unit mass"));
+                let x = d.state(Var::output("x", "m", "Displacement").nominal(0.01));
+                let v = d.state(Var::output("v", "m/s", "Velocity").nominal(0.1));
+                let e_damper = d.state(Var::output("e_damper", "J", "Dissipated energy (unit mass)").nominal(0.01));
+                let e_force = d.state(Var::output("e_force", "J", "Work of the force (unit mass)").nominal(0.01));
+                $name { exact, force, x, v, e_damper, e_force }
+            }
+            fn initialize(&mut self, _v: &mut Values) -> Result<(), String> {
+                Ok(())
+            }
+            fn derivatives(&self, _t: f64, x: &[f64], v: &Values, dx: &mut [f64]) {
+                let (pos, vel) = (x[self.x.index], x[self.v.index]);
+                let damping = 2.0 * ZETA * OMEGA * vel;
+                dx[self.x.index] = vel;
+                dx[self.v.index] = v[self.force] - damping - OMEGA * OMEGA * pos - $cubic * pos.powi(3);
+                dx[self.e_damper.index] = damping * vel;
+                dx[self.e_force.index] = v[self.force] * vel;
+            }
+            fn outputs(&self, _t: f64, _x: &[f64], _v: &mut Values) {}
+            fn linear(&self, v: &Values) -> bool {
+                v[self.exact]
+            }
+        }
+    };
+}
+
+oscillator!(Oscillator, 0.0);
+oscillator!(Stiffening, 1e5);
+oscillator!(StiffeningHonest, 1e5);
+
+fn run<M: Model>(exact: bool, steps: usize, h: f64, force: impl Fn(f64) -> f64) -> (Runner<M>, Vec<[f64; 4]>) {
+    let mut r: Runner<M> = Runner::new();
+    r.set_bool("exact", exact).expect("exact");
+    r.init(0.0).expect("init");
+    let mut rows = Vec::new();
+    for k in 0..steps {
+        let t = k as f64 * h;
+        r.set("force", force(t)).expect("force");
+        r.set_input_derivative("force", (force(t + h) - force(t)) / h).expect("slope");
+        r.step(h).expect("step");
+        rows.push(["x", "v", "e_damper", "e_force"].map(|n| r.get(n).expect(n)));
+    }
+    (r, rows)
+}
+
+#[test]
+fn a_linear_unit_is_stepped_exactly() {
+    let (mut r, rows) = run::<Oscillator>(true, 200, 1e-3, |_| 2.0);
+    assert!(r.instance().sim.linear.is_some(), "the claim holds, so the exact stepper is used");
+    let wd = OMEGA * (1.0 - ZETA * ZETA).sqrt();
+    let mut worst: f64 = 0.0;
+    for (k, row) in rows.iter().enumerate() {
+        let t = (k + 1) as f64 * 1e-3;
+        let decay = (-ZETA * OMEGA * t).exp();
+        let x = 2.0 / (OMEGA * OMEGA) * (1.0 - decay * ((wd * t).cos() + ZETA * OMEGA / wd * (wd * t).sin()));
+        worst = worst.max((row[0] - x).abs() / (2.0 / (OMEGA * OMEGA)));
+        // Work of the force = dissipated + stored (kinetic and spring).
+        let stored = 0.5 * row[1] * row[1] + 0.5 * OMEGA * OMEGA * row[0] * row[0];
+        let ledger = (row[3] - row[2] - stored).abs() / row[3].abs().max(1e-300);
+        assert!(ledger < 1e-12, "t = {t}: ledger off by {ledger:e}");
+    }
+    eprintln!("against the closed form: worst {worst:.1e} of the static deflection");
+    assert!(worst < 1e-12, "worst {worst:e}");
+}
+
+#[test]
+fn the_exact_steps_agree_with_dormand_prince() {
+    let force = |t: f64| 3.0 * (25.0 * t).sin() + t;
+    let (_, exact) = run::<Oscillator>(true, 300, 1e-3, force);
+    let (mut r, dopri) = run::<Oscillator>(false, 300, 1e-3, force);
+    assert!(r.instance().sim.linear.is_none());
+    let mut worst: f64 = 0.0;
+    for (a, b) in exact.iter().zip(&dopri) {
+        for j in 0..4 {
+            let scale = dopri.iter().map(|row| row[j].abs()).fold(0.0, f64::max);
+            worst = worst.max((a[j] - b[j]).abs() / scale);
+        }
+    }
+    eprintln!("exact against Dormand-Prince (rel 1e-10): worst {worst:.1e} of each signal's peak");
+    assert!(worst < 1e-7, "worst {worst:e}");
+}
+
+#[test]
+fn a_false_claim_is_caught_and_the_integrator_takes_the_steps() {
+    let force = |t: f64| 50.0 * (30.0 * t).sin();
+    let (mut r, claimed) = run::<Stiffening>(true, 100, 1e-3, force);
+    assert!(r.instance().sim.linear.is_none(), "the cubic spring fails the check");
+    let (_, honest) = run::<StiffeningHonest>(false, 100, 1e-3, force);
+    assert_eq!(claimed, honest, "stepped by the integrator, exactly as the unit that claims nothing");
+}
+
+#[test]
+fn a_saved_state_continues_bit_for_bit() {
+    let (mut r, _) = run::<Oscillator>(true, 10, 1e-3, |t| 1.0 + t);
+    let saved = r.instance().sim.clone();
+    let bytes = serial::serialize(r.instance(), &saved);
+    let go = |r: &mut Runner<Oscillator>| {
+        for k in 0..20 {
+            r.set("force", 1.0 - k as f64 * 0.1).expect("force");
+            r.step(1e-3).expect("step");
+        }
+        ["x", "v", "e_damper", "e_force"].map(|n| r.get(n).expect(n))
+    };
+    let first = go(&mut r);
+    r.instance().sim.clone_from(&saved);
+    assert_eq!(go(&mut r), first, "restored from a copy (fmi2SetFMUstate)");
+    let restored = serial::deserialize(r.instance(), &bytes).expect("deserialize");
+    assert!(restored.linear.is_some(), "a deserialized state gets its exact stepper back");
+    r.instance().sim = restored;
+    assert_eq!(go(&mut r), first, "restored from bytes (fmi2DeSerializeFMUstate)");
+}
