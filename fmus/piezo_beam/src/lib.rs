@@ -798,6 +798,13 @@ impl Model for PiezoBeam {
         v[self.e_balance] = x[self.e_in.index] - (kin + strain + x[self.e_damping.index] + x[self.e_elec.index]);
     }
 
+    /// Without the tip's nonlinear forces (quadratic damping, cubic and
+    /// quadratic stiffness; the magnets' negative stiffness is linear) the
+    /// beam is linear and its ledger quadratic: the framework steps it exactly.
+    fn linear(&self, v: &Values) -> bool {
+        v[self.c_quad] == 0.0 && v[self.k_cubic] == 0.0 && v[self.k_quad] == 0.0
+    }
+
     fn warnings(&self, v: &Values) -> Vec<String> {
         let mut w = Vec::new();
         if !self.internal(v) && v[self.r_leak] > 0.0 {

@@ -998,3 +998,23 @@ fn bad_lumped_and_well_parameters_are_refused_naming_the_variable() {
     r.set("coupling", 0.0).unwrap();
     r.init(0.0).unwrap();
 }
+
+/// The shipped defaults are linear, so the framework steps them exactly (the
+/// closed forms above test that stepper); the tip's nonlinear forces hand the
+/// steps back to Dormand-Prince, the magnets' negative stiffness does not.
+#[test]
+fn the_defaults_are_stepped_exactly_and_the_nonlinear_tip_by_the_integrator() {
+    let exact = |name: &str, value: f64| {
+        let mut r: Runner<PiezoBeam> = Runner::new();
+        if !name.is_empty() {
+            r.set(name, value).unwrap();
+        }
+        r.init(0.0).unwrap();
+        r.instance().sim.linear.is_some()
+    };
+    assert!(exact("", 0.0), "the defaults");
+    assert!(exact("k_magnet", 10.0), "bistable_stiffness's magnets alone are linear");
+    assert!(!exact("c_quad", 1e-3), "quadratic_damping");
+    assert!(!exact("k_cubic", 1e6), "cubic_stiffness");
+    assert!(!exact("k_quad", 1e3), "asymmetric_well");
+}

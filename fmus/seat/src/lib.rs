@@ -300,6 +300,12 @@ impl Model for Seat {
         dx[self.e_friction.index] = f.p_fric;
     }
 
+    /// Without friction (mu_s = 0, the default) the seat is linear and its
+    /// ledger quadratic: the framework steps it exactly.
+    fn linear(&self, v: &Values) -> bool {
+        v[self.mu_s] == 0.0
+    }
+
     fn outputs(&self, _t: f64, x: &[f64], v: &mut Values) {
         let f = self.forces(x, v);
         let (xf, vf) = (v[self.x_floor], v[self.v_floor]);

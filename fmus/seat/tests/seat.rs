@@ -171,3 +171,16 @@ fn bad_parameters_are_refused() {
     assert!(r.set("m1", 0.0).is_err());
     assert!(r.set("mu_s", -0.1).is_err());
 }
+
+/// Without friction (the default) the seat is linear and the framework steps
+/// it exactly; with friction (the bundled scenarios' mu_s = 0.05) the
+/// integrator does.
+#[test]
+fn the_frictionless_seat_is_stepped_exactly_and_friction_by_the_integrator() {
+    for (mu, exact) in [(0.0, true), (0.05, false)] {
+        let mut r: Runner<Seat> = Runner::new();
+        r.set("mu_s", mu).unwrap();
+        r.init(0.0).unwrap();
+        assert_eq!(r.instance().sim.linear.is_some(), exact, "mu_s = {mu}");
+    }
+}

@@ -454,6 +454,13 @@ impl Model for Suspension {
         }
     }
 
+    /// Without friction, bump stop, damper asymmetry and lift-off (the
+    /// defaults) the quarter car is linear and its ledger quadratic: the
+    /// framework steps it exactly.
+    fn linear(&self, v: &Values) -> bool {
+        v[self.f_coulomb] == 0.0 && v[self.k_bump] == 0.0 && v[self.damper_asymmetry] == 1.0 && !v[self.tire_liftoff]
+    }
+
     fn warnings(&self, v: &Values) -> Vec<String> {
         let mut w = Vec::new();
         if v[self.f_coulomb] > 0.0 {

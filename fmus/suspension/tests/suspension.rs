@@ -355,3 +355,24 @@ fn static_load_and_attached_mass() {
     assert!((r.get("m_wheel").unwrap() - 30.5).abs() < 1e-12);
     assert!((r.get("f_static").unwrap() - 330.5 * 9.81).abs() < 1e-9);
 }
+
+/// The shipped defaults are linear, so the framework steps them exactly (the
+/// closed forms above test that stepper); each effect of the diagnosis makes
+/// the strut or the tire nonlinear and hands the steps back to Dormand-Prince.
+#[test]
+fn the_defaults_are_stepped_exactly_and_every_effect_by_the_integrator() {
+    let exact = |set: &[(&str, f64)], liftoff: bool| {
+        let mut r: Runner<Suspension> = Runner::new();
+        for (name, value) in set {
+            r.set(name, *value).unwrap();
+        }
+        r.set_bool("tire_liftoff", liftoff).unwrap();
+        r.init(0.0).unwrap();
+        r.instance().sim.linear.is_some()
+    };
+    assert!(exact(&[], false), "the defaults");
+    assert!(!exact(&[("f_coulomb", 50.0)], false), "strut_friction");
+    assert!(!exact(&[("k_bump", 1e5)], false), "bump_stop");
+    assert!(!exact(&[("damper_asymmetry", 2.0)], false), "asymmetric_damping");
+    assert!(!exact(&[], true), "tire_liftoff");
+}
