@@ -374,7 +374,15 @@ fn linear_step<M: Model>(stat: &Static<M>, sim: &Sim<M>) -> Result<Option<Linear
     if !sim.model.linear(&sim.values) {
         return Ok(None);
     }
-    let mut probe = ModelProbe { model: &*sim.model, values: sim.values.clone(), real_inputs: &stat.real_inputs };
+    // The Reals the unit computes (outputs, locals) are NaN in the probes'
+    // copy: rates that read one come out NaN, and the claim is refused.
+    let mut values = sim.values.clone();
+    for d in &stat.decls.variables {
+        if matches!(d.kind, Kind::Real { .. }) && matches!(d.causality, Causality::Output | Causality::Local) {
+            values.reals[d.value_reference as usize] = f64::NAN;
+        }
+    }
+    let mut probe = ModelProbe { model: &*sim.model, values, real_inputs: &stat.real_inputs };
     let (n, m, n_z) = (stat.decls.n_states(), stat.real_inputs.len(), stat.decls.n_event_indicators);
     LinearSystem::probe(&mut probe, sim.t, n, m, n_z).map(|s| Some(LinearStep::new(s))).map_err(|e| {
         let name = |state: usize| &stat.decls.variables[stat.decls.states[state].0].name;

@@ -156,3 +156,46 @@ fn a_saved_state_continues_bit_for_bit() {
     r.instance().sim = restored;
     assert_eq!(go(&mut r), first, "restored from bytes (fmi2DeSerializeFMUstate)");
 }
+
+/// A unit whose rate reads an output it keeps in the values (computed in
+/// `outputs`), which the probes cannot move: the claim is refused.
+#[derive(Clone)]
+pub struct ReadsItsOutput {
+    x: State,
+    y: Real,
+}
+
+impl Model for ReadsItsOutput {
+    fn info() -> ModelInfo {
+        ModelInfo { name: "reads_its_output", description: "Test unit: x' = -y, y = 2 x", ..Oscillator::info() }
+    }
+    fn declare(d: &mut Declarations) -> Self {
+        let x = d.state(Var::output("x", "m", "Displacement").nominal(1.0));
+        let y = d.add(Var::output("y", "m", "Twice x"));
+        ReadsItsOutput { x, y }
+    }
+    fn initialize(&mut self, _v: &mut Values) -> Result<(), String> {
+        Ok(())
+    }
+    fn initial_state(&self, _v: &Values, x: &mut [f64]) {
+        x[self.x.index] = 1.0;
+    }
+    fn derivatives(&self, _t: f64, _x: &[f64], v: &Values, dx: &mut [f64]) {
+        dx[self.x.index] = -v[self.y];
+    }
+    fn outputs(&self, _t: f64, x: &[f64], v: &mut Values) {
+        v[self.y] = 2.0 * x[self.x.index];
+    }
+    fn linear(&self, _v: &Values) -> bool {
+        true
+    }
+}
+
+#[test]
+fn a_rate_that_reads_an_output_is_not_taken_for_linear() {
+    let mut r: Runner<ReadsItsOutput> = Runner::new();
+    r.init(0.0).expect("init");
+    assert!(r.instance().sim.linear.is_none(), "the output is NaN in the probes, so the rate is");
+    r.step(0.1).expect("the integrator steps it");
+    assert!(r.get("x").expect("x") < 1.0);
+}

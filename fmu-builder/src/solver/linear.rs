@@ -56,7 +56,7 @@ pub enum NotLinear {
     Rate { state: usize, rate: f64, form: f64 },
     #[error("event indicator {indicator} changes with the states or inputs")]
     Indicator { indicator: usize },
-    #[error("the rate of state {state} is not finite at a probe")]
+    #[error("the rate of state {state} is not finite at a probe (does it read a variable that is not a state, an input or a parameter?)")]
     NotFinite { state: usize },
 }
 
