@@ -88,6 +88,9 @@ pub trait Model: Clone + Send + Sync + 'static {
     /// reads the matrices off `derivatives`, checks the claim at points of
     /// its own, and keeps the integrator (with a logged warning) when the
     /// check fails. False (the default) leaves every step to the integrator.
+    /// The exact step costs about N²/2 multiply-adds per integral, N being
+    /// the moving states plus twice the inputs read plus one: worth it for a
+    /// few states and inputs, not for full_vehicle's 47.
     fn linear(&self, _v: &Values) -> bool {
         false
     }

@@ -533,13 +533,6 @@ impl Model for FullVehicle {
         v[self.e_balance] = x[self.e_road.index] + x[self.e_ext.index] - (e_kin + e_pot + x[self.e_dissipated.index]);
     }
 
-    /// The seven degrees of freedom (small angles, linear springs and
-    /// dampers) are linear and the ledger quadratic at every parameter set:
-    /// the framework steps the body exactly.
-    fn linear(&self, _v: &Values) -> bool {
-        true
-    }
-
     fn output_derivative(&self, _t: f64, x: &[f64], v: &Values, output: Real) -> Option<f64> {
         let (p, _u, body, v_u, r) = self.evaluate(x, v);
         let body_rates = [

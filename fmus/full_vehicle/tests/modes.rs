@@ -488,12 +488,3 @@ fn harmonic_road_under_one_wheel_matches_the_damped_transfer_function() {
     }
     println!("  worst complex amplitude error {worst:.1e}");
 }
-
-/// The body is linear: the framework steps it exactly (the modes above test
-/// that stepper).
-#[test]
-fn the_body_is_stepped_exactly() {
-    let mut r: Runner<FullVehicle> = Runner::new();
-    r.init(0.0).unwrap();
-    assert!(r.instance().sim.linear.is_some());
-}
