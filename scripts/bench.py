@@ -3,7 +3,10 @@ over fmpy (tests/pymaster.py, the same Jacobi algorithm), by libcosim
 (libcosimpy; mode switches set as Integers by their items' values) and by the
 harness's in-process reference, at equal communication steps. Only the
 stepping loops are timed (loading and initialization are not; the harness's
-time includes writing results.csv to its last row). Prints the times and the
+time includes writing results.csv to its last row). The harness, fmpy and
+libcosim run --repeat times each, in turns, and the medians are compared (a
+host that slows one run slows the others' turns too); the reference runs
+once. Prints the times and the
 ratios, how close libcosim's last values come to fmpy's (the same model set
 up alike), then per scenario a sampled profile of `harness run --algorithm
 jacobi` (perf record, when perf is installed: Debian's linux-perf): the
@@ -12,13 +15,14 @@ share of the stepping loop's samples in each FMU's binary, in the harness
 libc's memmove are counted there, whoever called them), and in the thread
 that writes results.csv.
 
-    python scripts/bench.py [--scenario NAME ...] [--stop SECONDS]
+    python scripts/bench.py [--scenario NAME ...] [--stop SECONDS] [--repeat N]
 """
 
 import argparse
 import json
 import re
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -228,19 +232,29 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", nargs="*", default=["speed_bump", "road_30kmh", "seat_regenerative", "full_vehicle_stack"])
     ap.add_argument("--stop", type=float, default=1.0)
+    ap.add_argument("--repeat", type=int, default=5, help="runs of the harness, fmpy and libcosim each, in turns (medians)")
     args = ap.parse_args()
+    if args.repeat < 1:
+        ap.error(f"--repeat {args.repeat}: at least 1 run")
     profiles = []
     print(f"{'scenario':<18} {'steps':>7} {'harness':>10} {'reference':>10} {'fmpy':>10} {'libcosim':>10}   "
           f"{'fmpy/harness':>12} {'libcosim/harness':>16} {'harness/reference':>17}")
     for name in args.scenario:
         scenario = ROOT / "scenarios" / f"{name}.toml"
         step = tomllib.loads(scenario.read_text())["experiment"]["step"]
-        t_h, order, steps = harness_seconds(scenario, args.stop, [])
         t_ref, _, _ = harness_seconds(scenario, args.stop, ["--reference"], timeout=REFERENCE_TIMEOUT)
-        timing = {}
-        columns, _, rows = python_jacobi(scenario, args.stop, step, order, timing)
-        t_py = timing["loop"]
-        t_lc, why, _ = libcosim_seconds(scenario, args.stop, step)
+        runs = {"harness": [], "fmpy": [], "libcosim": []}
+        for _ in range(args.repeat):
+            t, order, steps = harness_seconds(scenario, args.stop, [])
+            runs["harness"].append(t)
+            timing = {}
+            columns, _, rows = python_jacobi(scenario, args.stop, step, order, timing)
+            runs["fmpy"].append(timing["loop"])
+            t, why, _ = libcosim_seconds(scenario, args.stop, step)
+            if t is not None:
+                runs["libcosim"].append(t)
+        t_h, t_py = statistics.median(runs["harness"]), statistics.median(runs["fmpy"])
+        t_lc = statistics.median(runs["libcosim"]) if runs["libcosim"] else None
         _, _, last = libcosim_seconds(scenario, args.stop, step, columns)
         lc = f"{t_lc:10.3f}" if t_lc is not None else f"{'n/a':>10}"
         lc_ratio = f"{t_lc / t_h:16.1f}" if t_lc is not None else f"{'n/a':>16}"
@@ -248,6 +262,11 @@ def main():
         ref = f"{t_ref:10.3f}" if t_ref is not None else f"{'>' + str(REFERENCE_TIMEOUT):>10}"
         ref_ratio = f"{t_h / t_ref:17.2f}" if t_ref is not None else f"{'n/a':>17}"
         print(f"{name:<18} {steps:>7} {t_h:10.3f} {ref} {t_py:10.3f} {lc}   {t_py / t_h:12.1f} {lc_ratio} {ref_ratio}")
+        if args.repeat > 1:
+            spread = ", ".join(f"{k} {min(v):.3f}-{max(v):.3f}" for k, v in runs.items() if v)
+            pairs = [lc / h for h, lc in zip(runs["harness"], runs["libcosim"])]
+            turns = f"; libcosim/harness turn by turn {min(pairs):.1f}-{max(pairs):.1f}" if pairs else ""
+            print(f"  {args.repeat} runs each: {spread} s{turns}")
         if why:
             print(f"  libcosim: {why}")
         elif last:
@@ -257,7 +276,7 @@ def main():
             diff = {c: abs(v - rows[-1, columns.index(c)]) / max(ranges[columns.index(c)], 1e-300) for c, v in last.items()}
             worst = max(diff, key=diff.get)
             print(f"  libcosim's last values against fmpy's: at most {100 * diff[worst]:.2g} % of the signal's range ({worst})")
-    print("times in seconds of the stepping loop; ratios above 1 mean the harness is faster (last column: how many times the reference's time the harness takes)")
+    print(f"times in seconds of the stepping loop, medians of {args.repeat} runs (the reference: one); ratios above 1 mean the harness is faster (last column: how many times the reference's time the harness takes)")
     print("\n".join(profiles))
 
 
