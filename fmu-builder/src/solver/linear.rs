@@ -121,22 +121,22 @@ impl LinearSystem {
     pub fn probe(probe: &mut dyn Probe, t: f64, n: usize, m: usize, n_z: usize) -> Result<LinearSystem, NotLinear> {
         let p = n + m;
         let mut w = vec![0.0; p];
-        let mut dx = vec![0.0; n];
-        let mut at = |w: &[f64], dx: &mut Vec<f64>| -> Result<Vec<f64>, NotLinear> {
-            probe.rates(t, &w[..n], &w[n..], dx);
+        let mut at = |w: &[f64]| -> Result<Vec<f64>, NotLinear> {
+            let mut dx = vec![0.0; n];
+            probe.rates(t, &w[..n], &w[n..], &mut dx);
             match dx.iter().position(|r| !r.is_finite()) {
                 Some(state) => Err(NotLinear::NotFinite { state }),
-                None => Ok(dx.clone()),
+                None => Ok(dx),
             }
         };
-        let r0 = at(&w, &mut dx)?;
+        let r0 = at(&w)?;
         let mut plus = Vec::with_capacity(p);
         let mut minus = Vec::with_capacity(p);
         for i in 0..p {
             w[i] = 1.0;
-            plus.push(at(&w, &mut dx)?);
+            plus.push(at(&w)?);
             w[i] = -1.0;
-            minus.push(at(&w, &mut dx)?);
+            minus.push(at(&w)?);
             w[i] = 0.0;
         }
         let mut forms: Vec<Form> = (0..n).map(|k| Form { c: r0[k], b: vec![0.0; p], q: vec![0.0; p * p] }).collect();
@@ -150,7 +150,7 @@ impl LinearSystem {
             for j in i + 1..p {
                 w[i] = 1.0;
                 w[j] = 1.0;
-                let both = at(&w, &mut dx)?;
+                let both = at(&w)?;
                 w[i] = 0.0;
                 w[j] = 0.0;
                 for (k, f) in forms.iter_mut().enumerate() {
@@ -225,11 +225,6 @@ impl LinearSystem {
             })
             .collect();
         Ok(LinearSystem { motion, integrals, inputs, generator, forms })
-    }
-
-    /// The states that move and the integrals, for the log.
-    pub fn counts(&self) -> (usize, usize) {
-        (self.motion.len(), self.integrals.len())
     }
 
     /// The matrices of a step of `h` seconds.
