@@ -352,17 +352,21 @@ struct ModelProbe<'a, M: Model> {
     real_inputs: &'a [Real],
 }
 
-impl<M: Model> Probe for ModelProbe<'_, M> {
-    fn rates(&mut self, t: f64, x: &[f64], u: &[f64], dx: &mut [f64]) {
+impl<M: Model> ModelProbe<'_, M> {
+    fn set_inputs(&mut self, u: &[f64]) {
         for (r, &u) in self.real_inputs.iter().zip(u) {
             self.values[*r] = u;
         }
+    }
+}
+
+impl<M: Model> Probe for ModelProbe<'_, M> {
+    fn rates(&mut self, t: f64, x: &[f64], u: &[f64], dx: &mut [f64]) {
+        self.set_inputs(u);
         self.model.derivatives(t, x, &self.values, dx);
     }
     fn indicators(&mut self, t: f64, x: &[f64], u: &[f64], z: &mut [f64]) {
-        for (r, &u) in self.real_inputs.iter().zip(u) {
-            self.values[*r] = u;
-        }
+        self.set_inputs(u);
         self.model.event_indicators(t, x, &self.values, z);
     }
 }
@@ -384,18 +388,9 @@ fn linear_step<M: Model>(stat: &Static<M>, sim: &Sim<M>) -> Result<Option<Linear
     }
     let mut probe = ModelProbe { model: &*sim.model, values, real_inputs: &stat.real_inputs };
     let (n, m, n_z) = (stat.decls.n_states(), stat.real_inputs.len(), stat.decls.n_event_indicators);
-    LinearSystem::probe(&mut probe, sim.t, n, m, n_z).map(|s| Some(LinearStep::new(s))).map_err(|e| {
-        let name = |state: usize| &stat.decls.variables[stat.decls.states[state].0].name;
-        let text = e.to_string();
-        match e {
-            crate::solver::linear::NotLinear::IntegralRead { state }
-            | crate::solver::linear::NotLinear::Rate { state, .. }
-            | crate::solver::linear::NotLinear::NotFinite { state } => {
-                text.replace(&format!("state {state}"), &format!("state '{}'", name(state)))
-            }
-            crate::solver::linear::NotLinear::Indicator { .. } => text,
-        }
-    })
+    LinearSystem::probe(&mut probe, sim.t, n, m, n_z)
+        .map(|s| Some(LinearStep::new(s)))
+        .map_err(|e| e.describe(|state| format!("'{}'", stat.decls.variables[stat.decls.states[state].0].name)))
 }
 
 /// The stepper, or none with the reason logged as a warning.

@@ -48,16 +48,39 @@ pub trait Probe {
 }
 
 /// Why a model declared linear is not, for its log message.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum NotLinear {
-    #[error("the rate of state {state} is quadratic in the states and inputs, and a rate reads it (only an integral that no rate reads may be quadratic)")]
     IntegralRead { state: usize },
-    #[error("the rate of state {state} is not affine or quadratic in the states and inputs, or changes with time: {rate} at a check point, {form} from the probes")]
     Rate { state: usize, rate: f64, form: f64 },
-    #[error("event indicator {indicator} changes with the states or inputs")]
     Indicator { indicator: usize },
-    #[error("the rate of state {state} is not finite at a probe (does it read a variable that is not a state, an input or a parameter?)")]
     NotFinite { state: usize },
+}
+
+impl NotLinear {
+    /// The reason, the state called by `name(index)`.
+    pub fn describe(&self, name: impl Fn(usize) -> String) -> String {
+        match *self {
+            NotLinear::IntegralRead { state } => format!(
+                "the rate of {} is quadratic in the states and inputs, and a rate reads it (only an integral that no rate reads may be quadratic)",
+                name(state)
+            ),
+            NotLinear::Rate { state, rate, form } => format!(
+                "the rate of {} is not affine or quadratic in the states and inputs, or changes with time: {rate} at a check point, {form} from the probes",
+                name(state)
+            ),
+            NotLinear::Indicator { indicator } => format!("event indicator {indicator} changes with the states or inputs"),
+            NotLinear::NotFinite { state } => format!(
+                "the rate of {} is not finite at a probe (does it read a variable that is not a state, an input or a parameter?)",
+                name(state)
+            ),
+        }
+    }
+}
+
+impl std::fmt::Display for NotLinear {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.describe(|state| format!("state {state}")))
+    }
 }
 
 /// A rate as a quadratic form in the primal coordinates `w = (x, u)`:
