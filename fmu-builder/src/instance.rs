@@ -827,7 +827,13 @@ impl<M: Model> Instance<M> {
     /// a model that claims linearity and fails the check is logged and keeps
     /// its integrator.
     fn rebuild_linear(&mut self) {
+        let had_stepper = self.sim.linear.is_some();
         self.sim.linear = logged(linear_step(self.stat, &self.sim), &self.logger);
+        if let (true, None, Some(i)) = (had_stepper, &self.sim.linear, self.sim.integrator.as_mut()) {
+            // It has not followed the states or the inputs while the stepper
+            // took the steps, and `integrate` no longer restarts it.
+            i.restart();
+        }
     }
 
     fn new_integrator(&self) -> Option<Integrator> {

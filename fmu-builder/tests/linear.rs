@@ -199,3 +199,75 @@ fn a_rate_that_reads_an_output_is_not_taken_for_linear() {
     r.step(0.1).expect("the integrator steps it");
     assert!(r.get("x").expect("x") < 1.0);
 }
+
+/// The oscillator under a constant force, whose claim follows a Boolean
+/// input and which has a time event early on (a step the integrator takes,
+/// leaving its caches at that time).
+#[derive(Clone)]
+pub struct Switched {
+    exact: Bool,
+    x: State,
+    v: State,
+}
+
+impl Model for Switched {
+    fn info() -> ModelInfo {
+        ModelInfo {
+            name: "switched",
+            description: "Test unit: x'' + 2 zeta omega x' + omega^2 x = 2",
+            ..Oscillator::info()
+        }
+    }
+    fn declare(d: &mut Declarations) -> Self {
+        let exact = d.add(Var::bool_input("exact", true, "Claim linearity"));
+        let x = d.state(Var::output("x", "m", "Displacement").nominal(0.01));
+        let v = d.state(Var::output("v", "m/s", "Velocity").nominal(0.1));
+        Switched { exact, x, v }
+    }
+    fn initialize(&mut self, _v: &mut Values) -> Result<(), String> {
+        Ok(())
+    }
+    fn derivatives(&self, _t: f64, x: &[f64], _v: &Values, dx: &mut [f64]) {
+        let (pos, vel) = (x[self.x.index], x[self.v.index]);
+        dx[self.x.index] = vel;
+        dx[self.v.index] = 2.0 - 2.0 * ZETA * OMEGA * vel - OMEGA * OMEGA * pos;
+    }
+    fn outputs(&self, _t: f64, _x: &[f64], _v: &mut Values) {}
+    fn next_time_event(&self, t: f64, _v: &Values) -> Option<f64> {
+        (t < 0.0105).then_some(0.0105)
+    }
+    fn linear(&self, v: &Values) -> bool {
+        v[self.exact]
+    }
+}
+
+/// Integrator, then exact steps, then (the input switched) the integrator
+/// again: it starts over from the states the exact steps left, against the
+/// closed form all along.
+#[test]
+fn switching_between_the_stepper_and_the_integrator_keeps_the_closed_form() {
+    let mut r: Runner<Switched> = Runner::new();
+    r.init(0.0).expect("init");
+    let wd = OMEGA * (1.0 - ZETA * ZETA).sqrt();
+    let mut worst: f64 = 0.0;
+    for k in 1..=150 {
+        if k == 50 {
+            assert!(r.instance().sim.linear.is_some(), "exact steps between the event and the switch");
+        }
+        if k == 80 {
+            r.set_bool("exact", false).expect("exact");
+            assert!(r.instance().sim.linear.is_none());
+        }
+        r.step(1e-3).expect("step");
+        let t = k as f64 * 1e-3;
+        let decay = (-ZETA * OMEGA * t).exp();
+        let x = 2.0 / (OMEGA * OMEGA) * (1.0 - decay * ((wd * t).cos() + ZETA * OMEGA / wd * (wd * t).sin()));
+        worst = worst.max((r.get("x").expect("x") - x).abs() / (2.0 / (OMEGA * OMEGA)));
+    }
+    let (accepted, rejected) = r.instance().sim.integrator.as_ref().expect("integrator").counts();
+    eprintln!("integrator, exact steps, integrator: worst {worst:.1e} of the static deflection; {accepted} steps, {rejected} rejected");
+    assert!(worst < 1e-8, "worst {worst:e}");
+    // A stale f(t, x) from before the exact steps would be rejected until
+    // the step is tiny: the integrator starts over instead.
+    assert_eq!(rejected, 0, "the integrator rejected {rejected} steps");
+}
