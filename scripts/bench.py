@@ -251,10 +251,10 @@ def main():
             columns, _, rows = python_jacobi(scenario, args.stop, step, order, timing)
             runs["fmpy"].append(timing["loop"])
             t, why, _ = libcosim_seconds(scenario, args.stop, step)
-            if t is not None:
-                runs["libcosim"].append(t)
+            runs["libcosim"].append(t)  # None where libcosim cannot run it
         t_h, t_py = statistics.median(runs["harness"]), statistics.median(runs["fmpy"])
-        t_lc = statistics.median(runs["libcosim"]) if runs["libcosim"] else None
+        lc_times = [t for t in runs["libcosim"] if t is not None]
+        t_lc = statistics.median(lc_times) if lc_times else None
         _, _, last = libcosim_seconds(scenario, args.stop, step, columns)
         lc = f"{t_lc:10.3f}" if t_lc is not None else f"{'n/a':>10}"
         lc_ratio = f"{t_lc / t_h:16.1f}" if t_lc is not None else f"{'n/a':>16}"
@@ -263,8 +263,9 @@ def main():
         ref_ratio = f"{t_h / t_ref:17.2f}" if t_ref is not None else f"{'n/a':>17}"
         print(f"{name:<18} {steps:>7} {t_h:10.3f} {ref} {t_py:10.3f} {lc}   {t_py / t_h:12.1f} {lc_ratio} {ref_ratio}")
         if args.repeat > 1:
-            spread = ", ".join(f"{k} {min(v):.3f}-{max(v):.3f}" for k, v in runs.items() if v)
-            pairs = [lc / h for h, lc in zip(runs["harness"], runs["libcosim"])]
+            ran = {k: [t for t in v if t is not None] for k, v in runs.items()}
+            spread = ", ".join(f"{k} {min(v):.3f}-{max(v):.3f}" for k, v in ran.items() if v)
+            pairs = [lc / h for h, lc in zip(runs["harness"], runs["libcosim"]) if lc is not None]
             turns = f"; libcosim/harness turn by turn {min(pairs):.1f}-{max(pairs):.1f}" if pairs else ""
             print(f"  {args.repeat} runs each: {spread} s{turns}")
         if why:
