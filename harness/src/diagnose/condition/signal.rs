@@ -137,7 +137,7 @@ pub fn band_limited(t0: f64, dt: f64, y: &[f64], factor: usize) -> (Vec<f64>, Ve
 pub fn uniform(times: &[f64], y: &[f64], dt: f64) -> Vec<f64> {
     let n = ((times[times.len() - 1] - times[0]) / dt).round() as usize + 1;
     let grid: Vec<f64> = (0..n).map(|k| times[0] + dt * k as f64).collect();
-    super::error::sample(times, y, &grid)
+    crate::diagnose::error::sample(times, y, &grid)
 }
 
 /// The drive replayed: the displacement the source's table takes. A column
@@ -358,8 +358,8 @@ impl Periodic {
     /// record would leave the periodic part wrong at both ends.
     pub fn of(t0: f64, dt: f64, y: &[f64], f_guess: f64) -> Periodic {
         let bin = 1.0 / (dt * (y.len() - 1) as f64);
-        let dim = super::fit::Dim::linear((f_guess - bin).max(0.5 * f_guess), f_guess + bin);
-        let m = super::fit::minimize(&[dim], Some(&[f_guess]), 40, |f| -Periodic::fit(t0, dt, y, f[0]).share);
+        let dim = crate::diagnose::fit::Dim::linear((f_guess - bin).max(0.5 * f_guess), f_guess + bin);
+        let m = crate::diagnose::fit::minimize(&[dim], Some(&[f_guess]), 40, |f| -Periodic::fit(t0, dt, y, f[0]).share);
         Periodic::fit(t0, dt, y, m.x[0])
     }
 
