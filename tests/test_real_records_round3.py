@@ -130,11 +130,12 @@ def _period(x: np.ndarray, n: int, periods: int) -> int:
     return 0
 
 
+@pytest.mark.long
 @pytest.mark.xfail(
     strict=True,
-    reason="the loop's lead-in starts the double well on another version of the period-2 orbit "
-    "(even with the truth's k_magnet and k_cubic declared the unit lands on it, error 1.28): "
-    "the initial state is not estimated yet (issue 27, item 3)",
+    reason="the orbit's four versions are now tried (held-out 0.94 declared -> 0.326 with bistable_stiffness + "
+    "asymmetric_well, 0.91 before the versions), but the fit of k_magnet and k_cubic stops in a local minimum "
+    "(k_magnet 46 against 99 N/m, k_cubic 1.8e7 against 8e5 N/m^3): issue 27, item 3",
 )
 def test_a_period_doubled_double_well_is_the_bistable_stiffness(tmp_path):
     """The beam answers at f to a drive at 2f; the scenario knows no magnet.

@@ -10,14 +10,14 @@
 
 use super::condition::{Conditioned, Declared};
 use super::error::{self, NoiseFloor};
-use super::evaluate::{parallel, restarted, settings_of, uncertainty_with_correlations, Context, Evaluator};
+use super::evaluate::{parallel, restarted, settings_of, uncertainty_with_correlations, Context, Evaluator, Replay};
 use super::evidence::Finding;
 use super::trace::{candidate, Base};
 use super::{
     fit, Calibration, Candidate, DiagnoseError, FitParam, Identified, Options, AT_BOUND, FLOOR_FACTOR, TIED, UNPINNED,
 };
 use crate::master::RunResult;
-use crate::scenario::{Overrides, Scenario, StartValue};
+use crate::scenario::{Scenario, StartValue};
 use model_description::{Causality, Signature, VariableKind};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -133,9 +133,9 @@ pub fn calibrate(
         .map(|p| declared_value(&c.plain, &name(p)).unwrap_or(0.5 * (p.2.lo + p.2.hi)).clamp(p.2.lo, p.2.hi))
         .collect();
     eprintln!("diagnose: calibrating {} uncertain parameters", params.len());
-    let overrides = &c.replay.overrides;
+    let replay = &c.replay_with_orbits();
     let (mut x, _, starts, locals, mut sims) =
-        global_calibration(&c.scenario_path, overrides, &declared.cx, &params, &start, options)?;
+        global_calibration(&c.scenario_path, replay, &declared.cx, &params, &start, options)?;
     // The calibrated model's own start-up may be longer than the declared one's.
     if options.skip.is_none() && declared.skip_source == super::condition::SKIP_BY_DECAY {
         let run = ev.run(&settings_of(&params, &x, &[]))?;
@@ -150,7 +150,7 @@ pub fn calibrate(
             // that held the calibrated model's own start-up, which pulls
             // weakly identified pairs (a modal mass and its damping) far
             // along their valley; a local refinement stays in it.
-            let (rx, _, _, _, n) = global_calibration(&c.scenario_path, overrides, &declared.cx, &params, &x, options)?;
+            let (rx, _, _, _, n) = global_calibration(&c.scenario_path, replay, &declared.cx, &params, &x, options)?;
             x = rx;
             sims += n;
         }
@@ -339,7 +339,7 @@ pub(super) fn declared_value(s: &Scenario, name: &str) -> Option<f64> {
 /// its objective, and (starts, local searches, simulations).
 pub(super) fn global_calibration(
     scenario_path: &Path,
-    overrides: &Overrides,
+    replay: &Replay,
     cx: &Context,
     params: &[FitParam],
     start: &[f64],
@@ -351,7 +351,7 @@ pub(super) fn global_calibration(
         ev.objective(&settings_of(params, x, &[]), cx, None, bound).unwrap_or(f64::INFINITY)
     };
     if k <= 2 {
-        let mut ev = Evaluator::load(scenario_path, overrides)?;
+        let mut ev = Evaluator::load(scenario_path, replay)?;
         let m = fit::minimize_bounded(&dims, Some(start), options.budget * k.max(1), |x, b| score(&mut ev, x, b));
         return Ok((m.x, m.value, 1, 1, m.evaluations));
     }
@@ -359,14 +359,14 @@ pub(super) fn global_calibration(
     points.extend(
         fit::latin_hypercube(k, 10 * k, 1).into_iter().map(|u| dims.iter().zip(&u).map(|(d, &u)| d.x(u)).collect()),
     );
-    let values = parallel(scenario_path, overrides, options.threads, points.len(), |ev, i| {
+    let values = parallel(scenario_path, replay, options.threads, points.len(), |ev, i| {
         Ok(score(ev, &points[i], f64::INFINITY))
     })?;
     let mut ranked: Vec<(f64, usize)> =
         values.iter().enumerate().map(|(i, v)| (*v.as_ref().unwrap_or(&f64::INFINITY), i)).collect();
     ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
     let best: Vec<usize> = ranked.iter().take(4).map(|r| r.1).collect();
-    let local = parallel(scenario_path, overrides, options.threads, best.len(), |ev, j| {
+    let local = parallel(scenario_path, replay, options.threads, best.len(), |ev, j| {
         let m = fit::refine_bounded(&dims, &points[best[j]], 0.1, options.budget * k, |x, b| score(ev, x, b));
         Ok(m)
     })?;
@@ -379,7 +379,7 @@ pub(super) fn global_calibration(
         }
     }
     let m = out.ok_or_else(|| DiagnoseError::Run("no local search of the calibration finished".into()))?;
-    let mut ev = Evaluator::load(scenario_path, overrides)?;
+    let mut ev = Evaluator::load(scenario_path, replay)?;
     let (m, n, restarts) = restarted(&dims, m, options.budget * k, |x, b| score(&mut ev, x, b));
     sims += n;
     let locals = best.len() + restarts;

@@ -13,24 +13,83 @@ use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
+/// The replay a scenario is loaded with: its overrides, and the versions
+/// of a periodic orbit the model may start on.
+#[derive(Clone, Default)]
+pub struct Replay {
+    pub overrides: Overrides,
+    pub orbits: Option<Orbits>,
+}
+
+/// The versions of an orbit that repeats every q drive periods (a
+/// sub-harmonic answer): the model starts at rest on the drive's periodic
+/// part at each of these times, half a drive period apart, and each run
+/// keeps the version that fits the record best (on `judge`, the whole
+/// record). Half a period of a drive with odd symmetry mirrors the start (the
+/// other well of a symmetric double well); q periods give the other phases.
+#[derive(Clone)]
+pub struct Orbits {
+    pub starts: Vec<f64>,
+    pub(super) judge: std::sync::Arc<Context>,
+}
+
 /// One scenario loaded for re-simulation, with its original start values.
 pub struct Evaluator {
     pub scenario: Scenario,
     pub(super) original: Vec<Vec<(Port, StartValue)>>,
+    orbits: Option<Orbits>,
 }
 
 impl Evaluator {
-    pub fn load(path: &Path, overrides: &Overrides) -> Result<Evaluator, DiagnoseError> {
-        let scenario = Scenario::load(path, overrides)?;
+    pub fn load(path: &Path, replay: &Replay) -> Result<Evaluator, DiagnoseError> {
+        let scenario = Scenario::load(path, &replay.overrides)?;
         let original = scenario.instances.iter().map(|i| i.starts.clone()).collect();
-        Ok(Evaluator { scenario, original })
+        Ok(Evaluator { scenario, original, orbits: replay.orbits.clone() })
     }
 
-    /// Runs with these start values on top of the scenario's.
+    /// The start times of the orbit's versions (the scenario's start alone
+    /// without versions).
+    fn starts(&self) -> Vec<f64> {
+        match &self.orbits {
+            Some(o) => o.starts.clone(),
+            None => vec![self.scenario.experiment.start],
+        }
+    }
+
+    /// Runs with these start values on top of the scenario's; with orbit
+    /// versions, the version that fits the record best.
     pub fn run(&mut self, settings: &[Setting]) -> Result<RunResult, DiagnoseError> {
+        let Some(orbits) = self.orbits.clone() else { return self.run_from(settings, None) };
+        let mut best: Option<(f64, RunResult)> = None;
+        for start in &orbits.starts {
+            let r = self.run_from(settings, Some(*start))?;
+            let v = orbits.judge.score(&r, None).map(|x| x.0).unwrap_or(f64::INFINITY);
+            if best.as_ref().is_none_or(|b| v < b.0) {
+                best = Some((v, r));
+            }
+        }
+        Ok(best.expect("one version at least").1)
+    }
+
+    /// Runs from the first version (the longest lead-in), as a run without
+    /// versions does: what the start-up window is measured on.
+    pub(super) fn run_first(&mut self, settings: &[Setting]) -> Result<RunResult, DiagnoseError> {
+        let first = self.orbits.as_ref().map(|o| o.starts[0]);
+        self.run_from(settings, first)
+    }
+
+    /// Runs from `start` (the scenario's without one).
+    fn run_from(&mut self, settings: &[Setting], start: Option<f64>) -> Result<RunResult, DiagnoseError> {
         self.set(settings)?;
-        let mut m = Master::new(&self.scenario).map_err(|e| DiagnoseError::Run(e.to_string()))?;
-        m.run(|_| {}).map_err(|e| DiagnoseError::Run(e.to_string()))
+        let own = self.scenario.experiment.start;
+        if let Some(s) = start {
+            self.scenario.experiment.start = s;
+        }
+        let r = Master::new(&self.scenario)
+            .map_err(|e| DiagnoseError::Run(e.to_string()))
+            .and_then(|mut m| m.run(|_| {}).map_err(|e| DiagnoseError::Run(e.to_string())));
+        self.scenario.experiment.start = own;
+        r
     }
 
     /// Runs with these start values up to the end of the fit part only
@@ -61,8 +120,44 @@ impl Evaluator {
     }
 
     /// The fit part's run, or (Err) the lower bound of its objective that
-    /// passed `bound` when the run was stopped there.
+    /// passed `bound` when the run was stopped there. With orbit versions,
+    /// the version with the lowest objective, each bounded by the best so far.
     pub(super) fn run_fit_part_bounded(
+        &mut self,
+        settings: &[Setting],
+        cx: &Context,
+        sensor: Option<Sensor>,
+        bound: f64,
+    ) -> Result<Result<RunResult, f64>, DiagnoseError> {
+        let starts = self.starts();
+        if starts.len() == 1 {
+            return self.run_fit_part_from(settings, cx, sensor, bound);
+        }
+        let own = self.scenario.experiment.start;
+        let (mut best, mut lowest): (Option<(f64, RunResult)>, f64) = (None, f64::INFINITY);
+        for start in starts {
+            self.scenario.experiment.start = start;
+            let limit = best.as_ref().map_or(bound, |b| b.0.min(bound));
+            let r = self.run_fit_part_from(settings, cx, sensor, limit);
+            self.scenario.experiment.start = own;
+            match r? {
+                Ok(run) => {
+                    let v = cx.score(&run, sensor).map(|x| x.0).unwrap_or(f64::INFINITY);
+                    if best.as_ref().is_none_or(|b| v < b.0) {
+                        best = Some((v, run));
+                    }
+                }
+                Err(lower) => lowest = lowest.min(lower),
+            }
+        }
+        Ok(match best {
+            Some((v, run)) if v <= bound || !bound.is_finite() => Ok(run),
+            Some((v, _)) => Err(v.min(lowest)),
+            None => Err(lowest),
+        })
+    }
+
+    fn run_fit_part_from(
         &mut self,
         settings: &[Setting],
         cx: &Context,
@@ -485,7 +580,7 @@ pub(super) fn restarted(
 /// results in task order.
 pub(super) fn parallel<T: Send>(
     scenario_path: &Path,
-    overrides: &Overrides,
+    replay: &Replay,
     threads: usize,
     n: usize,
     task: impl Fn(&mut Evaluator, usize) -> Result<T, DiagnoseError> + Sync,
@@ -497,7 +592,7 @@ pub(super) fn parallel<T: Send>(
     std::thread::scope(|scope| {
         for _ in 0..threads {
             scope.spawn(|| {
-                let mut ev = match Evaluator::load(scenario_path, overrides) {
+                let mut ev = match Evaluator::load(scenario_path, replay) {
                     Ok(ev) => ev,
                     Err(e) => {
                         *load_error.lock().expect("lock") = Some(e);
@@ -627,7 +722,7 @@ pub(super) fn simulated_value(
 ) -> Result<f64, DiagnoseError> {
     let name = format!("{instance}.{variable}");
     let o = Overrides { record: Some(vec![name.clone()]), stop: Some(first), ..overrides.clone() };
-    let run = Evaluator::load(scenario_path, &o)?.run(settings)?;
+    let run = Evaluator::load(scenario_path, &Replay { overrides: o, orbits: None })?.run(settings)?;
     run.column(&name)
         .and_then(|c| c.first().copied())
         .ok_or_else(|| DiagnoseError::Run(format!("{name} was not recorded")))

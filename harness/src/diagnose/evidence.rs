@@ -64,6 +64,11 @@ pub struct RecordEvidence {
 
 impl RecordEvidence {
     /// The signature kinds found, strongest first.
+    /// The largest q of a line at f0/q in any response (None: no sub-harmonic).
+    pub fn subharmonic_order(&self) -> Option<usize> {
+        self.lines.iter().filter_map(|l| l.relation.strip_prefix("f0/")?.parse::<usize>().ok()).max()
+    }
+
     pub fn kinds(&self) -> Vec<Signature> {
         let mut f = self.findings.clone();
         f.sort_by(|a, b| b.strength.total_cmp(&a.strength));

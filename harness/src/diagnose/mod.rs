@@ -322,6 +322,9 @@ pub struct Conditioning {
     /// The share of the amplitude at the dominant frequency that linear
     /// interpolation between communication points loses at `step`.
     pub input_interpolation_loss: f64,
+    /// For a sub-harmonic answer on a lead-in: the start of each version of
+    /// the orbit the model may start on [s] (empty otherwise).
+    pub orbit_starts: Vec<f64>,
 }
 
 /// One check of the replay's step: the model run at `step` and at half of
@@ -488,9 +491,15 @@ pub fn diagnose(
             }
         }
     }
-    // 1. Condition: the record, its replay, the window and the declared model on it.
+    // 1. Condition: the record and its replay; 2. the evidence, the model
+    // class the record shows before any fit (a sub-harmonic answer also
+    // sets the orbit's versions the model may start on); then the declared
+    // model on the window after its start-up, and the noise floor.
     let mut c = condition::condition(scenario_path, record_path, out, options)?;
-    let mut ev = Evaluator::load(scenario_path, &c.replay.overrides)?;
+    let mut record_evidence =
+        evidence::read(&c.times, c.drive.as_deref(), c.f_dom, &c.channels, &c.meas, &c.channel_floor);
+    c.with_orbits(&record_evidence, options)?;
+    let mut ev = Evaluator::load(scenario_path, &c.replay_with_orbits())?;
     let one_run = std::time::Instant::now();
     let before = ev.run(&[])?;
     timing.one_run_seconds = one_run.elapsed().as_secs_f64();
@@ -499,9 +508,6 @@ pub fn diagnose(
     let (df, dh) = c.drive_floor(&mut ev, &declared.cx, &[], &declared.run)?;
     let cx = &declared.cx;
     let floor = error::noise_floor(&cx.channels, &cx.meas, &cx.split).with_drive(df, dh);
-    // 2. Evidence: the model class the record shows, before any fit.
-    let mut record_evidence =
-        evidence::read(&c.times, c.drive.as_deref(), c.f_dom, &c.channels, &c.meas, &c.channel_floor);
     let mut notes = c.notes.clone();
     for f in &record_evidence.findings {
         notes.push(format!("evidence ({}): {}", f.signature.as_str(), f.text));
@@ -589,6 +595,7 @@ pub fn diagnose(
             drive_denoised: c.denoised,
             drive_noise_sigma: c.drive_sigma.clone(),
             input_interpolation_loss: condition::interpolation_loss(c.f_dom, c.step),
+            orbit_starts: c.orbits.as_ref().map(|o| o.starts.clone()).unwrap_or_default(),
         },
         noise_floor: cal.floor.fit,
         noise_floor_held_out: cal.floor.held_out,

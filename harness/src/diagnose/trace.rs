@@ -14,7 +14,7 @@ use super::calibrate::Calibrated;
 use super::condition::Conditioned;
 use super::evaluate::{
     fit_settings, global_fit, parallel, refine_settings, sampled, settings_of, simulated_value, value_of, Context,
-    Evaluator,
+    Evaluator, Replay,
 };
 use super::evidence::RecordEvidence;
 use super::{
@@ -22,7 +22,7 @@ use super::{
     JOINT_ROUNDS, SECOND_ROUND,
 };
 use crate::master::RunResult;
-use crate::scenario::{Overrides, StartValue};
+use crate::scenario::StartValue;
 use model_description::Signature;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -47,21 +47,12 @@ pub fn trace(
     timing: &mut Timing,
 ) -> Result<Traced, DiagnoseError> {
     let cx = &cal.declared.cx;
-    let overrides = &c.replay.overrides;
+    let replay = &c.replay_with_orbits();
     let mut notes = Vec::new();
     let jobs = jobs(c, cal, evidence)?;
     eprintln!("diagnose: tracing {} unit effects and the sensor effects of {} channels", jobs.len(), c.channels.len());
-    let mut candidates = candidates_on(
-        &c.scenario_path,
-        overrides,
-        cx,
-        &jobs,
-        &cal.base_run,
-        &cal.base,
-        options,
-        c.max_delay,
-        &mut notes,
-    )?;
+    let mut candidates =
+        candidates_on(&c.scenario_path, replay, cx, &jobs, &cal.base_run, &cal.base, options, c.max_delay, &mut notes)?;
     timing.lap("trace", Some(candidates.iter().map(|c| c.simulations).sum()));
     let (aic_ref, held_ref) = cal.reference();
     let reference = if cal.fit.is_some() { "calibrated" } else { "declared" };
@@ -99,7 +90,7 @@ pub fn trace(
             .collect();
         eprintln!("diagnose: a second effect on top of {} on {}", first.effect, first.instance);
         let second =
-            candidates_on(&c.scenario_path, overrides, cx, &jobs2, &run2, &base2, options, c.max_delay, &mut notes)?;
+            candidates_on(&c.scenario_path, replay, cx, &jobs2, &run2, &base2, options, c.max_delay, &mut notes)?;
         timing.lap("trace, a second effect", Some(second.iter().map(|c| c.simulations).sum::<usize>() + 1));
         match select::by_aic(&second) {
             Some(b) if select::pays(&b, first.aic, first.held_out_after) => {
@@ -422,7 +413,7 @@ pub(super) fn refit_with_uncertain(
 #[allow(clippy::too_many_arguments)]
 pub(super) fn candidates_on(
     scenario_path: &Path,
-    overrides: &Overrides,
+    replay: &Replay,
     cx: &Context,
     jobs: &[Job],
     base_run: &RunResult,
@@ -439,7 +430,7 @@ pub(super) fn candidates_on(
         std::cmp::Reverse(dims)
     });
     let mut results: Vec<Option<Result<Candidate, DiagnoseError>>> = (0..jobs.len()).map(|_| None).collect();
-    let ran = parallel(scenario_path, overrides, options.threads, jobs.len(), |ev, i| {
+    let ran = parallel(scenario_path, replay, options.threads, jobs.len(), |ev, i| {
         run_job(ev, cx, &jobs[order[i]], base_run, base, options.budget)
     })?;
     for (i, r) in ran.into_iter().enumerate() {
@@ -459,7 +450,7 @@ pub(super) fn candidates_on(
             (0..out.len()).filter(|&i| !out[i].parameters.keys().any(|k| k.contains('.'))).collect();
         order.sort_by(|&a, &b| out[a].aic.total_cmp(&out[b].aic));
         let best: Vec<usize> = order.into_iter().take(JOINT_REFITS).collect();
-        let joint = parallel(scenario_path, overrides, options.threads, best.len(), |ev, j| {
+        let joint = parallel(scenario_path, replay, options.threads, best.len(), |ev, j| {
             refit_with_uncertain(ev, cx, &out[best[j]], base_run, base, options.budget)
         })?;
         for (j, r) in joint.into_iter().enumerate() {

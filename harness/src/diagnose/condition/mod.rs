@@ -18,7 +18,8 @@ mod signal;
 pub use signal::*;
 
 use super::error::{self, Errors};
-use super::evaluate::{refine_settings, sampled, settings_of, value_of, Context, Evaluator};
+use super::evaluate::{refine_settings, sampled, settings_of, value_of, Context, Evaluator, Orbits, Replay};
+use super::evidence::RecordEvidence;
 use super::layer::ChannelLayer;
 use super::record::{self, Driving};
 use super::select::BestModel;
@@ -85,6 +86,8 @@ pub struct Conditioned {
     pub step_division: usize,
     pub(super) replay: ReplayTables,
     pub convergence: Vec<StepCheck>,
+    /// The versions of a sub-harmonic orbit the model may start on.
+    pub orbits: Option<Orbits>,
     /// What conditioning did that the report says.
     pub notes: Vec<String>,
 }
@@ -275,6 +278,7 @@ pub fn condition(
         step_division,
         replay,
         convergence: Vec::new(),
+        orbits: None,
         notes,
     };
     c.converge_declared()?;
@@ -419,7 +423,7 @@ impl Conditioned {
             return Ok(());
         }
         let sampled_run = |o: &Overrides| -> Result<Vec<Vec<f64>>, DiagnoseError> {
-            let r = Evaluator::load(&self.scenario_path, o)?.run(&[])?;
+            let r = Evaluator::load(&self.scenario_path, &Replay { overrides: o.clone(), orbits: None })?.run(&[])?;
             sampled(&r, &self.channels, &self.times, None)
         };
         let mut coarse = sampled_run(&self.replay.overrides)?;
@@ -462,7 +466,11 @@ impl Conditioned {
         let fine_tables = self.plan.tables(0.5 * self.step, "_half_step")?;
         let a = sampled(&ev.run(settings)?, &self.channels, &cx.at, sensor)?;
         let b = sampled(
-            &Evaluator::load(&self.scenario_path, &fine_tables.overrides)?.run(settings)?,
+            &Evaluator::load(
+                &self.scenario_path,
+                &Replay { overrides: fine_tables.overrides, orbits: self.orbits.clone() },
+            )?
+            .run(settings)?,
             &self.channels,
             &cx.at,
             sensor,
@@ -500,7 +508,7 @@ impl Conditioned {
                 break;
             }
             self.halve_step()?;
-            let mut fine = Evaluator::load(&self.scenario_path, &self.replay.overrides)?;
+            let mut fine = Evaluator::load(&self.scenario_path, &self.replay_with_orbits())?;
             if !best.dims.is_empty() {
                 let dims = &best.dims;
                 let x0: Vec<f64> =
@@ -574,8 +582,49 @@ impl Conditioned {
         }
         let mut s = settings.to_vec();
         s.extend(self.replay.faded.iter().cloned());
-        let b = ev.run(&s)?;
-        startup(run, &b, &self.channels, self.times[0] - self.lead_in, &self.times, &self.sigma, self.ramp)
+        // With orbit versions both from the first (the longest lead-in, where the fade is).
+        let first = match self.orbits {
+            Some(_) => Some(ev.run_first(settings)?),
+            None => None,
+        };
+        let b = if first.is_some() { ev.run_first(&s)? } else { ev.run(&s)? };
+        let a = first.as_ref().unwrap_or(run);
+        startup(a, &b, &self.channels, self.times[0] - self.lead_in, &self.times, &self.sigma, self.ramp)
+    }
+
+    /// The replay that evaluators load: the tables at the current step, and
+    /// the orbit's versions.
+    pub fn replay_with_orbits(&self) -> Replay {
+        Replay { overrides: self.replay.overrides.clone(), orbits: self.orbits.clone() }
+    }
+
+    /// Initial states for a response that repeats every q drive periods
+    /// (evidence of a line at f0/q) on a lead-in: its 2q versions (two wells,
+    /// q phases), each the model at rest on the drive's periodic part from a
+    /// start half a drive period later than the one before. The lead-in is
+    /// lengthened by 2q - 1 half periods so that the last version starts
+    /// where the lead-in did; each run keeps the version that fits the
+    /// record best.
+    pub(super) fn with_orbits(&mut self, evidence: &RecordEvidence, options: &Options) -> Result<(), DiagnoseError> {
+        let Some(q) = evidence.subharmonic_order() else { return Ok(()) };
+        if self.plan.lead_samples == 0 || self.driving.is_empty() {
+            return Ok(());
+        }
+        let half = 0.5 / self.plan.periodic[0].frequency;
+        let versions = 2 * q;
+        self.plan.lead_samples += ((versions - 1) as f64 * half / self.plan.dt).round() as usize;
+        self.lead_in = self.plan.lead_samples as f64 * self.plan.dt;
+        let first = self.plan.record_start - self.lead_in;
+        self.plan.base.start = Some(first);
+        self.replay = self.plan.tables(self.step, "")?;
+        let judge = Context::new(&self.channels, &self.times, &self.meas, 0, options.held_out, !self.at_rest);
+        let starts: Vec<f64> = (0..versions).map(|j| first + j as f64 * half).collect();
+        self.notes.push(format!(
+            "the response answers at f0/{q}: the model starts on each of the orbit's {versions} versions (at rest, {} s apart from {first:.4} s) and each run keeps the one that fits the record best",
+            crate::scenario::secs(half)
+        ));
+        self.orbits = Some(Orbits { starts, judge: std::sync::Arc::new(judge) });
+        Ok(())
     }
 
     /// The declared model (`run`, by `ev`) on the window after its
