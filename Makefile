@@ -4,8 +4,8 @@
 #   make test   build, then the Rust tests and the Python (fmpy, libcosim) tests
 #
 # Everything it needs is in this repository; `setup` installs libclang,
-# libtbb12 and the win64 cross-build (apt) when missing and the Python tools
-# of tests/requirements.txt into $(VENV).
+# libtbb12 and the win64 cross-build (apt) when missing, the Python tools
+# of tests/requirements.txt and python/harvest_sweep (editable) into $(VENV).
 
 SHELL := /bin/bash
 .DEFAULT_GOAL := help
@@ -17,6 +17,8 @@ CARGO  ?= cargo
 DIST   ?= dist
 OUT    ?= out
 REQUIREMENTS := tests/requirements.txt
+# harvest-sweep-dask (docs/sweeps.md), installed into $(VENV) by setup.
+SWEEP_PACKAGE := python/harvest_sweep
 VENV_STAMP   := $(VENV)/.installed
 # The rustc that cross-builds binaries/win64 (Debian's rustc-web, whose
 # sysroot holds the std source of rust-web-src; see fmu-pack's build_win64).
@@ -36,7 +38,7 @@ help:
 	@echo "make bench-sweep  a 64-variant sweep on 2 cores: serial, local parallel, Dask (overhead per task)"
 	@echo "make studies    the bundled design studies (harness sweep; about 70 s on 2 cores, out/studies/)"
 	@echo "make bench-diagnose  time the measured-data loop on 10 s records, full vocabulary, 2 threads and 1 (out/bench_diagnose/)"
-	@echo "make setup      install libclang, libtbb12, the plot font and the win64 cross-build if missing, create $(VENV) with $(REQUIREMENTS)"
+	@echo "make setup      install libclang, libtbb12, the plot font and the win64 cross-build if missing, create $(VENV) with $(REQUIREMENTS) and $(SWEEP_PACKAGE)"
 	@echo "make dist       package every unit under fmus/ into $(DIST)/<unit>.fmu (binaries/linux64 and win64)"
 	@echo "make wine-check run the road unit's win64 DLL under wine beside its linux64 binary (needs wine64)"
 	@echo "make fmus       dist, and build the harness"
@@ -85,10 +87,13 @@ tbb:
 		$(SUDO) apt-get update && $(SUDO) apt-get install -y libtbb12; \
 	fi
 
-# The venv is rebuilt when the requirements change (the stamp is older than them).
-$(VENV_STAMP): $(REQUIREMENTS)
+# The venv is rebuilt when the requirements or the sweep package's
+# pyproject.toml change (the stamp is older than them). python/harvest_sweep
+# is installed editable: `$(VENV)/bin/harvest-sweep-dask` runs the tree's code.
+$(VENV_STAMP): $(REQUIREMENTS) $(SWEEP_PACKAGE)/pyproject.toml
 	@test -x $(VPY) || $(PYTHON) -m venv $(VENV)
 	$(VPY) -m pip install --quiet -r $(REQUIREMENTS)
+	$(VPY) -m pip install --quiet -e $(SWEEP_PACKAGE)
 	@touch $@
 
 # The packaged units: binaries/linux64 and binaries/win64 in each.

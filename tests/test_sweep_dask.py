@@ -2,12 +2,16 @@
 LocalCluster of two worker processes, python/harvest_sweep): byte-identical
 table.csv, table.parquet and pareto.csv, a failing variant recorded by both,
 and a Dask rerun that runs only what has no whole summary.json: the
-variant whose output was deleted, and the failed ones (retried)."""
+variant whose output was deleted, and the failed ones (retried). The
+command is the one README.md gives, `harvest-sweep-dask`, as `make setup`
+installs it into the venv; its workers' cache leaves nothing in $TMPDIR."""
 
+import importlib.metadata
 import os
 import shutil
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -16,7 +20,9 @@ from conftest import DIST
 
 ROOT = Path(__file__).resolve().parent.parent
 HARNESS = ROOT / "target" / "release" / "harness"
-PACKAGE = ROOT / "python" / "harvest_sweep" / "src"
+PACKAGE = ROOT / "python" / "harvest_sweep"
+# The console script beside the venv's python (make setup: pip install -e python/harvest_sweep).
+COMMAND = Path(sys.executable).parent / "harvest-sweep-dask"
 
 
 def run(cmd, **kw):
@@ -25,9 +31,22 @@ def run(cmd, **kw):
     return r.stdout + r.stderr
 
 
-def dask(plan_dir):
-    env = dict(os.environ, PYTHONPATH=str(PACKAGE) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    return run([sys.executable, "-m", "harvest_sweep", plan_dir, "--workers", "2", "--harness", HARNESS], env=env)
+def command():
+    if not COMMAND.is_file():
+        pytest.fail(f"{COMMAND} is missing: run `make setup` (it installs {PACKAGE.relative_to(ROOT)} into the venv)", pytrace=False)
+    return COMMAND
+
+
+def dask(plan_dir, tmpdir):
+    """The README's command on the plan, its temporary files (the workers'
+    too: they inherit the environment) under `tmpdir`."""
+    tmpdir.mkdir(exist_ok=True)
+    env = dict(os.environ, TMPDIR=str(tmpdir))
+    return run([command(), plan_dir, "--workers", "2", "--harness", HARNESS], env=env)
+
+
+def left_behind(tmpdir):
+    return sorted(p.name for p in tmpdir.iterdir() if p.name.startswith("harvest-sweep"))
 
 
 @pytest.fixture(scope="module")
@@ -47,12 +66,35 @@ def sweeps(tmp_path_factory):
          "--plan-only", "--out", local])
     shutil.copytree(local, on_dask)
     run([HARNESS, "sweep", local, "--jobs", "2"])
-    log = dask(on_dask)
-    return local, on_dask, log
+    tmpdir = tmp / "tmpdir"
+    log = dask(on_dask, tmpdir)
+    return local, on_dask, log, tmpdir
+
+
+def test_the_readme_command_is_the_installed_package():
+    """`harvest-sweep-dask` is on the venv's PATH, runs, and is the tree's
+    python/harvest_sweep (the version of its pyproject.toml, its code)."""
+    r = subprocess.run([str(command()), "--help"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("usage: harvest-sweep-dask") and "--scheduler" in r.stdout, r.stdout
+    project = tomllib.loads((PACKAGE / "pyproject.toml").read_text())["project"]
+    assert importlib.metadata.version(project["name"]) == project["version"]
+    import harvest_sweep.dask_runner
+
+    assert Path(harvest_sweep.dask_runner.__file__).resolve().is_relative_to(PACKAGE), harvest_sweep.dask_runner.__file__
+
+
+def test_the_workers_cache_is_removed(sweeps):
+    """The workers unpacked the FMUs and the harness binary (about 16 MB)
+    under the run's TMPDIR, which was theirs (Dask's own scratch folder is
+    there), and nothing of harvest-sweep's is left there."""
+    *_, tmpdir = sweeps
+    assert (tmpdir / "dask-scratch-space").is_dir(), f"the workers did not use {tmpdir}: {sorted(os.listdir(tmpdir))}"
+    assert left_behind(tmpdir) == []
 
 
 def test_dask_and_local_tables_are_byte_identical(sweeps):
-    local, on_dask, log = sweeps
+    local, on_dask, log, _ = sweeps
     assert "running 4" in log, log
     for name in ["table.csv", "table.parquet", "pareto.csv"]:
         a, b = (local / name).read_bytes(), (on_dask / name).read_bytes()
@@ -69,13 +111,14 @@ def test_dask_and_local_tables_are_byte_identical(sweeps):
 
 
 def test_dask_rerun_runs_only_what_did_not_finish(sweeps):
-    _, on_dask, _ = sweeps
+    _, on_dask, _, tmpdir = sweeps
     before = (on_dask / "table.csv").read_bytes()
     kept = (on_dask / "variants" / "0000" / "summary.json").read_bytes()
     shutil.rmtree(on_dask / "variants" / "0002")
-    log = dask(on_dask)
+    log = dask(on_dask, tmpdir)
     # 0002 deleted, 0001 and 0003 failed: those three run again, 0000 does not.
     assert "1 of 4 variants already finished; running 3" in log, log
     assert "variant 0000" not in log.split("running 3")[1], log
     assert (on_dask / "variants" / "0000" / "summary.json").read_bytes() == kept
     assert (on_dask / "table.csv").read_bytes() == before
+    assert left_behind(tmpdir) == []

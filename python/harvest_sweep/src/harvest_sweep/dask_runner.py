@@ -11,8 +11,12 @@ PLAN_DIR/variants/NNNN/, the layout the local runner writes. Then
 builds the table: the same plan gives the same table, byte for byte.
 
 The FMUs, the scenario, the plan and the harness binary travel to the
-workers once (client.scatter(..., broadcast=True)); each worker writes them
-into a cache folder named by their digest. Workers are processes (fmpy and
+workers once (client.scatter(..., broadcast=True)); each worker machine
+writes them into a cache folder of this run, $TMPDIR/harvest-sweep-<digest
+of the files>-<run token> (the worker processes of a machine share it), and
+the run removes it from every worker when its tasks are done, failed or
+interrupted (client.run; a worker that died keeps its copy until the
+machine's temporary files are cleaned). Workers are processes (fmpy and
 the FMUs' own loaders change the working directory: threads would race);
 the LocalCluster has one thread per worker process.
 """
@@ -23,6 +27,7 @@ import argparse
 import hashlib
 import json
 import os
+import secrets
 import shutil
 import subprocess
 import sys
@@ -62,9 +67,19 @@ def error_json(status: str, error: str) -> bytes:
     return (json.dumps({"status": status, "error": error}, indent=2, ensure_ascii=False) + "\n").encode()
 
 
+def _cache(payload: dict) -> Path:
+    """This run's cache folder on this machine."""
+    return Path(tempfile.gettempdir()) / f"harvest-sweep-{payload['digest'][:16]}-{payload['run']}"
+
+
+def _remove_cache(payload: dict) -> None:
+    """Runs on each worker at the end of the run (client.run)."""
+    shutil.rmtree(_cache(payload), ignore_errors=True)
+
+
 def _materialise(payload: dict) -> Path:
-    """The payload's files in this machine's cache (once per digest)."""
-    root = Path(tempfile.gettempdir()) / f"harvest-sweep-{payload['digest'][:16]}"
+    """The payload's files in this machine's cache (once per run)."""
+    root = _cache(payload)
     done = root / ".complete"
     if done.exists():
         return root
@@ -193,6 +208,8 @@ def main(argv: list[str] | None = None) -> int:
             h.update(key.encode() + b"\0" + payload["fmus"][key])
         h.update(payload["scenario_text"].encode() + payload["harness"])
         payload["digest"] = h.hexdigest()
+        # Two runs of the same files at once keep apart: each removes its own.
+        payload["run"] = secrets.token_hex(4)
         cluster = None
         started = time.monotonic()
         if a.scheduler:
@@ -224,7 +241,13 @@ def main(argv: list[str] | None = None) -> int:
             if not a.quiet:
                 print(f"harvest-sweep-dask: tasks done in {time.monotonic() - t_tasks:.3f} s", file=sys.stderr)
         finally:
-            client.close()
+            try:
+                client.run(_remove_cache, {"digest": payload["digest"], "run": payload["run"]})
+            except Exception as e:  # noqa: BLE001 - the run's own outcome matters more
+                folder = f"harvest-sweep-{payload['digest'][:16]}-{payload['run']}"
+                print(f"harvest-sweep-dask: could not remove the workers' cache {folder}: {e}", file=sys.stderr)
+            finally:
+                client.close()
             if cluster is not None:
                 cluster.close()
     if not a.quiet:
