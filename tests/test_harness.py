@@ -6,6 +6,7 @@ swapped instance, and bad scenarios are refused with the file and entry.
 And the calibrated FMUs: re-packaged by `harness repack` or by `harness
 diagnose`, they carry their start values into fmpy."""
 
+import csv
 import json
 import re
 import shutil
@@ -35,16 +36,34 @@ def harness(*args, check=True):
 
 
 def column_names(path):
-    """The variable names of a results.csv header: each cell `name [unit]`
-    or `name` (docs/architecture.md), the unit dropped."""
+    """The header of a results.csv: `time`, then the variables' names
+    (docs/architecture.md), no units."""
     with open(path) as f:
-        header = f.readline().rstrip("\n").split(",")
-    return [re.sub(r" \[[^\]]*\]$", "", h) for h in header]
+        return f.readline().rstrip("\n").split(",")
 
 
 def read_results(path):
     """results.csv as a structured array with a field per variable name."""
     return np.genfromtxt(path, delimiter=",", names=column_names(path), skip_header=1, deletechars="", dtype=float)
+
+
+def declared_units(names):
+    """The unit fmpy reads from dist/<instance>.fmu for each `instance.variable`
+    (None where the variable has none); `time` in s."""
+    from fmpy import read_model_description
+
+    mds = {}
+    units = {}
+    for name in names:
+        if name == "time":
+            units[name] = "s"
+            continue
+        inst, var = name.split(".", 1)
+        if inst not in mds:
+            mds[inst] = {v.name: v for v in read_model_description(ROOT / "dist" / f"{inst}.fmu").modelVariables}
+        v = mds[inst][var]
+        units[name] = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
+    return units
 
 
 @pytest.mark.parametrize("scenario,stop", [("speed_bump", 0.4), ("speed_bump_storage", 0.5), ("seat_passive", 1.0)])
@@ -82,13 +101,17 @@ def test_energy_ledger_closes_and_bonds_balance(tmp_path):
         assert abs(b["defect"]) <= 0.05 * b["carried"], b
 
 
-def test_results_csv_carries_the_units_of_the_model_descriptions_and_reads_in_fmpy(tmp_path):
-    """Each header cell is `instance.variable [unit]` with the unit fmpy reads
-    from that FMU's modelDescription.xml (none for a variable without one);
-    fmpy.util.read_csv reads the file to the same numbers; every number is
-    written as short as Python's repr of the same float, or shorter (the
-    exponent form where it is the shorter one), and reads back to it."""
-    from fmpy import read_model_description
+def test_results_csv_has_plain_names_and_its_units_beside_it(tmp_path):
+    """The header is `time`, then `instance.variable` (no unit: fmpy's
+    read_csv then names the fields so, and r['suspension.z_u'] reads the
+    column); the units are those fmpy reads from each FMU's
+    modelDescription.xml (none for a variable without one), in
+    results.units.csv (`column,unit`, a row per column in the CSV's order,
+    empty where none) and in summary.json's `units` (same order, null where
+    none). fmpy.util.read_csv reads the file to the same numbers; every
+    number is written as short as Python's repr of the same float, or
+    shorter (the exponent form where it is the shorter one), and reads back
+    to it."""
     from fmpy.util import read_csv
 
     for reference in [False, True]:
@@ -99,29 +122,83 @@ def test_results_csv_carries_the_units_of_the_model_descriptions_and_reads_in_fm
             header = f.readline().rstrip("\n").split(",")
             cells = [line.rstrip("\n").split(",") for line in f]
         assert header[0] == "time"
-        with_unit = 0
         for h in header[1:]:
-            m = re.fullmatch(r"([a-z_0-9]+)\.(\S+)(?: \[(.+)\])?", h)
-            assert m, f"header cell {h!r}"
-            inst, var, unit = m.groups()
-            md = read_model_description(ROOT / "dist" / f"{inst}.fmu")
-            v = next(v for v in md.modelVariables if v.name == var)
-            declared = v.unit or (v.declaredType.unit if v.declaredType is not None else None)
-            assert unit == declared, f"{h}: the model description says {declared!r}"
-            # The bundled units give every Real a unit; Booleans have none.
-            assert (unit is not None) == (v.type == "Real"), f"{h} ({v.type})"
-            with_unit += unit is not None
-        assert with_unit >= 8, f"units missing in {header}"
+            assert re.fullmatch(r"[a-z_0-9]+\.[A-Za-z_0-9.()\[\]]+", h) and " " not in h, f"header cell {h!r}"
+        declared = declared_units(header)
+        with open(out / "results.units.csv", newline="") as f:
+            sidecar = list(csv.reader(f))
+        assert sidecar[0] == ["column", "unit"]
+        assert [r[0] for r in sidecar[1:]] == header, "results.units.csv: not the columns of results.csv in order"
+        for name, unit in sidecar[1:]:
+            assert unit == (declared[name] or ""), f"results.units.csv: {name} in {unit!r}; the model description says {declared[name]!r}"
+        summary = json.loads((out / "summary.json").read_text(), object_pairs_hook=list)
+        units = dict(summary)["units"]
+        assert [k for k, _ in units] == header, "summary.json units: not the columns of results.csv in order"
+        assert dict(units) == declared
+        # The bundled units give every Real a unit; Booleans have none.
+        with_unit = sum(u is not None for u in declared.values())
+        assert with_unit >= 8, f"units missing: {declared}"
+        assert any(u is None for u in declared.values()), "no column without a unit: the empty case is not tested"
         fm = read_csv(path)
         ours = read_results(path)
         assert list(fm.dtype.names) == header
-        for h, name in zip(header, column_names(path)):
-            np.testing.assert_array_equal(fm[h], ours[name])
+        assert np.ptp(fm["suspension.z_u"]) > 0
+        for h in header:
+            np.testing.assert_array_equal(fm[h], ours[h])
         for row in cells:
             for c in row:
                 x = float(c)
                 assert len(c) <= len(repr(x)), f"{c!r} is longer than {x!r}"
                 assert float(repr(x)) == x
+
+
+def test_results_parquet_holds_the_csv_columns_with_their_units(tmp_path):
+    """`--format csv,parquet`: results.parquet, read by pyarrow, has the
+    columns of results.csv in its order, the same values to the bit (the CSV
+    read by numpy), and each field's metadata `unit` is the unit fmpy reads
+    from the model description (no key where there is none; time in s).
+    `--format parquet` alone: the same file, and no results.csv left. One
+    FMU alone: the plain variable names, and a run of 70,001 rows in row
+    groups of 65,536."""
+    import pyarrow.parquet as pq
+    from fmpy import read_model_description
+
+    def check(out, declared_of):
+        table = pq.read_table(out / "results.parquet")
+        header = column_names(out / "results.csv")
+        assert table.column_names == header
+        ours = read_results(out / "results.csv")
+        declared = declared_of(header)
+        for name in header:
+            field = table.schema.field(name)
+            assert str(field.type) == "double", f"{name}: {field.type}"
+            values = table.column(name).to_numpy()
+            np.testing.assert_array_equal(values, ours[name], err_msg=name)
+            meta = field.metadata or {}
+            unit = meta.get(b"unit", b"").decode() or None
+            assert unit == declared[name], f"results.parquet: {name} in {unit!r}; the model description says {declared[name]!r}"
+        assert sum(u is not None for u in declared.values()) >= 2
+        return table
+
+    both, alone = tmp_path / "both", tmp_path / "alone"
+    harness("run", SCENARIOS / "speed_bump_storage.toml", "--stop", 0.3, "--format", "csv,parquet", "--out", both)
+    table = check(both, declared_units)
+    assert np.ptp(table.column("suspension.z_u").to_numpy()) > 0
+    harness("run", SCENARIOS / "speed_bump_storage.toml", "--stop", 0.3, "--format", "parquet", "--out", alone)
+    assert not (alone / "results.csv").exists()
+    assert pq.read_table(alone / "results.parquet").equals(table)
+
+    road = ROOT / "dist" / "road.fmu"
+    md = {v.name: v for v in read_model_description(road).modelVariables}
+
+    def road_units(names):
+        return {n: "s" if n == "time" else md[n].unit or (md[n].declaredType.unit if md[n].declaredType else None) for n in names}
+
+    single = tmp_path / "road"
+    harness("run", road, "--stop", 7, "--step", 1e-4, "--format", "csv,parquet", "--out", single)
+    table = check(single, road_units)
+    assert table.num_rows == 70_001
+    assert pq.ParquetFile(single / "results.parquet").metadata.num_row_groups == 2
 
 
 def test_cosimulation_stays_near_the_in_process_reference(tmp_path):

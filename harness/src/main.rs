@@ -22,9 +22,16 @@ enum Command {
         /// Scenario file, SSP 1.0 archive (ours or another tool's: docs/ssp.md),
         /// or an FMU to run alone with its DefaultExperiment.
         target: PathBuf,
-        /// Folder for results.csv, summary.json and the plots.
+        /// Folder for results.csv, results.units.csv, summary.json and the plots.
         #[arg(long, default_value = "out")]
         out: PathBuf,
+        /// The recorded signals' files: csv (results.csv), parquet
+        /// (results.parquet, each column's unit in its field metadata), or
+        /// csv,parquet. results.csv is written as the run goes either way (an
+        /// interrupted run leaves it); without csv it is removed once
+        /// results.parquet is written.
+        #[arg(long, value_enum, value_name = "FORMATS", value_delimiter = ',', default_value = "csv")]
+        format: Vec<Format>,
         /// Set a start value: inst.var=value (scenario) or var=value (FMU).
         #[arg(long = "set", value_name = "INST.VAR=VALUE")]
         set: Vec<String>,
@@ -87,6 +94,9 @@ enum Command {
         /// Folder for each variant's run, compare.json and compare.txt.
         #[arg(long, default_value = "out/compare")]
         out: PathBuf,
+        /// Each run's signal files, as `run --format`: csv, parquet or csv,parquet.
+        #[arg(long, value_enum, value_name = "FORMATS", value_delimiter = ',', default_value = "csv")]
+        format: Vec<Format>,
     },
     /// The measured-data loop: replay a record through a scenario, trace the
     /// residual to an effect, and report the error before and after.
@@ -161,6 +171,15 @@ enum Command {
     Probe { fmu: PathBuf },
 }
 
+/// A file format of the recorded signals (`run --format`).
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Format {
+    /// results.csv
+    Csv,
+    /// results.parquet
+    Parquet,
+}
+
 /// Bad input (exit 2) or a failed simulation (exit 1).
 enum Failure {
     BadInput(anyhow::Error),
@@ -206,6 +225,7 @@ fn main() {
         Command::Run {
             target,
             out,
+            format,
             set,
             swap,
             stop,
@@ -231,9 +251,9 @@ fn main() {
                 output_interval,
                 input_file,
             };
-            run(&target, &out, &overrides, reference).map(|_| ())
+            run(&target, &out, &overrides, reference, &format).map(|_| ())
         }
-        Command::Compare { scenario, variants, out } => compare(&scenario, &variants, &out),
+        Command::Compare { scenario, variants, out, format } => compare(&scenario, &variants, &out, &format),
         Command::Diagnose { scenario, measured, out, uncertain, threads, skip, max_delay } => {
             let options = harness::diagnose::Options { uncertain, threads, skip, max_delay, ..Default::default() };
             match harness::diagnose::diagnose(&scenario, &measured, &out, &options) {
@@ -348,7 +368,13 @@ fn simulate(s: &Scenario, csv: &Path, names: &[String]) -> Result<RunResult, Fai
     Ok(result)
 }
 
-fn run(target: &Path, out: &Path, overrides: &Overrides, reference: bool) -> Result<(Scenario, RunResult), Failure> {
+fn run(
+    target: &Path,
+    out: &Path,
+    overrides: &Overrides,
+    reference: bool,
+    formats: &[Format],
+) -> Result<(Scenario, RunResult), Failure> {
     let s = load(target, overrides)?;
     if reference && (s.inputs.is_some() || s.experiment.output_interval.is_some()) {
         return Err(bad(anyhow::anyhow!(
@@ -361,27 +387,31 @@ fn run(target: &Path, out: &Path, overrides: &Overrides, reference: bool) -> Res
     let prefix = format!("{}.", s.instances[0].name);
     let single = s.path.extension().is_some_and(|e| e == "fmu");
     let csv_name = |c: &String| if single { c.strip_prefix(&prefix).unwrap_or(c).to_string() } else { c.clone() };
+    let columns: Vec<results::Column> =
+        s.record.iter().map(|p| results::Column::of(&s, p, &csv_name(&p.name))).collect();
+    let names: Vec<String> = columns.iter().map(|c| c.name.clone()).collect();
     let r = if reference {
         let r = harness::reference::run(&s).map_err(|e| Failure::Failed(anyhow::anyhow!(e)))?;
         let mut named = r.clone();
-        named.columns = r
-            .columns
-            .iter()
-            .map(|c| match s.record.iter().find(|p| &p.name == c) {
-                Some(p) => results::column_header(&s, p, &csv_name(c)),
-                None => csv_name(c),
-            })
-            .collect();
+        // The reference records the scenario's list, in its order (reference.rs).
+        named.columns = names;
         results::write_csv(&csv, &named).with_context(|| format!("writing {}", csv.display()))?;
         r
     } else {
-        let names: Vec<String> = s.record.iter().map(|p| results::column_header(&s, p, &csv_name(&p.name))).collect();
         simulate(&s, &csv, &names)?
     };
+    let units = out.join("results.units.csv");
+    results::write_units(&units, &columns)?;
+    if formats.contains(&Format::Parquet) {
+        results::write_parquet(&out.join("results.parquet"), &columns, &r).map_err(|e| anyhow::anyhow!(e))?;
+        if !formats.contains(&Format::Csv) {
+            std::fs::remove_file(&csv).with_context(|| format!("removing {}", csv.display()))?;
+        }
+    }
     let mut csv_result = r.clone();
     csv_result.columns = r.columns.iter().map(csv_name).collect();
     let figures = results::figures(&s, &r);
-    results::write_summary(&out.join("summary.json"), &s, &r, &figures)?;
+    results::write_summary(&out.join("summary.json"), &s, &r, &figures, Some(&columns))?;
     if let Err(e) = harness::plot::signals(&out.join("signals.png"), &s.name, &csv_result) {
         eprintln!("harness: no plot: {e}");
     }
@@ -408,9 +438,9 @@ fn repack(fmu: &Path, set: &[String], out: &Path) -> Result<(), Failure> {
     Ok(())
 }
 
-fn compare(scenario: &Path, variants: &[String], out: &Path) -> Result<(), Failure> {
+fn compare(scenario: &Path, variants: &[String], out: &Path, formats: &[Format]) -> Result<(), Failure> {
     let mut rows: Vec<(String, Vec<results::FigureValue>)> = Vec::new();
-    let (base, r) = run(scenario, &out.join("base"), &Overrides::default(), false)?;
+    let (base, r) = run(scenario, &out.join("base"), &Overrides::default(), false, formats)?;
     rows.push(("base".into(), results::figures(&base, &r)));
     let usage = "expected NAME:inst=FILE.fmu[,inst.var=value]... or NAME:scenario=FILE.toml[,inst.var=value]...";
     for v in variants {
@@ -432,7 +462,7 @@ fn compare(scenario: &Path, variants: &[String], out: &Path) -> Result<(), Failu
                 return Err(bad(anyhow::anyhow!("--variant {v}: '{part}': {usage}")));
             }
         }
-        let (s, r) = run(&target, &out.join(name), &o, false)?;
+        let (s, r) = run(&target, &out.join(name), &o, false, formats)?;
         rows.push((name.to_string(), results::figures(&s, &r)));
     }
     // Side by side, figures matched by name (a variant scenario may report

@@ -115,18 +115,90 @@ pub fn figures(s: &Scenario, r: &RunResult) -> Vec<FigureValue> {
         .collect()
 }
 
-/// The header cell of a recorded column: `name [unit]` when the variable
-/// has a unit (its own or its declared type's), as fmpy titles its plots,
-/// else `name`; the time column is `time`, as fmpy and fmusim name it.
-/// Readers that look columns up by variable name strip the ` [unit]`
-/// suffix (docs/architecture.md, "results.csv").
-pub fn column_header(s: &Scenario, port: &crate::scenario::Port, name: &str) -> String {
-    let inst = &s.instances[port.instance];
-    let var = port.name.strip_prefix(&format!("{}.", inst.name)).unwrap_or(&port.name);
-    match real_unit(&inst.fmu.description, var) {
-        Some(u) if !u.is_empty() => format!("{name} [{u}]"),
-        _ => name.to_string(),
+/// A column of `results.csv` and `results.parquet` (not `time`): its header,
+/// the recorded variable's name (`instance.variable`, or `variable` for one
+/// FMU run alone, as fmusim, fmpy and libcosim write them), and the unit of
+/// its model description (its own or its declared type's), if it has one.
+/// The units are not in the CSV header (a header `name [unit]` breaks
+/// readers that look a column up by name): they are in `results.units.csv`,
+/// in summary.json's `units`, and in results.parquet's field metadata.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Column {
+    pub name: String,
+    pub unit: Option<String>,
+}
+
+impl Column {
+    /// The column of a recorded port, headed `name`.
+    pub fn of(s: &Scenario, port: &crate::scenario::Port, name: &str) -> Column {
+        let inst = &s.instances[port.instance];
+        let var = port.name.strip_prefix(&format!("{}.", inst.name)).unwrap_or(&port.name);
+        let unit = real_unit(&inst.fmu.description, var).filter(|u| !u.is_empty());
+        Column { name: name.to_string(), unit }
     }
+}
+
+/// The unit of the time column.
+pub const TIME_UNIT: &str = "s";
+
+/// `time` and its unit, then the columns and theirs.
+fn with_time(columns: &[Column]) -> impl Iterator<Item = (&str, Option<&str>)> {
+    std::iter::once(("time", Some(TIME_UNIT))).chain(columns.iter().map(|c| (c.name.as_str(), c.unit.as_deref())))
+}
+
+/// `results.units.csv`: the unit of every column of results.csv, in its
+/// order, `time` first; a header `column,unit`, then one row per column, the
+/// unit empty where the variable has none.
+pub fn write_units(path: &Path, columns: &[Column]) -> std::io::Result<()> {
+    let e = |e: csv::Error| std::io::Error::other(format!("writing {}: {e}", path.display()));
+    let mut w = csv::WriterBuilder::new().terminator(csv::Terminator::Any(b'\n')).from_path(path).map_err(e)?;
+    w.write_record(["column", "unit"]).map_err(e)?;
+    for (name, unit) in with_time(columns) {
+        w.write_record([name, unit.unwrap_or("")]).map_err(e)?;
+    }
+    w.flush().map_err(|x| std::io::Error::new(x.kind(), format!("writing {}: {x}", path.display())))
+}
+
+/// Rows per row group of results.parquet (and per Arrow record batch).
+const PARQUET_ROWS: usize = 65_536;
+
+/// `results.parquet`: the columns of results.csv (`time`, then `columns`),
+/// DOUBLE, not nullable, with the same values (the rows read back from
+/// results.csv); each field that has a unit carries it as the field
+/// metadata `unit` (Arrow's schema in the file's `ARROW:schema`, which
+/// pyarrow, pandas and polars read). Uncompressed, row groups of 65,536 rows.
+pub fn write_parquet(path: &Path, columns: &[Column], r: &RunResult) -> Result<(), String> {
+    use arrow_array::{ArrayRef, Float64Array, RecordBatch};
+    use arrow_schema::{DataType, Field, Schema};
+    let e = |e: &dyn std::fmt::Display| format!("writing {}: {e}", path.display());
+    if columns.len() != r.columns.len() {
+        return Err(e(&format!("{} columns named for the {} the run recorded", columns.len(), r.columns.len())));
+    }
+    let fields: Vec<Field> = with_time(columns)
+        .map(|(name, unit)| {
+            let f = Field::new(name, DataType::Float64, false);
+            match unit {
+                Some(u) => f.with_metadata([("unit".to_string(), u.to_string())].into()),
+                None => f,
+            }
+        })
+        .collect();
+    let schema = std::sync::Arc::new(Schema::new(fields));
+    let file = std::fs::File::create(path).map_err(|x| e(&x))?;
+    let mut w = parquet::arrow::ArrowWriter::try_new(file, schema.clone(), None).map_err(|x| e(&x))?;
+    for (times, rows) in r.times.chunks(PARQUET_ROWS).zip(r.rows.chunks(PARQUET_ROWS)) {
+        let mut arrays: Vec<ArrayRef> = Vec::with_capacity(1 + columns.len());
+        arrays.push(std::sync::Arc::new(Float64Array::from(times.to_vec())));
+        for k in 0..columns.len() {
+            arrays.push(std::sync::Arc::new(Float64Array::from(rows.iter().map(|row| row[k]).collect::<Vec<f64>>())));
+        }
+        let batch = RecordBatch::try_new(schema.clone(), arrays).map_err(|x| e(&x))?;
+        w.write(&batch).map_err(|x| e(&x))?;
+        // One row group per batch.
+        w.flush().map_err(|x| e(&x))?;
+    }
+    w.close().map_err(|x| e(&x))?;
+    Ok(())
 }
 
 /// The unit of a Real variable, its own or its declared type's.
@@ -442,9 +514,35 @@ struct Summary<'a> {
     rejected: u64,
     retried: u64,
     wall_seconds: f64,
+    /// The unit of each column of results.csv, in its order (`null`: none).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    units: Option<Units<'a>>,
 }
 
-pub fn write_summary(path: &Path, s: &Scenario, r: &RunResult, figures: &[FigureValue]) -> std::io::Result<()> {
+/// The columns' units as a JSON object in the columns' order.
+struct Units<'a>(&'a [Column]);
+
+impl Serialize for Units<'_> {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut m = serializer.serialize_map(Some(1 + self.0.len()))?;
+        for (name, unit) in with_time(self.0) {
+            m.serialize_entry(name, &unit)?;
+        }
+        m.end()
+    }
+}
+
+/// summary.json; `columns`: those of the results.csv written beside it
+/// (`units` in the file), none for a run that wrote no results.csv (a
+/// sweep's variant).
+pub fn write_summary(
+    path: &Path,
+    s: &Scenario,
+    r: &RunResult,
+    figures: &[FigureValue],
+    columns: Option<&[Column]>,
+) -> std::io::Result<()> {
     let summary = Summary {
         scenario: s.path.display().to_string(),
         description: &s.description,
@@ -477,6 +575,7 @@ pub fn write_summary(path: &Path, s: &Scenario, r: &RunResult, figures: &[Figure
         rejected: r.rejected,
         retried: r.retried,
         wall_seconds: r.wall_seconds,
+        units: columns.map(Units),
     };
     std::fs::write(path, serde_json::to_string_pretty(&summary)? + "\n")
 }
@@ -571,8 +670,8 @@ mod tests {
     fn stream(room: usize) -> (CsvStream, Arc<Mutex<Vec<u8>>>) {
         let bytes = Arc::new(Mutex::new(Vec::new()));
         let disk = Disk { bytes: bytes.clone(), room };
-        let s = CsvStream::to_writer(Path::new("out/results.csv"), Box::new(disk), &["a [m]".into(), "b, c".into()])
-            .unwrap();
+        let s =
+            CsvStream::to_writer(Path::new("out/results.csv"), Box::new(disk), &["a".into(), "b, c".into()]).unwrap();
         (s, bytes)
     }
 
@@ -587,7 +686,7 @@ mod tests {
                 a
             }
         };
-        let mut text = "time,a [m],\"b, c\"\n".to_string();
+        let mut text = "time,a,\"b, c\"\n".to_string();
         let rows: Vec<[f64; 3]> = (0..n)
             .map(|i| {
                 let x = i as f64;
@@ -619,7 +718,7 @@ mod tests {
     fn the_first_row_is_on_disk_before_the_second_comes() {
         let (mut s, bytes) = stream(usize::MAX);
         s.row(0.0, &[1.5, 2.0]).unwrap();
-        assert_eq!(String::from_utf8(bytes.lock().unwrap().clone()).unwrap(), "time,a [m],\"b, c\"\n0,1.5,2\n");
+        assert_eq!(String::from_utf8(bytes.lock().unwrap().clone()).unwrap(), "time,a,\"b, c\"\n0,1.5,2\n");
         s.finish().unwrap();
     }
 

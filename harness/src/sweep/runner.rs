@@ -97,7 +97,7 @@ pub fn run_variant(dir: &Path, index: usize, fmus: Option<&Path>, scenario: Opti
         let r = master.run(|_| {}).map_err(|e| format!("{e:#}"))?;
         let figures = results::figures(&s, &r);
         let tmp = vdir.join("summary.json.part");
-        results::write_summary(&tmp, &s, &r, &figures).map_err(|e| format!("{}: {e}", tmp.display()))?;
+        results::write_summary(&tmp, &s, &r, &figures, None).map_err(|e| format!("{}: {e}", tmp.display()))?;
         std::fs::rename(&tmp, vdir.join(SUMMARY)).map_err(|e| format!("{}: {e}", vdir.join(SUMMARY).display()))
     })();
     if let Err(e) = &result {
