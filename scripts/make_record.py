@@ -9,7 +9,6 @@ effect is in the data.
 """
 
 import argparse
-import re
 import subprocess
 import tempfile
 from pathlib import Path
@@ -31,11 +30,8 @@ def make_record(scenario, sets, stop, noise, drive, measure, out, seed=7, every=
             cmd += ["--set", s]
         subprocess.run(cmd, check=True, capture_output=True, text=True)
         csv = Path(tmp) / "results.csv"
-        # Header cells are `name [unit]` or `name`: the fields are the names.
-        with open(csv) as f:
-            header = f.readline().rstrip("\n").split(",")
-        names = [re.sub(r" \[[^\]]*\]$", "", h) for h in header]
-        data = np.genfromtxt(csv, delimiter=",", names=names, skip_header=1, deletechars="")
+        # Header cells are the variables' names (their units are in results.units.csv).
+        data = np.genfromtxt(csv, delimiter=",", names=True, deletechars="")
     data = data[::every]
     rng = np.random.default_rng(seed)
     cols = [data["time"]] + [data[c] for c in drive]

@@ -29,7 +29,7 @@ def harness(*args):
 
 
 def read_csv(path):
-    """A results.csv with its ` [unit]`s dropped from the names (test_harness.read_results)."""
+    """A results.csv as a structured array, a field per column (test_harness.read_results)."""
     return read_results(path)
 
 

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import csv
 import json
-import re
 import subprocess
 from pathlib import Path
 
@@ -48,8 +47,8 @@ def read_csv(path: Path) -> dict[str, list[float]]:
     with open(path, newline="") as f:
         rows = list(csv.reader(f))
     head, body = rows[0], rows[1:]
-    # Header cells are `name [unit]` or `name`: keyed by the name.
-    return {re.sub(r" \[[^\]]*\]$", "", h): [float(r[k]) for r in body] for k, h in enumerate(head)}
+    # Header cells are the variables' names.
+    return {h: [float(r[k]) for r in body] for k, h in enumerate(head)}
 
 
 class Run:

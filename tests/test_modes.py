@@ -102,7 +102,8 @@ def _harness(unit: str, switch: str, item: str, table: Path, tmp: Path) -> dict[
     assert r.returncode == 0, f"{' '.join(args)}\n{r.stdout}\n{r.stderr}"
     with open(out / "results.csv") as f:
         rows = list(csv.reader(f))
-    header = [h.split(" ")[0].split(".", 1)[-1] for h in rows[0]]
+    # One FMU alone: the columns are its variables' names, as fmusim writes them.
+    header = rows[0]
     data = np.array([[float(x) for x in row] for row in rows[1:]])
     result = {name: _on_grid(data[:, 0], data[:, i], step, n) for i, name in enumerate(header) if i}
     _HARNESS_RUNS[key] = result

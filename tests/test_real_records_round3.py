@@ -399,7 +399,7 @@ def seat_scenario(path: Path, stop: float) -> Path:
 
 def _results(path: Path) -> dict:
     data = np.genfromtxt(path, delimiter=",", names=True, deletechars="")
-    return {name.split(" [")[0].split("_[")[0]: data[name] for name in data.dtype.names}
+    return {name: data[name] for name in data.dtype.names}
 
 
 def test_the_seat_truth_is_the_seat_unit_without_friction(tmp_path):

@@ -38,7 +38,7 @@ def read_results(path: Path) -> dict[str, np.ndarray]:
     with open(path) as f:
         rows = list(csv.reader(f))
     data = np.array([[float(x) for x in row] for row in rows[1:]])
-    return {h.split(" ")[0]: data[:, i] for i, h in enumerate(rows[0])}
+    return {h: data[:, i] for i, h in enumerate(rows[0])}
 
 
 def run_tool(tool: str, ssp: Path, step: float, stop: float, record: list[str], out: Path) -> dict[str, np.ndarray]:
