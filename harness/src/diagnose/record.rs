@@ -28,8 +28,8 @@ pub struct Record {
     pub path: PathBuf,
     pub times: Vec<f64>,
     pub columns: Vec<String>,
-    /// The unit a header gives a column (`name [unit]`, as results.csv
-    /// writes it), if any.
+    /// The unit a header gives a column (`name [unit]`, as fmpy titles its
+    /// plots; results.csv has plain names), if any.
     pub units: Vec<Option<String>>,
     pub data: Vec<Vec<f64>>,
     /// The file line of each sample (for error messages).
@@ -46,8 +46,8 @@ impl Record {
     }
 }
 
-/// A header cell: `name [unit]` (results.csv's form, fmpy's plot titles)
-/// or `name`.
+/// A header cell: `name [unit]` (fmpy's plot titles) or `name`
+/// (results.csv's form).
 fn name_and_unit(cell: &str) -> (String, Option<String>) {
     match cell.strip_suffix(']').and_then(|c| c.rsplit_once(" [")) {
         Some((name, unit)) => (name.trim().to_string(), Some(unit.trim().to_string())),
