@@ -4,8 +4,9 @@
 #   make test   build, then the Rust tests and the Python (fmpy, libcosim) tests
 #
 # Everything it needs is in this repository; `setup` installs libclang,
-# libtbb12 and the win64 cross-build (apt) when missing and the Python tools
-# of tests/requirements.txt into $(VENV).
+# libtbb12, the win64 and aarch64 cross-builds and their runners (wine64,
+# qemu-user) with apt when missing, and the Python tools of
+# tests/requirements.txt into $(VENV).
 
 SHELL := /bin/bash
 .DEFAULT_GOAL := help
@@ -18,13 +19,14 @@ DIST   ?= dist
 OUT    ?= out
 REQUIREMENTS := tests/requirements.txt
 VENV_STAMP   := $(VENV)/.installed
-# The rustc that cross-builds binaries/win64 (Debian's rustc-web, whose
-# sysroot holds the std source of rust-web-src; see fmu-pack's build_win64).
-WIN64_RUSTC ?= /usr/bin/rustc
+# The rustc that cross-builds binaries/win64 and binaries/aarch64-linux
+# (Debian's rustc-web, whose sysroot holds the std source of rust-web-src;
+# see fmu-pack's build_cross).
+CROSS_RUSTC ?= /usr/bin/rustc
 # apt-get needs root: use sudo when not root.
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: help setup libclang tbb fonts win64-toolchain wine-check dist fmus demo demo-diagnose bench bench-diagnose bench-sweep studies test test-long fuzz-long clean distclean
+.PHONY: help setup libclang tbb fonts cross-toolchain cross-runners wine-check dist fmus demo demo-diagnose bench bench-diagnose bench-sweep studies test test-long fuzz-long clean distclean
 
 help:
 	@echo "make demo       build the FMUs (dist/) and run the demo (out/demo/)"
@@ -36,24 +38,37 @@ help:
 	@echo "make bench-sweep  a 64-variant sweep on 2 cores: serial, local parallel, Dask (overhead per task)"
 	@echo "make studies    the bundled design studies (harness sweep; about 70 s on 2 cores, out/studies/)"
 	@echo "make bench-diagnose  time the measured-data loop on 10 s records, full vocabulary, 2 threads and 1 (out/bench_diagnose/)"
-	@echo "make setup      install libclang, libtbb12, the plot font and the win64 cross-build if missing, create $(VENV) with $(REQUIREMENTS)"
-	@echo "make dist       package every unit under fmus/ into $(DIST)/<unit>.fmu (binaries/linux64 and win64)"
+	@echo "make setup      install libclang, libtbb12, the plot font, the win64 and aarch64 cross-builds, wine64 and qemu-user if missing, create $(VENV) with $(REQUIREMENTS)"
+	@echo "make dist       package every unit under fmus/ into $(DIST)/<unit>.fmu (binaries/linux64, win64 and aarch64-linux)"
 	@echo "make wine-check run the road unit's win64 DLL under wine beside its linux64 binary (needs wine64)"
 	@echo "make fmus       dist, and build the harness"
 	@echo "make clean      remove $(DIST)/, $(OUT)/, Python caches and cargo's target/"
 	@echo "make distclean  clean, and remove $(VENV)"
 
-setup: libclang tbb fonts win64-toolchain $(VENV_STAMP)
+setup: libclang tbb fonts cross-toolchain cross-runners $(VENV_STAMP)
 
-# binaries/win64: rustup's toolchain has no std for x86_64-pc-windows-gnu and
-# cannot download one without its network, so fmu-pack builds std from the
-# source of Debian's rustc-web (rust-web-src), linked by mingw-w64's gcc.
-win64-toolchain:
-	@if [ -x $(WIN64_RUSTC) ] && [ -d "$$($(WIN64_RUSTC) --print sysroot)/lib/rustlib/src/rust/library/std" ] && command -v x86_64-w64-mingw32-gcc >/dev/null; then \
-		echo "win64: $$($(WIN64_RUSTC) --version) with its std source, and mingw-w64 found"; \
+# binaries/win64 and binaries/aarch64-linux: rustup's toolchain has no std
+# for x86_64-pc-windows-gnu nor aarch64-unknown-linux-gnu and cannot download
+# one without its network, so fmu-pack builds std from the source of Debian's
+# rustc-web (rust-web-src), linked by mingw-w64's gcc and by the aarch64 gcc
+# against the aarch64 glibc (libc6-dev-arm64-cross).
+cross-toolchain:
+	@if [ -x $(CROSS_RUSTC) ] && [ -d "$$($(CROSS_RUSTC) --print sysroot)/lib/rustlib/src/rust/library/std" ] && command -v x86_64-w64-mingw32-gcc >/dev/null && command -v aarch64-linux-gnu-gcc >/dev/null && [ -f /usr/aarch64-linux-gnu/include/stdlib.h ]; then \
+		echo "cross: $$($(CROSS_RUSTC) --version) with its std source, mingw-w64 and the aarch64 gcc and glibc found"; \
 	else \
-		echo "win64: installing rustc-web, rust-web-src, gcc-mingw-w64-x86-64"; \
-		$(SUDO) apt-get update && $(SUDO) apt-get install -y --no-install-recommends rustc-web rust-web-src gcc-mingw-w64-x86-64; \
+		echo "cross: installing rustc-web, rust-web-src, gcc-mingw-w64-x86-64, gcc-aarch64-linux-gnu, libc6-dev-arm64-cross"; \
+		$(SUDO) apt-get update && $(SUDO) apt-get install -y --no-install-recommends rustc-web rust-web-src gcc-mingw-w64-x86-64 gcc-aarch64-linux-gnu libc6-dev-arm64-cross; \
+	fi
+
+# What runs the cross-built binaries here for the checks (scripts/cross/,
+# tests/test_cross_binaries.py): wine64 (Debian puts its loader in
+# /usr/lib/wine/wine64) and qemu-user's qemu-aarch64.
+cross-runners:
+	@if { command -v wine64 >/dev/null || [ -x /usr/lib/wine/wine64 ]; } && command -v qemu-aarch64 >/dev/null; then \
+		echo "cross: wine64 and qemu-aarch64 found"; \
+	else \
+		echo "cross: installing wine64, qemu-user"; \
+		$(SUDO) apt-get update && $(SUDO) apt-get install -y --no-install-recommends wine64 qemu-user; \
 	fi
 
 # The harness's plots render text with a TrueType font (DejaVu Sans).
@@ -91,9 +106,9 @@ $(VENV_STAMP): $(REQUIREMENTS)
 	$(VPY) -m pip install --quiet -r $(REQUIREMENTS)
 	@touch $@
 
-# The packaged units: binaries/linux64 and binaries/win64 in each.
+# The packaged units: binaries/linux64, binaries/win64 and binaries/aarch64-linux in each.
 dist: setup
-	$(CARGO) run --release -p fmu-pack -- --out $(DIST) --win64-rustc $(WIN64_RUSTC)
+	$(CARGO) run --release -p fmu-pack -- --out $(DIST) --cross-rustc $(CROSS_RUSTC)
 
 # The road unit's binaries/win64 DLL stepped under wine by a C driver, beside
 # its binaries/linux64 library stepped natively by the same driver; every

@@ -1,13 +1,14 @@
 //! fmu-pack: builds units' cdylibs and writes `dist/<unit>.fmu`.
 //!
 //! For each unit: `cargo build --release` of its crate for linux64, and a
-//! cross-build of the same crate for win64 (`x86_64-pc-windows-gnu`, see
-//! [`build_win64`]); then the model description is read from the linux64
-//! library through its C-ABI entry point `fmu_builder_model_description` (no
-//! Rust ABI across dlopen), checked with the standard's rules, and written
-//! with both binaries, the unit's icon (`fmus/<unit>/model.png`, drawn by
-//! scripts/make_icons.py) and the generated documentation into a ZIP with fixed
-//! timestamps and order, so the same sources give a byte-identical FMU.
+//! cross-build of the same crate for each platform of [`CROSS`] (win64 and
+//! aarch64 Linux, see [`build_cross`]); then the model description is read
+//! from the linux64 library through its C-ABI entry point
+//! `fmu_builder_model_description` (no Rust ABI across dlopen), checked with
+//! the standard's rules, and written with every binary, the unit's icon
+//! (`fmus/<unit>/model.png`, drawn by scripts/make_icons.py) and the
+//! generated documentation into a ZIP with fixed timestamps and order, so
+//! the same sources give a byte-identical FMU.
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
@@ -28,18 +29,53 @@ struct Args {
     /// Workspace root.
     #[arg(long, default_value = ".")]
     workspace: PathBuf,
-    /// The rustc that cross-builds binaries/win64: one whose sysroot holds the
-    /// standard library's source (Debian's rustc-web with rust-web-src, which
-    /// `make setup` installs); std is built from it for x86_64-pc-windows-gnu.
+    /// The rustc that cross-builds binaries/win64 and binaries/aarch64-linux:
+    /// one whose sysroot holds the standard library's source (Debian's
+    /// rustc-web with rust-web-src, which `make setup` installs); std is
+    /// built from it for each cross target.
     #[arg(long, default_value = "/usr/bin/rustc")]
-    win64_rustc: PathBuf,
+    cross_rustc: PathBuf,
 }
 
-/// The Rust target of binaries/win64.
-const WIN64_TARGET: &str = "x86_64-pc-windows-gnu";
-/// The mingw-w64 C compiler (Debian's gcc-mingw-w64-x86-64): the linker of
-/// the win64 build, and the C headers bindgen reads for that target.
-const MINGW_GCC: &str = "x86_64-w64-mingw32-gcc";
+/// A platform the units are cross-built for.
+struct Cross {
+    /// The Rust target.
+    target: &'static str,
+    /// The folder under `binaries/` of the FMU.
+    platform: &'static str,
+    /// The C compiler: the linker, the compiler of C code in build scripts
+    /// (the `cc` crate finds it by the target's name), and the C headers
+    /// bindgen reads for that target.
+    gcc: &'static str,
+    /// The Debian package that has `gcc`, for the error that says it is missing.
+    package: &'static str,
+    /// The file cargo writes for a unit's cdylib, and its extension in the FMU.
+    prefix: &'static str,
+    extension: &'static str,
+}
+
+/// The cross-built platforms, in the order of their entries in the FMU.
+/// FMI 2.0 names only x86 platforms (win32, win64, linux32, linux64, darwin32,
+/// darwin64); since FMI 2.0.4 (section 2.3) any other platform uses the FMI 3.0
+/// platform tuple, so aarch64 Linux is `aarch64-linux` (docs/architecture.md).
+const CROSS: [Cross; 2] = [
+    Cross {
+        target: "x86_64-pc-windows-gnu",
+        platform: "win64",
+        gcc: "x86_64-w64-mingw32-gcc",
+        package: "gcc-mingw-w64-x86-64",
+        prefix: "",
+        extension: "dll",
+    },
+    Cross {
+        target: "aarch64-unknown-linux-gnu",
+        platform: "aarch64-linux",
+        gcc: "aarch64-linux-gnu-gcc",
+        package: "gcc-aarch64-linux-gnu",
+        prefix: "lib",
+        extension: "so",
+    },
+];
 
 fn main() {
     if let Err(e) = run(Args::parse()) {
@@ -59,14 +95,17 @@ fn run(args: Args) -> Result<()> {
     }
     let target =
         std::env::var_os("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|| args.workspace.join("target"));
-    let win64_dir = build_win64(&args, &units, &target)?;
+    let cross_dir = build_cross(&args, &units, &target)?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
     for unit in &units {
         let lib = target.join("release").join(format!("lib{unit}.so"));
-        let dll = win64_dir.join(format!("{unit}.dll"));
+        let cross: Vec<(&Cross, PathBuf)> = CROSS
+            .iter()
+            .map(|c| (c, cross_dir.join(c.target).join("release").join(format!("{}{unit}.{}", c.prefix, c.extension))))
+            .collect();
         let icon = args.workspace.join("fmus").join(unit).join("model.png");
         let fmu = args.out.join(format!("{unit}.fmu"));
-        package(&lib, &dll, &icon, &fmu).with_context(|| format!("packaging {unit}"))?;
+        package(&lib, &cross, &icon, &fmu).with_context(|| format!("packaging {unit}"))?;
         println!("fmu-pack: wrote {}", fmu.display());
     }
     Ok(())
@@ -85,25 +124,28 @@ fn unit_build(workspace: &Path, units: &[String]) -> Command {
     cargo
 }
 
-/// Cross-builds the units for win64 and returns the folder of the DLLs.
+/// Cross-builds the units for every platform of [`CROSS`] in one cargo
+/// invocation and returns its target folder (`<target>/cross`, with a
+/// folder per Rust target in it).
 ///
-/// rustup's toolchain here has no std for x86_64-pc-windows-gnu (and
-/// `rustup target add` needs a network CI does not have), so std is built
-/// from source (`-Zbuild-std`, allowed on a stable compiler by
-/// `RUSTC_BOOTSTRAP=1`) with a rustc whose sysroot holds that source:
-/// Debian's rustc-web and rust-web-src, whose versions match; std's own
-/// dependencies come from crates.io. The build has its own target folder
-/// (`<target>/win64`): another compiler would otherwise invalidate the
-/// linux64 build's artifacts. Linker: mingw-w64's gcc (the target's
-/// default); bindgen (in fmi-sys) gets the mingw gcc's own header folder,
-/// which clang does not search for this target.
-fn build_win64(args: &Args, units: &[String], target: &Path) -> Result<PathBuf> {
-    let rustc = &args.win64_rustc;
-    let setup = "`make setup` installs rustc-web, rust-web-src and gcc-mingw-w64-x86-64";
+/// rustup's toolchain here has no std for these targets (and `rustup target
+/// add` needs a network CI does not have), so std is built from source
+/// (`-Zbuild-std`, allowed on a stable compiler by `RUSTC_BOOTSTRAP=1`) with
+/// a rustc whose sysroot holds that source: Debian's rustc-web and
+/// rust-web-src, whose versions match; std's own dependencies come from
+/// crates.io. One invocation builds the build scripts and proc macros, which
+/// run on the host, once for all targets. The build has its own target
+/// folder: another compiler would otherwise invalidate the linux64 build's
+/// artifacts. Each target's gcc links, and bindgen (in fmi-sys) gets that
+/// gcc's own header folder, which clang does not search for these targets.
+fn build_cross(args: &Args, units: &[String], target: &Path) -> Result<PathBuf> {
+    let rustc = &args.cross_rustc;
+    let packages: Vec<&str> = CROSS.iter().map(|c| c.package).collect();
+    let setup = format!("`make setup` installs rustc-web, rust-web-src, {}", packages.join(", "));
     let sysroot = Command::new(rustc)
         .args(["--print", "sysroot"])
         .output()
-        .with_context(|| format!("running {} (the win64 rustc; {setup})", rustc.display()))?;
+        .with_context(|| format!("running {} (the cross-building rustc; {setup})", rustc.display()))?;
     if !sysroot.status.success() {
         bail!("{} --print sysroot failed ({setup})", rustc.display());
     }
@@ -111,29 +153,35 @@ fn build_win64(args: &Args, units: &[String], target: &Path) -> Result<PathBuf> 
     let library = sysroot.join("lib/rustlib/src/rust/library");
     if !library.join("std").is_dir() {
         bail!(
-            "{} has no standard library source ({} is missing), which the win64 build compiles; {setup}",
+            "{} has no standard library source ({} is missing), which the cross-builds compile; {setup}",
             rustc.display(),
             library.display()
         );
     }
-    let include = Command::new(MINGW_GCC)
-        .arg("-print-file-name=include")
-        .output()
-        .with_context(|| format!("running {MINGW_GCC} (the win64 linker; {setup})"))?;
-    let include = String::from_utf8_lossy(&include.stdout).trim().to_string();
-    let dir = target.join("win64");
+    let dir = target.join("cross");
     let mut cargo = unit_build(&args.workspace, units);
     cargo
-        .args(["--target", WIN64_TARGET, "-Zbuild-std=std,panic_unwind"])
+        .arg("-Zbuild-std=std,panic_unwind")
         .env("RUSTC", rustc)
         .env("RUSTC_BOOTSTRAP", "1")
-        .env("CARGO_TARGET_DIR", &dir)
-        .env("BINDGEN_EXTRA_CLANG_ARGS_x86_64_pc_windows_gnu", format!("-isystem {include}"));
-    let status = cargo.status().context("running cargo build for win64")?;
-    if !status.success() {
-        bail!("cargo build of {} for {WIN64_TARGET} failed", units.join(", "));
+        .env("CARGO_TARGET_DIR", &dir);
+    for c in &CROSS {
+        let include = Command::new(c.gcc).arg("-print-file-name=include").output().with_context(|| {
+            format!("running {} (the {} linker; `make setup` installs {})", c.gcc, c.platform, c.package)
+        })?;
+        let include = String::from_utf8_lossy(&include.stdout).trim().to_string();
+        let triple = c.target.replace('-', "_");
+        cargo
+            .args(["--target", c.target])
+            .env(format!("CARGO_TARGET_{}_LINKER", triple.to_uppercase()), c.gcc)
+            .env(format!("BINDGEN_EXTRA_CLANG_ARGS_{triple}"), format!("-isystem {include}"));
     }
-    Ok(dir.join(WIN64_TARGET).join("release"))
+    let targets: Vec<&str> = CROSS.iter().map(|c| c.target).collect();
+    let status = cargo.status().context("running cargo build for the cross targets")?;
+    if !status.success() {
+        bail!("cargo build of {} for {} failed", units.join(", "), targets.join(" and "));
+    }
+    Ok(dir)
 }
 
 fn all_units(root: &Path) -> Result<Vec<String>> {
@@ -165,7 +213,7 @@ fn c_string(lib: &libloading::Library, symbol: &[u8]) -> Result<String> {
     }
 }
 
-fn package(lib_path: &Path, dll_path: &Path, icon_path: &Path, fmu_path: &Path) -> Result<()> {
+fn package(lib_path: &Path, cross: &[(&Cross, PathBuf)], icon_path: &Path, fmu_path: &Path) -> Result<()> {
     // SAFETY: loading our own unit library; its initializers are Rust statics only.
     let lib =
         unsafe { libloading::Library::new(lib_path) }.with_context(|| format!("loading {}", lib_path.display()))?;
@@ -182,7 +230,12 @@ fn package(lib_path: &Path, dll_path: &Path, icon_path: &Path, fmu_path: &Path) 
     let identifier =
         desc.co_simulation.as_ref().map(|c| c.model_identifier.clone()).context("no CoSimulation element")?;
     let binary = std::fs::read(lib_path)?;
-    let dll = std::fs::read(dll_path).with_context(|| format!("reading {}", dll_path.display()))?;
+    let mut cross_binaries = Vec::new();
+    for (c, path) in cross {
+        let bytes =
+            std::fs::read(path).with_context(|| format!("reading {} (binaries/{})", path.display(), c.platform))?;
+        cross_binaries.push((format!("binaries/{}/{identifier}.{}", c.platform, c.extension), bytes));
+    }
     let icon = std::fs::read(icon_path)
         .with_context(|| format!("reading the icon {} (scripts/make_icons.py draws it)", icon_path.display()))?;
     if !icon.starts_with(b"\x89PNG\r\n\x1a\n") {
@@ -198,13 +251,13 @@ fn package(lib_path: &Path, dll_path: &Path, icon_path: &Path, fmu_path: &Path) 
             .last_modified_time(zip::DateTime::default())
             .unix_permissions(mode)
     };
-    let entries: [(String, &[u8], u32); 5] = [
+    let mut entries: Vec<(String, &[u8], u32)> = vec![
         ("modelDescription.xml".into(), xml.as_bytes(), 0o644),
         ("model.png".into(), &icon, 0o644),
         (format!("binaries/linux64/{identifier}.so"), &binary, 0o755),
-        (format!("binaries/win64/{identifier}.dll"), &dll, 0o755),
-        ("documentation/index.html".into(), html.as_bytes(), 0o644),
     ];
+    entries.extend(cross_binaries.iter().map(|(name, bytes)| (name.clone(), bytes.as_slice(), 0o755)));
+    entries.push(("documentation/index.html".into(), html.as_bytes(), 0o644));
     for (name, data, mode) in entries {
         zip.start_file(name, opts(mode))?;
         zip.write_all(data)?;
