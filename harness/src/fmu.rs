@@ -712,11 +712,11 @@ pub(crate) fn blocking_problems(md: &ModelDescription) -> Vec<Violation> {
     out
 }
 
-/// The binary file name of each platform folder.
+/// The binary file name of each platform folder (FMI 2.0 names and FMI 3.0 platform tuples).
 pub(crate) fn binary_extension(platform: &str) -> &'static str {
-    if platform.starts_with("win") {
+    if platform.starts_with("win") || platform.ends_with("-windows") {
         "dll"
-    } else if platform.starts_with("darwin") {
+    } else if platform.starts_with("darwin") || platform.ends_with("-darwin") {
         "dylib"
     } else {
         "so"

@@ -8,8 +8,11 @@
 //!   of `model-description` (every violation, with its severity);
 //! - it is a Co-Simulation FMU; `binaries/<platform>/<modelIdentifier>.<ext>`
 //!   for each platform folder (unknown platform names reported), and
-//!   `binaries/linux64/<id>.so` present; a `binaries/win64/<id>.dll` (or
-//!   win32) must be a PE DLL of that machine whose export table names every
+//!   `binaries/linux64/<id>.so` present; a platform folder is an FMI 2.0 name
+//!   or, as FMI 2.0.4 has it for every other platform, an FMI 3.0 platform
+//!   tuple (`aarch64-linux`); a binary for another machine (`win64`, `win32`,
+//!   `<arch>-windows`, `<arch>-linux` but `x86_64-linux`) must be a shared
+//!   library of that machine (PE DLL or ELF) whose export table names every
 //!   mandatory FMI 2.0 function (read from the file, not loaded).
 //!
 //! Dynamic checks, in a child process (the "probe"): loading the binary,
@@ -56,7 +59,46 @@ const ROUND_TRIP_STEPS: usize = 20;
 /// How long the probe may take before it is killed.
 pub const PROBE_TIMEOUT: Duration = Duration::from_secs(60);
 const MARK: &str = "HARNESS-PROBE ";
+/// The platform folders FMI 2.0 names (x86 only: "32" is 32-bit x86, "64" 64-bit x86).
 const PLATFORMS: &[&str] = &["win32", "win64", "linux32", "linux64", "darwin32", "darwin64"];
+/// FMI 3.0's platform tuples `<arch>-<sys>` (FMI 3.0 section 2.5.1.4.1),
+/// which FMI 2.0.4 (section 2.3) prescribes for every other platform.
+const TUPLE_ARCHITECTURES: &[&str] = &["aarch32", "aarch64", "riscv32", "riscv64", "x86", "x86_64", "ppc32", "ppc64"];
+const TUPLE_SYSTEMS: &[&str] = &["darwin", "linux", "windows"];
+
+/// Whether `platform` names a platform folder: an FMI 2.0 name or an FMI 3.0 platform tuple.
+fn known_platform(platform: &str) -> bool {
+    PLATFORMS.contains(&platform)
+        || platform
+            .rsplit_once('-')
+            .is_some_and(|(arch, sys)| TUPLE_ARCHITECTURES.contains(&arch) && TUPLE_SYSTEMS.contains(&sys))
+}
+
+/// The file format and machine of a platform folder's binary that the
+/// harness reads without loading it: the Windows and Linux platforms other
+/// than its own (linux64 is loaded by the probe). None for the others
+/// (darwin: Mach-O is not read; 32-bit ARM, RISC-V and POWER: not checked).
+fn foreign_machine(platform: &str) -> Option<(object::BinaryFormat, object::Architecture)> {
+    use object::{Architecture as A, BinaryFormat as F};
+    let (arch, sys) = match platform {
+        "win32" => ("x86", "windows"),
+        "win64" => ("x86_64", "windows"),
+        "linux32" => ("x86", "linux"),
+        other => other.rsplit_once('-')?,
+    };
+    let format = match sys {
+        "windows" => F::Pe,
+        "linux" => F::Elf,
+        _ => return None,
+    };
+    let machine = match arch {
+        "x86" => A::I386,
+        "x86_64" if format == F::Pe => A::X86_64,
+        "aarch64" => A::Aarch64,
+        _ => return None,
+    };
+    Some((format, machine))
+}
 
 /// The running probe child (0 = none), for the signal handler.
 static PROBE_CHILD: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
@@ -254,26 +296,36 @@ fn static_checks(path: &Path, r: &mut Report) -> bool {
         r.push(Severity::Error, "harness", format!("the harness cannot run this FMU: {}: {}", v.subject, v.message));
     }
     let runnable = binary_checks(&names, &id, r);
-    for platform in ["win32", "win64"] {
-        let entry = format!("binaries/{platform}/{id}.dll");
+    let folders: std::collections::BTreeSet<&str> =
+        names.iter().filter_map(|(n, _)| n.strip_prefix("binaries/")?.split_once('/').map(|(p, _)| p)).collect();
+    for platform in folders {
+        let Some((format, machine)) = foreign_machine(platform) else { continue };
+        let entry = format!("binaries/{platform}/{id}.{}", fmu::binary_extension(platform));
         if names.iter().any(|(n, dir)| *n == entry && !dir) {
-            windows_exports(&mut archive, &entry, platform, r);
+            foreign_exports(&mut archive, &entry, platform, format, machine, r);
         }
     }
     runnable && layout_ok && blocking.is_empty()
 }
 
-/// A Windows binary, read without loading it (the harness runs on Linux):
-/// its PE header must be of the platform's machine (x86-64 for win64, i386
-/// for win32) and a DLL, and its export table must name every mandatory FMI
-/// 2.0 function ([`MANDATORY_FUNCTIONS`]), as a Windows importer requires.
-fn windows_exports<R: std::io::Read + std::io::Seek>(
+/// A binary for another machine, read without loading it (the harness runs
+/// on x86_64 Linux): it must be a shared library of the platform's file
+/// format and machine (a PE DLL for Windows, an ELF shared object for Linux),
+/// and its export table must name every mandatory FMI 2.0 function
+/// ([`MANDATORY_FUNCTIONS`]), as an importer on that platform requires.
+fn foreign_exports<R: std::io::Read + std::io::Seek>(
     archive: &mut zip::ZipArchive<R>,
     entry: &str,
     platform: &str,
+    format: object::BinaryFormat,
+    machine: object::Architecture,
     r: &mut Report,
 ) {
     use object::{Object, ObjectKind};
+    let (kind, library) = match format {
+        object::BinaryFormat::Pe => ("a Windows PE", "a DLL"),
+        _ => ("an ELF", "a shared object"),
+    };
     let mut bytes = Vec::new();
     if let Err(e) = archive
         .by_name(entry)
@@ -284,17 +336,16 @@ fn windows_exports<R: std::io::Read + std::io::Seek>(
         return;
     }
     let file = match object::File::parse(&*bytes) {
-        Ok(f @ (object::File::Pe32(_) | object::File::Pe64(_))) => f,
+        Ok(f) if f.format() == format => f,
         Ok(other) => {
-            r.push(Severity::Error, "binary", format!("{entry} is not a Windows PE file ({:?})", other.format()));
+            r.push(Severity::Error, "binary", format!("{entry} is not {kind} file ({:?})", other.format()));
             return;
         }
         Err(e) => {
-            r.push(Severity::Error, "binary", format!("{entry} is not a Windows PE file: {e}"));
+            r.push(Severity::Error, "binary", format!("{entry} is not {kind} file: {e}"));
             return;
         }
     };
-    let machine = if platform == "win64" { object::Architecture::X86_64 } else { object::Architecture::I386 };
     if file.architecture() != machine {
         r.push(
             Severity::Error,
@@ -304,7 +355,7 @@ fn windows_exports<R: std::io::Read + std::io::Seek>(
         return;
     }
     if file.kind() != ObjectKind::Dynamic {
-        r.push(Severity::Error, "binary", format!("{entry} is not a DLL ({:?})", file.kind()));
+        r.push(Severity::Error, "binary", format!("{entry} is not {library} ({:?})", file.kind()));
         return;
     }
     let exports = match file.exports() {
@@ -326,7 +377,7 @@ fn windows_exports<R: std::io::Read + std::io::Seek>(
         r.push(
             Severity::Error,
             "binary",
-            format!("{entry} does not export {} (a Windows importer cannot load it)", missing.join(", ")),
+            format!("{entry} does not export {} (an importer on {platform} cannot load it)", missing.join(", ")),
         );
     }
 }
@@ -358,11 +409,16 @@ fn binary_checks(names: &[(String, bool)], id: &str, r: &mut Report) -> bool {
         return false;
     }
     for (platform, files) in &platforms {
-        if !PLATFORMS.contains(&platform.as_str()) {
+        if !known_platform(platform) {
             r.push(
                 Severity::Warning,
                 "binary",
-                format!("binaries/{platform} is not an FMI 2.0 platform folder ({})", PLATFORMS.join(", ")),
+                format!(
+                    "binaries/{platform} is not an FMI 2.0 platform folder ({}) nor an FMI 3.0 platform tuple (<arch>-<sys>: {} - {})",
+                    PLATFORMS.join(", "),
+                    TUPLE_ARCHITECTURES.join("|"),
+                    TUPLE_SYSTEMS.join("|")
+                ),
             );
             continue;
         }

@@ -409,8 +409,39 @@ fn validate_reads_the_win64_dlls_export_table() {
     let mut renamed = dll.clone();
     renamed[at..at + needle.len()].copy_from_slice(b"fmi2CancelStop\0");
     let e = errors(entries_with(&fmu, dll_name, &renamed), "renamed.fmu");
-    assert_eq!(e, vec![format!("{dll_name} does not export fmi2CancelStep (a Windows importer cannot load it)")]);
+    assert_eq!(e, vec![format!("{dll_name} does not export fmi2CancelStep (an importer on win64 cannot load it)")]);
     // The Linux library under the DLL's name.
     let e = errors(entries_with(&fmu, dll_name, so), "elf.fmu");
     assert!(e.len() == 1 && e[0].starts_with(&format!("{dll_name} is not a Windows PE file")), "{e:?}");
+}
+
+#[test]
+fn validate_reads_the_aarch64_librarys_export_table() {
+    let fmu = common::fmu("road");
+    let tmp = tempfile::tempdir().unwrap();
+    let name = "binaries/aarch64-linux/road.so";
+    let original = entries_with(&fmu, "", b"");
+    assert!(original.iter().any(|(n, _)| n == name), "dist/road.fmu has an aarch64 library");
+    let x86 = &original.iter().find(|(n, _)| n == "binaries/linux64/road.so").unwrap().1;
+    let dll = &original.iter().find(|(n, _)| n == "binaries/win64/road.dll").unwrap().1;
+    let errors = |entries: Vec<(String, Vec<u8>)>, file: &str| {
+        let path = tmp.path().join(file);
+        let refs: Vec<(&str, &[u8])> = entries.iter().map(|(n, d)| (n.as_str(), d.as_slice())).collect();
+        zip_with(&path, &refs, false);
+        let report = validate::validate_with(&path, Probe::Skip);
+        report.errors().map(|f| f.message.clone()).collect::<Vec<_>>()
+    };
+    // As packaged: no error nor warning on the folder's name, and the export check ran.
+    let report = validate::validate_with(&fmu, Probe::Skip);
+    assert!(report.ok(), "{report}");
+    assert!(!report.to_string().contains("binaries/aarch64-linux is not"), "{report}");
+    assert!(
+        report.findings.iter().any(|f| f.message == format!("{name} exports all 34 FMI 2.0 Co-Simulation functions")),
+        "{report}"
+    );
+    // The x86_64 library under the aarch64 name, then the DLL.
+    let e = errors(entries_with(&fmu, name, x86), "x86.fmu");
+    assert_eq!(e, vec![format!("{name} is built for X86_64, not for aarch64-linux (Aarch64)")]);
+    let e = errors(entries_with(&fmu, name, dll), "pe.fmu");
+    assert!(e.len() == 1 && e[0].starts_with(&format!("{name} is not an ELF file")), "{e:?}");
 }
