@@ -26,7 +26,7 @@ CROSS_RUSTC ?= /usr/bin/rustc
 # apt-get needs root: use sudo when not root.
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: help setup libclang tbb fonts cross-toolchain cross-runners wine-check dist fmus demo demo-diagnose bench bench-diagnose bench-sweep studies test test-long fuzz-long clean distclean
+.PHONY: help setup libclang tbb fonts cross-toolchain cross-runners wine-check qemu-check dist fmus demo demo-diagnose bench bench-diagnose bench-sweep studies test test-long fuzz-long clean distclean
 
 help:
 	@echo "make demo       build the FMUs (dist/) and run the demo (out/demo/)"
@@ -40,7 +40,8 @@ help:
 	@echo "make bench-diagnose  time the measured-data loop on 10 s records, full vocabulary, 2 threads and 1 (out/bench_diagnose/)"
 	@echo "make setup      install libclang, libtbb12, the plot font, the win64 and aarch64 cross-builds, wine64 and qemu-user if missing, create $(VENV) with $(REQUIREMENTS)"
 	@echo "make dist       package every unit under fmus/ into $(DIST)/<unit>.fmu (binaries/linux64, win64 and aarch64-linux)"
-	@echo "make wine-check run the road unit's win64 DLL under wine beside its linux64 binary (needs wine64)"
+	@echo "make wine-check every unit's win64 DLL under wine beside its linux64 binary, inputs driven, outputs compared"
+	@echo "make qemu-check every unit's aarch64-linux library under qemu-aarch64 beside its linux64 binary, the same way"
 	@echo "make fmus       dist, and build the harness"
 	@echo "make clean      remove $(DIST)/, $(OUT)/, Python caches and cargo's target/"
 	@echo "make distclean  clean, and remove $(VENV)"
@@ -110,12 +111,16 @@ $(VENV_STAMP): $(REQUIREMENTS)
 dist: setup
 	$(CARGO) run --release -p fmu-pack -- --out $(DIST) --cross-rustc $(CROSS_RUSTC)
 
-# The road unit's binaries/win64 DLL stepped under wine by a C driver, beside
-# its binaries/linux64 library stepped natively by the same driver; every
-# Real output compared (scripts/win64/wine_check.py). Not part of make test:
-# wine is a large install; `apt-get install wine64` first.
+# Every unit's binaries/win64 DLL stepped under wine, and its
+# binaries/aarch64-linux library under qemu-aarch64, by a C driver that drives
+# every Real input, beside its binaries/linux64 library stepped natively by
+# the same driver; every Real output compared (scripts/cross/cross_check.py).
+# make test runs the same checks (tests/test_cross_binaries.py).
 wine-check: dist
-	$(VPY) scripts/win64/wine_check.py --dist $(DIST) road
+	$(VPY) scripts/cross/cross_check.py --platform win64 --dist $(DIST)
+
+qemu-check: dist
+	$(VPY) scripts/cross/cross_check.py --platform aarch64-linux --dist $(DIST)
 
 # The units and the harness binary (target/release/harness).
 fmus: dist
