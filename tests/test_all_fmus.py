@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+import struct
 import subprocess
 import zipfile
 from pathlib import Path
@@ -97,6 +98,7 @@ def test_guid_and_archive_contents(dist_fmu: Path):
             "modelDescription.xml",
             f"binaries/linux64/{identifier}.so",
             f"binaries/win64/{identifier}.dll",
+            f"binaries/aarch64-linux/{identifier}.so",
             "documentation/index.html",
         } <= names
         html = z.read("documentation/index.html").decode()
@@ -275,3 +277,23 @@ def test_win64_dll_exports_every_fmi2_function(dist_fmu: Path):
     proc = subprocess.run([str(HARNESS), "validate", str(dist_fmu)], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-2000:]
     assert f"binaries/win64/{identifier}.dll exports all 34 FMI 2.0 Co-Simulation functions" in proc.stdout
+    # The same run reads the aarch64 library's ELF export table, and takes its folder's name.
+    assert f"binaries/aarch64-linux/{identifier}.so exports all 34 FMI 2.0 Co-Simulation functions" in proc.stdout
+    assert "binaries/aarch64-linux is not" not in proc.stdout
+
+
+def test_aarch64_library_is_an_aarch64_shared_object(dist_fmu: Path):
+    """binaries/aarch64-linux/<id>.so (the FMI 3.0 platform tuple, which FMI
+    2.0.4 prescribes for platforms other than x86): its ELF header, read here
+    byte by byte, says a 64-bit little-endian shared object for AArch64
+    (test_win64_dll_exports_every_fmi2_function has `validate` read its
+    export table; tests/test_cross_binaries.py steps it under qemu-aarch64)."""
+    identifier = model_description(dist_fmu).coSimulation.modelIdentifier
+    with zipfile.ZipFile(dist_fmu) as z:
+        elf = z.read(f"binaries/aarch64-linux/{identifier}.so")
+    assert elf[:4] == b"\x7fELF", f"{dist_fmu.name}: binaries/aarch64-linux/{identifier}.so is not an ELF file"
+    assert (elf[4], elf[5]) == (2, 1), "ELFCLASS64, little-endian"
+    e_type, e_machine = struct.unpack_from("<HH", elf, 16)
+    assert (e_type, e_machine) == (3, 183), (
+        f"{dist_fmu.name}: e_type {e_type}, e_machine {e_machine} (want ET_DYN 3, EM_AARCH64 183)"
+    )
