@@ -2,7 +2,7 @@
  *
  * Rust's std (1.78 and later) imports ProcessPrng from bcryptprimitives.dll to
  * seed its hash maps; every Windows since 10 has it, wine gained it in 9.x.
- * wine_check.py builds this file into a bcryptprimitives.dll beside the
+ * cross_check.py builds this file into a bcryptprimitives.dll beside the
  * driver (the loader searches the executable's folder first) so the units'
  * DLLs load under the older wine. It is never part of an FMU. */
 #include <windows.h>

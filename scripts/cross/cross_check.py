@@ -71,7 +71,11 @@ class Platform:
 PLATFORMS = {
     "win64": Platform("win64", "dll", "x86_64-w64-mingw32-gcc", WINE, "gcc-mingw-w64-x86-64 and wine64"),
     "aarch64-linux": Platform(
-        "aarch64-linux", "so", "aarch64-linux-gnu-gcc", QEMU, "gcc-aarch64-linux-gnu, libc6-dev-arm64-cross and qemu-user"
+        "aarch64-linux",
+        "so",
+        "aarch64-linux-gnu-gcc",
+        QEMU,
+        "gcc-aarch64-linux-gnu, libc6-dev-arm64-cross and qemu-user",
     ),
 }
 
@@ -228,7 +232,8 @@ def compare_unit(fmu: Path, drivers: Drivers, steps: int) -> Comparison:
         uri = (root / "resources").as_uri()
         return [md.guid, uri, repr(h), str(steps), str(u_file), str(out_file), str(len(inputs)), *vrs]
 
-    native, t_native = stepped(drivers.native(root / "binaries" / "linux64" / f"{ident}.so", args(root / "linux64.bin")), root / "linux64.bin")
+    linux64_lib = root / "binaries" / "linux64" / f"{ident}.so"
+    native, t_native = stepped(drivers.native(linux64_lib, args(root / "linux64.bin")), root / "linux64.bin")
     foreign, t_foreign = stepped(
         drivers.foreign(foreign_lib, args(root / "foreign.bin")), root / "foreign.bin", env=drivers.env
     )
@@ -253,7 +258,9 @@ def main() -> None:
     ap.add_argument("--platform", choices=sorted(PLATFORMS), required=True, help="the cross-built binaries to check")
     ap.add_argument("--dist", type=Path, default=Path("dist"), help="folder of the FMUs")
     ap.add_argument("--steps", type=int, default=DEFAULT_STEPS, help="communication steps per unit")
-    ap.add_argument("--rtol", type=float, default=DEFAULT_RTOL, help="tolerance, relative to each output's largest magnitude")
+    ap.add_argument(
+        "--rtol", type=float, default=DEFAULT_RTOL, help="tolerance, relative to each output's largest magnitude"
+    )
     args = ap.parse_args()
     reason = missing_tools(args.platform)
     if reason:

@@ -49,11 +49,11 @@ static void logger(void *env, const char *name, fmi2Status status, const char *c
     va_end(args);
 }
 
-#define LOAD(type, name)                                              \
-    type name = (type)SYM(lib, #name);                                \
-    if (!name) {                                                      \
+#define LOAD(type, name)                                                          \
+    type name = (type)SYM(lib, #name);                                            \
+    if (!name) {                                                                  \
         fprintf(stderr, "fmi2_driver: %s not exported by %s\n", #name, argv[1]); \
-        return 3;                                                     \
+        return 3;                                                                 \
     }
 
 typedef fmi2Component (*Instantiate)(const char *, int, const char *, const char *, const Callbacks *, int, int);
