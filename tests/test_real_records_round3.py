@@ -131,12 +131,6 @@ def _period(x: np.ndarray, n: int, periods: int) -> int:
 
 
 @pytest.mark.long
-@pytest.mark.xfail(
-    strict=True,
-    reason="the orbit's four versions are now tried (held-out 0.94 declared -> 0.326 with bistable_stiffness + "
-    "asymmetric_well, 0.91 before the versions), but the fit of k_magnet and k_cubic stops in a local minimum "
-    "(k_magnet 46 against 99 N/m, k_cubic 1.8e7 against 8e5 N/m^3): issue 27, item 3",
-)
 def test_a_period_doubled_double_well_is_the_bistable_stiffness(tmp_path):
     """The beam answers at f to a drive at 2f; the scenario knows no magnet.
     64 Hz (8 samples per period of the answer, 4 of the drive), anti-alias
@@ -144,8 +138,10 @@ def test_a_period_doubled_double_well_is_the_bistable_stiffness(tmp_path):
     the responses, 0.5 % on the acceleration, 16 s in steady state:
     verdict `effect`, bistable_stiffness alone, k_magnet and k_cubic within
     15 % of the truth's, the held-out error at least 5 times lower than
-    before, and a floor that is the record's noise (a stable orbit answers
-    a 0.5 % drive noise by little)."""
+    before, and a floor whose parts are the record's: the responses' own
+    2 % noise, and the drive's 0.5 % noise as the truth itself answers it
+    (the 8 Hz answer lies near the 7.1 Hz in-well resonance, which
+    amplifies that noise several times)."""
     m, k1, k3 = BISTABLE["m"], BISTABLE["k1"], BISTABLE["k3"]
     # The orbit is period 2 and stays so for neighbouring parameters.
     n = 40
@@ -183,7 +179,49 @@ def test_a_period_doubled_double_well_is_the_bistable_stiffness(tmp_path):
     assert abs(p["k_magnet"] / true_k["k_magnet"] - 1) < 0.15, p
     assert abs(p["k_cubic"] / true_k["k_cubic"] - 1) < 0.15, p
     assert r["error_before"]["held_out"] >= 5 * r["error_after"]["held_out"], (r["error_before"], r["error_after"])
-    assert r["noise_floor_held_out"] < 0.03, (r["noise_floor_held_out"], r["noise_floor_measured"], r["noise_floor_drive"])
+    measured, drive = r["noise_floor_measured"], r["noise_floor_drive"]
+    assert all(abs(x / 0.02 - 1) < 0.15 for x in measured), measured
+    # The truth on the same orbit, its drive with a band-random acceleration
+    # of the DAQ's drive noise (0.5 % of the drive's rms, flat to the
+    # Nyquist frequency) added over the record, against the sine alone.
+    expected = _truth_drive_floor(np.std(s["a"]))
+    assert 0.5 < np.mean(drive) / expected < 2.0, (drive, expected)
+
+
+class _NoiseOverTheRecord:
+    """A sine drive with a band-random acceleration added from t = 0 on."""
+
+    breakpoints = (0.0,)
+
+    def __init__(self, sine, noise):
+        self.sine, self.noise = sine, noise
+
+    def acc(self, t):
+        return self.sine.acc(t) + (self.noise.acc(t) if t >= 0 else 0.0)
+
+    def disp_vel(self, t):
+        w, v = self.sine.disp_vel(t)
+        if t >= 0:
+            dw, dv = self.noise.disp_vel(t)
+            w, v = w + dw, v + dv
+        return w, v
+
+    def __call__(self, t):
+        t = np.asarray(t, dtype=float)
+        return np.asarray(self.sine(t)) + (t >= 0) * np.asarray(self.noise(t))
+
+
+def _truth_drive_floor(drive_rms: float) -> float:
+    """The truth's answer to 0.5 % drive noise over the record, as the
+    floor's drive part reads it: per channel (V, u) the rms difference from
+    the clean answer over the clean answer's deviation, mean of the two."""
+    sine = truth.sine_motion(PD_FREQ, PD_DRIVE)
+    noise = truth.band_random(0.05, 32.0, 0.005 * drive_rms, n=1024, seed=5)
+    common = dict(duration=PD_DURATION, c=BISTABLE_C, freq=PD_FREQ, amplitude=PD_DRIVE, fs_fine=640.0, **BISTABLE)
+    t, clean, _ = truth.bistable_harvester(**common)
+    _, noisy, _ = truth.bistable_harvester(**common, drive=_NoiseOverTheRecord(sine, noise))
+    on = t >= 0
+    return float(np.mean([np.std(noisy[k][on] - clean[k][on]) / np.std(clean[k][on]) for k in ("V", "u")]))
 
 
 # ====================================================================== 2. a stiff well outside the box

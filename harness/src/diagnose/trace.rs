@@ -306,10 +306,10 @@ pub(super) fn run_job(
     }));
     let own: Vec<FitParam> = job.effect.params.iter().map(|p| (job.instance.clone(), p.name.clone(), p.dim)).collect();
     let (mut x, mut sims) = (Vec::new(), 0);
-    let joint = job.global && !base.uncertain.is_empty() && !own.is_empty();
+    let joint = job.global && !own.is_empty();
     let fitted: Vec<FitParam> = if joint {
-        // Jointly with the uncertain parameters, from the calibrated values
-        // and the middle of the effect's box, and from a spread of starts.
+        // Jointly with the uncertain parameters (if any), from the calibrated
+        // values and the middle of the effect's box, and from a spread of starts.
         let mut all = base.uncertain.clone();
         all.extend(own.iter().cloned());
         let start: Vec<f64> =
@@ -351,8 +351,10 @@ pub(super) fn run_job(
     c.simulations = sims + 1;
     c.seconds = started.elapsed().as_secs_f64();
     c.dims = if joint { fitted } else { own };
-    if joint {
+    if joint && !base.uncertain.is_empty() {
         c.evidence = format!("{} (fitted jointly with the uncertain parameters from global starts)", c.evidence);
+    } else if joint {
+        c.evidence = format!("{} (fitted from global starts)", c.evidence);
     }
     eprintln!(
         "diagnose: {} on {}: {} simulations in {:.1} s, error {:.4} (held-out {:.4})",
