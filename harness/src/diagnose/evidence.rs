@@ -299,6 +299,8 @@ mod tests {
         assert!(ev.lines.iter().all(|l| l.channel == "a.v"), "the linear channel shows no line: {ev:#?}");
         let line = &ev.lines[0];
         assert!((line.frequency - 9.0).abs() < 0.05 && line.relation == "f0/2", "{line:?}");
+        // The orbit repeats every two drive periods: four versions to start on.
+        assert_eq!(ev.subharmonic_order(), Some(2));
         // Both respond coherently at the drive's line.
         assert!(ev.coherence.iter().all(|(_, c)| *c > 0.9), "{:?}", ev.coherence);
     }
@@ -313,6 +315,7 @@ mod tests {
         let ev = read(&at, Some(&drive), 5.0, &["a.y".to_string()], &[y], &[0.01]);
         assert!(ev.lines.iter().any(|l| l.relation == "3 f0"), "{ev:#?}");
         assert_eq!(ev.kinds()[0], Signature::OddHarmonics);
+        assert_eq!(ev.subharmonic_order(), None, "a harmonic is no sub-harmonic");
     }
 
     #[test]
