@@ -327,13 +327,7 @@ pub(super) fn run_job(
         own.clone()
     };
     let settings = settings_of(&fitted, &x, &fixed);
-    let parameters: BTreeMap<String, f64> = fitted
-        .iter()
-        .map(|(i, v, _)| {
-            let key = if own.iter().any(|(oi, ov, _)| oi == i && ov == v) { v.clone() } else { format!("{i}.{v}") };
-            (key, value_of(&settings, i, v).expect("fitted"))
-        })
-        .collect();
+    let parameters = keyed(&fitted, &own, &settings);
     let run = ev.run(&settings)?;
     let mut c = candidate(
         cx,
@@ -381,13 +375,7 @@ pub(super) fn refit_with_uncertain(
     let start: Vec<f64> = joint.iter().map(|(i, v, d)| value_of(&c.settings, i, v).unwrap_or(d.lo)).collect();
     let (jx, _, n) = refine_settings(ev, cx, &joint, &c.settings, base.sensor, &start, budget * joint.len());
     let settings = settings_of(&joint, &jx, &c.settings);
-    let parameters: BTreeMap<String, f64> = joint
-        .iter()
-        .map(|(i, v, _)| {
-            let key = if own.iter().any(|(oi, ov, _)| oi == i && ov == v) { v.clone() } else { format!("{i}.{v}") };
-            (key, value_of(&settings, i, v).expect("fitted"))
-        })
-        .collect();
+    let parameters = keyed(&joint, &own, &settings);
     let run = ev.run(&settings)?;
     let mut r = candidate(
         cx,
@@ -576,4 +564,16 @@ pub(super) fn refine_jointly(
     refined.dims = last_c.dims.clone();
     *last_c = refined;
     Ok(())
+}
+
+/// The fitted values by name: an effect's own parameters by their variable,
+/// the uncertain ones as `inst.var`.
+fn keyed(fitted: &[FitParam], own: &[FitParam], settings: &[Setting]) -> BTreeMap<String, f64> {
+    fitted
+        .iter()
+        .map(|(i, v, _)| {
+            let key = if own.iter().any(|(oi, ov, _)| oi == i && ov == v) { v.clone() } else { format!("{i}.{v}") };
+            (key, value_of(settings, i, v).expect("fitted"))
+        })
+        .collect()
 }
