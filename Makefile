@@ -33,7 +33,7 @@ SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 help:
 	@echo "make demo       build the FMUs (dist/) and run the demo (out/demo/)"
 	@echo "make test       build the FMUs, run cargo test and the Python tests (not the long cases)"
-	@echo "make test-long  the long cases only: whole diagnoses with calibration, the Silverbox record (about 20 min after make test)"
+	@echo "make test-long  the long cases only: whole diagnoses with calibration, the Silverbox record (about 25 min after make test)"
 	@echo "make fuzz-long  the parser fuzz (20,000 mutants per parser) and the leak check (5,000 cycles per unit), longer than in make test"
 	@echo "make demo-diagnose  the measured-data loop on a record with an undeclared effect (out/diagnose/)"
 	@echo "make bench      time the harness against fmpy, libcosim and the in-process reference"
