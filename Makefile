@@ -208,7 +208,7 @@ fuzz-long: dist
 	FUZZ_CASES=20000 FMU_DIST=$(abspath $(DIST)) $(CARGO) test --release -p harness --test fuzz
 	LEAK_CYCLES=5000 FMU_DIST=$(abspath $(DIST)) $(CARGO) test --release -p harness --test leaks -- --nocapture
 
-# The long cases only (about 20 minutes on 2 cores once built).
+# The long cases only (about 25 minutes on 2 cores once built).
 test-long: fmus
 	@status=0; \
 	FMU_DIST=$(abspath $(DIST)) $(CARGO) test --release -p harness --test diagnose -- --ignored || { echo "make test-long: cargo test failed"; status=1; }; \
