@@ -257,7 +257,7 @@ pub fn calibrate(
 
 /// Which of a calibrated model's parameters the record pins: per parameter
 /// its relative deviation and the parameters it trades with; the names of
-/// those to fix for the trace; the notes (strong correlations, the fixed).
+/// those to fix for the trace; the note that names the fixed ones.
 fn identifiability(ev: &mut Evaluator, cx: &Context, c: &Candidate) -> (Vec<Identified>, Vec<String>, Vec<String>) {
     let (sig, pairs, _) = uncertainty_with_correlations(ev, cx, c);
     let rel = |n: &str| sig.get(n).copied().flatten().map(|s| s / c.parameters[n].abs().max(1e-300));
