@@ -8,21 +8,21 @@
 //! into `Result`s. The library and the extracted files live as long as the
 //! last `Fmu`, `Instance` or `FmuState` that uses them (shared through `Arc`).
 //!
-//! Messages: instances get fmi-sys's C logger, which forwards every FMU log
-//! line to the `log` crate with target = instance name. [`install_logger`]
-//! installs a `log::Log` that keeps the last messages of each instance (for
-//! [`FmiError::message`]) and prints warnings and errors to stderr.
+//! Messages: each instance gets the logger callback of csrc/fmu_logger.c,
+//! with its own log as `componentEnvironment`. The log keeps the instance's
+//! last messages (for [`FmiError::message`]); warnings and errors are also
+//! printed to stderr, prefixed by the instance's name (see [`QuietFmus`]).
 //!
 //! Cost on the hot path: a call such as `get_real` or `do_step` is one
 //! indirect call and a status comparison; no allocation, no lock. Only when a
 //! call fails is the error built (one lock to take the instance's messages).
 
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::VecDeque;
 use std::ffi::{c_void, CStr, CString};
 use std::fmt;
 use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, Once};
 
 use fmi_sys::fmi2 as sys;
@@ -213,39 +213,60 @@ pub enum StepResult {
 /// How many messages are kept per instance for [`FmiError::message`].
 const KEPT_MESSAGES: usize = 6;
 
-struct Recorder {
-    /// Print info, debug and trace records too (else warnings and errors only).
-    verbose: AtomicBool,
-    /// Instance name -> its last warning/error/discard messages.
-    messages: Mutex<BTreeMap<String, VecDeque<String>>>,
+/// The log of one instance: its last warning, error and discard messages.
+/// The FMU's logger callback finds it through the `componentEnvironment`
+/// the instance was created with, not by the instance's name, which other
+/// instances (on other threads) may share.
+struct InstanceLog {
+    name: String,
+    kept: Mutex<VecDeque<String>>,
+}
+
+impl InstanceLog {
+    fn new(name: &str) -> Arc<InstanceLog> {
+        Arc::new(InstanceLog { name: name.to_string(), kept: Mutex::new(VecDeque::new()) })
+    }
+
+    fn keep(&self, message: String) {
+        let mut kept = self.kept.lock().unwrap_or_else(|e| e.into_inner());
+        if kept.len() == KEPT_MESSAGES {
+            kept.pop_front();
+        }
+        kept.push_back(message);
+    }
+
+    /// Takes (and clears) the kept messages, joined by "; ".
+    fn take(&self) -> String {
+        let mut kept = self.kept.lock().unwrap_or_else(|e| e.into_inner());
+        kept.drain(..).collect::<Vec<_>>().join("; ")
+    }
+}
+
+/// What the printing of FMU messages shares across instances.
+struct Printing {
     /// Live [`QuietFmus`] guards: FMU warnings and errors are kept, not printed.
     quiet: AtomicUsize,
     /// FMU messages kept but not printed while quiet.
     unshown: AtomicU64,
 }
 
-static RECORDER: Recorder = Recorder {
-    verbose: AtomicBool::new(false),
-    messages: Mutex::new(BTreeMap::new()),
-    quiet: AtomicUsize::new(0),
-    unshown: AtomicU64::new(0),
-};
+static PRINTING: Printing = Printing { quiet: AtomicUsize::new(0), unshown: AtomicU64::new(0) };
 
-/// While one lives, FMU warnings and errors are not printed (unless
-/// verbose); they are still kept for [`FmiError::message`]. The diagnosis
-/// holds one over its trial simulations, whose parameter values it chose
-/// itself: hundreds of runs each repeat the units' warnings about them.
+/// While one lives, FMU warnings and errors are not printed; they are still
+/// kept for [`FmiError::message`]. The diagnosis holds one over its trial
+/// simulations, whose parameter values it chose itself: hundreds of runs
+/// each repeat the units' warnings about them.
 pub struct QuietFmus(());
 
 impl QuietFmus {
     pub fn new() -> QuietFmus {
-        RECORDER.quiet.fetch_add(1, Ordering::Relaxed);
+        PRINTING.quiet.fetch_add(1, Ordering::Relaxed);
         QuietFmus(())
     }
 
     /// FMU messages not printed so far (while any guard lived).
     pub fn unshown() -> u64 {
-        RECORDER.unshown.load(Ordering::Relaxed)
+        PRINTING.unshown.load(Ordering::Relaxed)
     }
 }
 
@@ -257,52 +278,23 @@ impl Default for QuietFmus {
 
 impl Drop for QuietFmus {
     fn drop(&mut self) {
-        RECORDER.quiet.fetch_sub(1, Ordering::Relaxed);
+        PRINTING.quiet.fetch_sub(1, Ordering::Relaxed);
     }
 }
-static INSTALL: Once = Once::new();
-static INSTALLED: AtomicBool = AtomicBool::new(false);
 
-/// fmi-sys's C logger forwards FMU messages with this module path.
-const FMU_MODULE_PATH: &str = "logger";
+/// Prints the harness's own warnings and errors (the `log` crate's records)
+/// to stderr, prefixed by their target (an instance's name, where they are
+/// about one). Info and below are not printed.
+struct StderrLogger;
 
-impl log::Log for Recorder {
-    fn enabled(&self, _: &log::Metadata) -> bool {
-        true
+impl log::Log for StderrLogger {
+    fn enabled(&self, metadata: &log::Metadata) -> bool {
+        metadata.level() <= log::Level::Warn
     }
 
     fn log(&self, record: &log::Record) {
-        let from_fmu = record.module_path() == Some(FMU_MODULE_PATH);
-        let level = record.level();
-        // fmi-sys maps fmi2Discard to Trace: for an FMU message, that is the reason of a discarded step.
-        let label = match level {
-            log::Level::Error => "error",
-            log::Level::Warn => "warning",
-            log::Level::Info => "info",
-            log::Level::Debug => "debug",
-            log::Level::Trace if from_fmu => "discard",
-            log::Level::Trace => "trace",
-        };
-        if from_fmu && level != log::Level::Info {
-            let mut map = self.messages.lock().unwrap_or_else(|e| e.into_inner());
-            let ring = map.entry(record.target().to_string()).or_default();
-            if ring.len() == KEPT_MESSAGES {
-                ring.pop_front();
-            }
-            // Errors as they are; warnings and discard reasons labelled.
-            ring.push_back(if level == log::Level::Error {
-                record.args().to_string()
-            } else {
-                format!("{label}: {}", record.args())
-            });
-        }
-        let verbose = self.verbose.load(Ordering::Relaxed);
-        let quiet = from_fmu && self.quiet.load(Ordering::Relaxed) > 0;
-        let shown = verbose || (matches!(level, log::Level::Error | log::Level::Warn) && !quiet);
-        if quiet && !shown && level != log::Level::Info {
-            self.unshown.fetch_add(1, Ordering::Relaxed);
-        }
-        if shown {
+        if self.enabled(record.metadata()) {
+            let label = if record.level() == log::Level::Error { "error" } else { "warning" };
             eprintln!("{}: {label}: {}", record.target(), record.args());
         }
     }
@@ -310,44 +302,73 @@ impl log::Log for Recorder {
     fn flush(&self) {}
 }
 
-/// Installs the harness's logger (once per process; later calls only change
-/// the verbosity). Warnings and errors are always printed to stderr, FMU
-/// messages prefixed by the instance name; `verbose` adds info messages and
-/// the reasons of discarded steps (and debug/trace records of the harness).
-/// Messages of FMU instances are kept (the last few per instance) for
-/// [`FmiError::message`] whatever the verbosity. Returns false if another
-/// logger was installed first (then FMU messages go to that logger and
-/// `FmiError::message` stays empty).
-pub fn install_logger(verbose: bool) -> bool {
-    RECORDER.verbose.store(verbose, Ordering::Relaxed);
-    INSTALL.call_once(|| {
-        INSTALLED.store(log::set_logger(&RECORDER).is_ok(), Ordering::Relaxed);
+/// Installs [`StderrLogger`] for the `log` crate, unless a logger is
+/// installed already (a later call, or an embedding program's own logger,
+/// changes nothing). FMU messages do not go through it: they reach
+/// [`harness_fmu_message`] directly.
+pub fn install_logger() {
+    static LOGGER: StderrLogger = StderrLogger;
+    if log::set_logger(&LOGGER).is_ok() {
+        log::set_max_level(log::LevelFilter::Warn);
+    }
+}
+
+extern "C" {
+    /// csrc/fmu_logger.c: formats the message, then calls [`harness_fmu_message`].
+    fn harness_fmu_logger(
+        environment: sys::fmi2ComponentEnvironment,
+        instance_name: sys::fmi2String,
+        status: sys::fmi2Status,
+        category: sys::fmi2String,
+        message: sys::fmi2String,
+        ...
+    );
+}
+
+/// One formatted FMU message (from csrc/fmu_logger.c). Info messages
+/// (fmi2OK) are dropped; warnings, errors and discard reasons are kept in
+/// the instance's log and printed to stderr, prefixed by the instance's name,
+/// unless a [`QuietFmus`] lives.
+#[no_mangle]
+extern "C" fn harness_fmu_message(
+    environment: sys::fmi2ComponentEnvironment,
+    instance_name: sys::fmi2String,
+    status: sys::fmi2Status,
+    _category: sys::fmi2String,
+    message: sys::fmi2String,
+) {
+    // Nothing may unwind into the FMU's C code.
+    let _ = std::panic::catch_unwind(|| {
+        let label = match Status::from_raw(status) {
+            Status::Ok => return,
+            Status::Warning => "warning",
+            Status::Discard => "discard",
+            Status::Error => "error",
+            Status::Fatal => "fatal",
+            Status::Pending => "pending",
+        };
+        let text = |p: sys::fmi2String| {
+            // SAFETY: the logger's strings are NUL-terminated (or NULL).
+            (!p.is_null()).then(|| unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned())
+        };
+        let message = text(message).unwrap_or_default();
+        // SAFETY: the environment is the `InstanceLog` the instance was created
+        // with (`Arc::as_ptr`), alive until after fmi2FreeInstance (see `Core`).
+        let log = (!environment.is_null()).then(|| unsafe { &*(environment as *const InstanceLog) });
+        let name = match log {
+            Some(log) => log.name.clone(),
+            None => text(instance_name).unwrap_or_else(|| "(unnamed instance)".into()),
+        };
+        if let Some(log) = log {
+            // Errors as they are; the others labelled.
+            log.keep(if label == "error" { message.clone() } else { format!("{label}: {message}") });
+        }
+        if PRINTING.quiet.load(Ordering::Relaxed) > 0 {
+            PRINTING.unshown.fetch_add(1, Ordering::Relaxed);
+        } else if label != "discard" {
+            eprintln!("{name}: {label}: {message}");
+        }
     });
-    let installed = INSTALLED.load(Ordering::Relaxed);
-    if installed {
-        log::set_max_level(if verbose { log::LevelFilter::Trace } else { log::LevelFilter::Warn });
-    }
-    installed
-}
-
-/// Installs the logger (not verbose) unless one was installed already.
-fn ensure_logger() {
-    if !INSTALL.is_completed() {
-        install_logger(false);
-    }
-}
-
-/// Takes (and clears) the kept messages of an instance, joined by "; ".
-fn take_messages(instance: &str) -> String {
-    let mut map = RECORDER.messages.lock().unwrap_or_else(|e| e.into_inner());
-    match map.remove(instance) {
-        Some(ring) => ring.into_iter().collect::<Vec<_>>().join("; "),
-        None => String::new(),
-    }
-}
-
-fn forget_messages(instance: &str) {
-    RECORDER.messages.lock().unwrap_or_else(|e| e.into_inner()).remove(instance);
 }
 
 // ---------------------------------------------------------------------------
@@ -999,7 +1020,6 @@ impl Fmu {
         logging_on: bool,
         guid: &str,
     ) -> Result<Instance, FmiError> {
-        ensure_logger();
         let fail = |message: String| FmiError {
             instance: instance_name.to_string(),
             function: "fmi2Instantiate",
@@ -1011,17 +1031,17 @@ impl Fmu {
         let name_c = c_string(instance_name, "instance name")?;
         let guid_c = c_string(guid, "GUID")?;
         let resources_c = c_string(&self.resource_uri(), "resource URI")?;
+        let log = InstanceLog::new(instance_name);
         let callbacks = Box::new(sys::fmi2CallbackFunctions {
-            logger: Some(sys::logger::callback_logger_handler),
+            logger: Some(harness_fmu_logger),
             allocateMemory: Some(calloc),
             freeMemory: Some(free),
             stepFinished: None,
-            componentEnvironment: std::ptr::null_mut(),
+            componentEnvironment: Arc::as_ptr(&log) as sys::fmi2ComponentEnvironment,
         });
         let Ok(f) = &self.shared.binding.fmi2Instantiate else {
             return Err(fail("the FMU does not export fmi2Instantiate".into()));
         };
-        forget_messages(instance_name);
         // SAFETY: valid NUL-terminated strings and callbacks, all kept alive
         // in the instance for as long as the FMU may use them.
         let component = unsafe {
@@ -1036,7 +1056,7 @@ impl Fmu {
             )
         };
         if component.is_null() {
-            let logged = take_messages(instance_name);
+            let logged = log.take();
             let message = if logged.is_empty() {
                 "fmi2Instantiate returned NULL and logged no reason".to_string()
             } else {
@@ -1052,6 +1072,7 @@ impl Fmu {
             _guid_c: guid_c,
             _resources_c: resources_c,
             _callbacks: callbacks,
+            log,
         });
         Ok(Instance { component, core, bools: Vec::new(), warnings_logged: 0 })
     }
@@ -1090,6 +1111,8 @@ struct Core {
     _guid_c: CString,
     _resources_c: CString,
     _callbacks: Box<sys::fmi2CallbackFunctions>,
+    /// The callbacks' componentEnvironment: dropped after fmi2FreeInstance.
+    log: Arc<InstanceLog>,
 }
 
 // SAFETY: the component is used by one Instance (and its states, which are
@@ -1103,7 +1126,6 @@ impl Drop for Core {
             // SAFETY: the component came from fmi2Instantiate and is freed once.
             unsafe { f(self.component) };
         }
-        forget_messages(&self.name);
     }
 }
 
@@ -1177,7 +1199,7 @@ impl Instance {
     /// Takes the messages the instance logged since the last error (warnings,
     /// errors, discard reasons), joined by "; ".
     pub fn take_messages(&self) -> String {
-        take_messages(&self.core.name)
+        self.core.log.take()
     }
 
     #[inline]
@@ -1217,7 +1239,7 @@ impl Instance {
 
     #[cold]
     fn error(&self, function: &'static str, status: Status) -> FmiError {
-        let mut message = take_messages(&self.core.name);
+        let mut message = self.core.log.take();
         if status == Status::Pending && message.is_empty() {
             message = "asynchronous steps (fmi2Pending) are not supported by the harness".into();
         }

@@ -215,7 +215,7 @@ fn max_steps(text: &str) -> Result<u64, String> {
 }
 
 fn main() {
-    harness::fmu::install_logger(false);
+    harness::fmu::install_logger();
     let cli = Cli::parse();
     if !matches!(cli.command, Command::Probe { .. }) {
         // A probe child is killed by its parent, which removes its folder.

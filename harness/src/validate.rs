@@ -757,7 +757,7 @@ fn same_row(a: &[f64], b: &[f64], n_real: usize, serialized: bool) -> bool {
 /// Writes its findings on stdout (see the module documentation); returns
 /// an error only if stdout cannot be written.
 pub fn probe_child(path: &Path) -> anyhow::Result<()> {
-    fmu::install_logger(false);
+    fmu::install_logger();
     let mut out = Out { check: "probe".into() };
     probe_steps(path, &mut out);
     out.line(&Line::Done);

@@ -495,3 +495,44 @@ fn thread_safety_markers() {
     send::<harness::fmu::Instance>();
     send::<harness::fmu::FmuState>();
 }
+
+/// Two threads, instances of the same name, one failing FMU: each instance
+/// keeps its own messages. Thread A's instance logs a warning on a step that
+/// succeeds; thread B then creates, fails and drops an instance of the same
+/// name. A's warning is still A's to take, and B's error carries B's reason only.
+#[test]
+fn messages_stay_with_their_instance_across_threads() {
+    use std::sync::mpsc;
+    let dir = tempfile::tempdir().unwrap();
+    let warning = Fmu::load(&common::c_fmu("dahlquist", dir.path(), &["WARN_ON_STEP"], None)).unwrap();
+    let failing = Fmu::load(&common::c_fmu("dahlquist", dir.path(), &[], None)).unwrap();
+    let x = vr(&failing, "x");
+    let (warning, failing) = (&warning, &failing);
+    let (stepped, after_step) = mpsc::channel();
+    let (failed, after_failure) = mpsc::channel();
+    let (kept_by_a, error_of_b) = std::thread::scope(|s| {
+        let a = s.spawn(move || {
+            let mut inst = warning.instantiate("unit", false).unwrap();
+            inst.setup_experiment(None, 0.0, None).unwrap();
+            inst.enter_initialization_mode().unwrap();
+            inst.exit_initialization_mode().unwrap();
+            assert_eq!(inst.do_step(0.0, 0.1, true).unwrap(), StepResult::Ok);
+            stepped.send(()).unwrap();
+            after_failure.recv().unwrap();
+            inst.take_messages()
+        });
+        let b = s.spawn(move || {
+            after_step.recv().unwrap();
+            let mut inst = failing.instantiate("unit", false).unwrap();
+            let err = inst.set_real(&[x], &[1.0]).unwrap_err();
+            drop(inst);
+            failed.send(()).unwrap();
+            err
+        });
+        (a.join().unwrap(), b.join().unwrap())
+    });
+    assert_eq!(kept_by_a, "warning: fmi2DoStep: a warning at t = 0", "A's messages");
+    assert_eq!(error_of_b.instance, "unit");
+    assert_eq!(error_of_b.status, Status::Error);
+    assert_eq!(error_of_b.message, "fmi2SetReal: x is an output", "B's error: {error_of_b}");
+}

@@ -13,7 +13,7 @@ fn dist(unit: &str) -> PathBuf {
 }
 
 fn k_s_after_init(path: &std::path::Path) -> Result<f64, String> {
-    harness::fmu::install_logger(false);
+    harness::fmu::install_logger();
     let fmu = Fmu::load(path).map_err(|e| e.to_string())?;
     let vr = fmu.variable("k_s").unwrap().value_reference;
     let mut inst = fmu.instantiate("calibrated", false).map_err(|e| e.to_string())?;

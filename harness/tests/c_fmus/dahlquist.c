@@ -271,6 +271,9 @@ fmi2Status fmi2DoStep(fmi2Component c_, fmi2Real t, fmi2Real H, fmi2Boolean noSe
         return fmi2Error;
     }
     if (!(H > 0)) return fail(c, "fmi2DoStep", "the step size must be > 0");
+#ifdef WARN_ON_STEP
+    LOG(c, fmi2Warning, "logStatusWarning", "fmi2DoStep: a warning at t = %g", t);
+#endif
     int n = (int)ceil(H / c->s.h_int - 1e-9);
     if (n < 1) n = 1;
     double dt = H / n;
