@@ -59,7 +59,7 @@ CASES = [
         "name": "seat_regenerative",
         "scenario": ROOT / "scenarios" / "seat_regenerative.toml",
         # 0.5 N m, about 5 % of the brake's torque, as the cogging test of
-        # harness/tests/diagnose.rs: at 0.05 N m the record was within the
+        # harness/cli/tests/diagnose.rs: at 0.05 N m the record was within the
         # noise floor as declared (verdict none, no simulation traced).
         "set": ["bldc_actuator.t_cog=0.5"],
         "drive": ["road.y"],

@@ -1,5 +1,5 @@
 """A Python co-simulation master over fmpy that implements the Jacobi
-algorithm exactly as harness/src/master.rs documents it: the second master
+algorithm exactly as harness/master/src/lib.rs documents it: the second master
 the harness is checked against (tests/test_harness.py) and timed against
 (scripts/bench.py)."""
 

@@ -5,7 +5,7 @@ stiffnesses and damping coefficients), none of them the project's FMUs,
 simulated finely with `scipy.integrate.solve_ivp` (DOP853, rtol 1e-9, the
 solver's continuous extension evaluated on a uniform fine grid), then sampled
 like a real data-acquisition system by `daq()` and written by
-`write_record()` in the record format of `harness/src/diagnose/record.rs`
+`write_record()` in the record format of `harness/studies/src/diagnose/record.rs`
 (header `time,<col>,...`, `time` first and strictly increasing).
 
 Every model returns `(t, signals)` (the bistable one also its well positions):

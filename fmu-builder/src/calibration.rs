@@ -27,7 +27,7 @@ pub enum Start {
 }
 
 /// The name of the calibrated description in the resources folder.
-pub const FILE: &str = "calibration.xml";
+pub const FILE: &str = model_description::CALIBRATION_FILE;
 
 /// The resources folder from its `file:` URI (with %-escapes).
 fn resources_of(resource_uri: &str) -> Result<PathBuf, String> {

@@ -4,7 +4,6 @@ use crate::declare::{var_ref, Declarations, Kind, Real};
 use crate::model::{Model, ModelInfo};
 use md::{Causality, Initial};
 use model_description as md;
-use sha2::{Digest, Sha256};
 
 /// Variables every unit with states gets from the framework.
 #[derive(Debug, Clone, Copy)]
@@ -51,16 +50,7 @@ pub fn model_description<M: Model>() -> md::ModelDescription {
     desc
 }
 
-/// GUID: the SHA-256 of the description written with an empty guid, in the
-/// 8-4-4-4-12 form. Any change to any variable, unit or flag changes it.
-pub fn guid_of(desc: &md::ModelDescription) -> String {
-    let mut unguided = desc.clone();
-    unguided.guid = String::new();
-    let xml = md::to_xml(&unguided).expect("a generated description always serializes");
-    let h = Sha256::digest(xml.as_bytes());
-    let hex: String = h.iter().take(16).map(|b| format!("{b:02x}")).collect();
-    format!("{{{}-{}-{}-{}-{}}}", &hex[0..8], &hex[8..12], &hex[12..16], &hex[16..20], &hex[20..32])
-}
+pub use model_description::guid_of;
 
 fn build(info: &ModelInfo, d: &Declarations) -> md::ModelDescription {
     let index_of = |r| d.variables.iter().position(|v| var_ref(v) == r).map(|i| i as u32 + 1);

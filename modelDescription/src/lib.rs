@@ -177,3 +177,22 @@ impl ModelDescription {
         })
     }
 }
+
+/// The GUID of a description: the SHA-256 of the description written with an
+/// empty guid, in the 8-4-4-4-12 form. Any change to any variable, unit or
+/// flag changes it. fmu-builder gives its FMUs this GUID, and a repacked FMU
+/// (the harness's `repack`) gets it again for its new start values.
+pub fn guid_of(desc: &ModelDescription) -> String {
+    use sha2::{Digest, Sha256};
+    let mut unguided = desc.clone();
+    unguided.guid = String::new();
+    let xml = to_xml(&unguided).expect("a description of the types of this crate always serializes");
+    let h = Sha256::digest(xml.as_bytes());
+    let hex: String = h.iter().take(16).map(|b| format!("{b:02x}")).collect();
+    format!("{{{}-{}-{}-{}-{}}}", &hex[0..8], &hex[8..12], &hex[12..16], &hex[16..20], &hex[20..32])
+}
+
+/// The name, in an FMU's `resources` folder, of the description whose start
+/// values the binary takes instead of its compiled ones (a calibrated FMU:
+/// fmu-builder reads it, the harness's `repack` writes it).
+pub const CALIBRATION_FILE: &str = "calibration.xml";

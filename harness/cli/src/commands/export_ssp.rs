@@ -1,0 +1,45 @@
+//! `harness export-ssp`: a scenario written as an SSP 1.0 archive.
+
+use crate::failure::{bad, Failure};
+use harness_master::Master;
+use harness_system::scenario::{Overrides, Scenario};
+use std::path::{Path, PathBuf};
+
+/// Write a scenario as an SSP 1.0 archive (SystemStructure.ssd, the FMUs,
+/// the parameter connections resolved) that libcosim, Ecos and fmpy run
+/// (docs/ssp.md).
+#[derive(clap::Args)]
+pub struct Args {
+    /// The scenario to export (SCENARIO.toml).
+    pub scenario: PathBuf,
+    /// The archive to write (SYSTEM.ssp).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+pub fn main(a: Args) -> Result<(), Failure> {
+    export_ssp(&a.scenario, &a.out)
+}
+
+fn export_ssp(scenario: &Path, out: &Path) -> Result<(), Failure> {
+    if scenario.extension().is_some_and(|e| e.eq_ignore_ascii_case("ssp")) {
+        return Err(bad(anyhow::anyhow!("{}: export-ssp takes a scenario .toml", scenario.display())));
+    }
+    let s = Scenario::load(scenario, &Overrides::default()).map_err(bad)?;
+    // The parameter connections resolved as the master resolves them: by
+    // initializing the system.
+    let master = Master::new(&s).map_err(|e| {
+        Failure::Failed(anyhow::anyhow!("initializing the scenario to resolve its parameter connections: {e}"))
+    })?;
+    let e = harness_system::ssp::export(&s, master.parameter_values(), out)
+        .map_err(|e| Failure::Failed(anyhow::anyhow!(e)))?;
+    println!(
+        "{}: {} components, {} connections, {} parameter values, FMUs {}",
+        out.display(),
+        e.components,
+        e.connections,
+        e.parameters,
+        e.fmus.join(", ")
+    );
+    Ok(())
+}

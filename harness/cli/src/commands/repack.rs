@@ -1,0 +1,36 @@
+//! `harness repack`: one of this project's FMUs with other start values.
+
+use crate::failure::{bad, Failure};
+use harness_system::scenario::{Overrides, Scenario};
+use std::path::{Path, PathBuf};
+
+/// Write a copy of one of this project's FMUs whose parameters start at
+/// other values (a calibrated FMU, for any FMI tool).
+#[derive(clap::Args)]
+pub struct Args {
+    /// One of this project's FMUs (.fmu).
+    pub fmu: PathBuf,
+    /// var=value (enumerations by item name)
+    #[arg(long = "set", value_name = "VAR=VALUE", required = true)]
+    pub set: Vec<String>,
+    /// The FMU to write.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+pub fn main(a: Args) -> Result<(), Failure> {
+    repack(&a.fmu, &a.set, &a.out)
+}
+
+fn repack(fmu: &Path, set: &[String], out: &Path) -> Result<(), Failure> {
+    let overrides = Overrides { set: set.to_vec(), ..Default::default() };
+    let s = Scenario::single_fmu(fmu, &overrides).map_err(bad)?;
+    let starts: Vec<(String, harness_system::scenario::StartValue)> = s.instances[0]
+        .starts
+        .iter()
+        .map(|(p, v)| (p.name.split_once('.').map_or(p.name.clone(), |(_, n)| n.to_string()), v.clone()))
+        .collect();
+    harness_system::repack::with_start_values(fmu, out, &starts).map_err(|e| bad(anyhow::anyhow!(e)))?;
+    println!("wrote {}", out.display());
+    Ok(())
+}

@@ -1,0 +1,216 @@
+//! `harness run`: a scenario, an SSP system or one FMU, run by the master (or
+//! by the in-process reference), with its results, figures and plots.
+
+use clap::builder::TypedValueParser;
+use crate::failure::{bad, Failure};
+use anyhow::Context;
+use harness_master::{Master, RunResult};
+use harness_results as results;
+use harness_system::scenario::{Algorithm, Overrides, Scenario};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Run a scenario (.toml), an SSP system (.ssp) or a single FMU (.fmu).
+#[derive(clap::Args)]
+pub struct Args {
+    /// Scenario file, SSP 1.0 archive (ours or another tool's: docs/ssp.md),
+    /// or an FMU to run alone with its DefaultExperiment.
+    pub target: PathBuf,
+    /// Folder for results.csv, results.units.csv, summary.json and the plots.
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// The recorded signals' files: csv (results.csv), parquet
+    /// (results.parquet, each column's unit in its field metadata), or
+    /// csv,parquet. results.csv is written as the run goes either way (an
+    /// interrupted run leaves it); without csv it is removed once
+    /// results.parquet is written.
+    #[arg(long, value_enum, value_name = "FORMATS", value_delimiter = ',', default_value = "csv")]
+    pub format: Vec<Format>,
+    /// Set a start value: inst.var=value (scenario) or var=value (FMU).
+    #[arg(long = "set", value_name = "INST.VAR=VALUE")]
+    pub set: Vec<String>,
+    /// Replace an instance's FMU: inst=FILE.fmu.
+    #[arg(long = "swap", value_name = "INST=FILE.fmu")]
+    pub swap: Vec<String>,
+    /// Stop time [s] (the harness checks the range: -1 is refused by it, not by the parser).
+    #[arg(long, allow_negative_numbers = true)]
+    pub stop: Option<f64>,
+    /// Communication step [s].
+    #[arg(long, allow_negative_numbers = true)]
+    pub step: Option<f64>,
+    /// Refuse (fixed step) or stop (adaptive) a run beyond N communication
+    /// steps (default 2000000; also experiment.max_steps).
+    #[arg(long, value_name = "N", allow_negative_numbers = true, value_parser = max_steps)]
+    pub max_steps: Option<u64>,
+    /// Master algorithm (default: the scenario's experiment.algorithm, else gauss-seidel).
+    #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(Algorithm::NAMES).map(|s| s.parse::<Algorithm>().expect("one of the names")))]
+    pub algorithm: Option<Algorithm>,
+    /// Record these instead of the scenario's list: inst.var,... (a single
+    /// FMU: its variable names). Repeatable; fmusim's --output-variable.
+    /// A scenario's figures add the columns they are computed from.
+    #[arg(
+        long,
+        visible_alias = "output-variable",
+        value_name = "VARS",
+        value_delimiter = ',',
+        conflicts_with = "record_all"
+    )]
+    pub record: Option<Vec<String>>,
+    /// Record a row every SECONDS of simulated time (a whole multiple of
+    /// the step; adaptive: the first communication point after each
+    /// multiple) instead of at every communication point; the start and
+    /// the stop are always recorded (also experiment.output_interval).
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
+    pub output_interval: Option<f64>,
+    /// Inputs from a CSV table, by fmusim's rules: first column time,
+    /// the others named by unconnected inputs (var, or inst.var in a
+    /// scenario); continuous Reals interpolated linearly, discrete
+    /// inputs step-wise.
+    #[arg(long, value_name = "TABLE.csv")]
+    pub input_file: Option<PathBuf>,
+    /// Record every output of every instance.
+    #[arg(long)]
+    pub record_all: bool,
+    /// Run the in-process reference instead: the same Rust unit models
+    /// composed into one ODE, without the FMI boundary.
+    #[arg(long)]
+    pub reference: bool,
+}
+
+/// A file format of the recorded signals (`run --format`).
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Format {
+    /// results.csv
+    Csv,
+    /// results.parquet
+    Parquet,
+}
+
+fn max_steps(text: &str) -> Result<u64, String> {
+    match text.trim().parse::<i128>() {
+        Ok(n) if n >= 1 && n <= u64::MAX as i128 => Ok(n as u64),
+        Ok(n) if n < 1 => Err(format!("{n} steps: must be at least 1")),
+        _ => Err(format!("'{text}' is not a whole number of steps (at least 1)")),
+    }
+}
+
+pub fn main(a: Args) -> Result<(), Failure> {
+    let overrides = Overrides {
+        set: a.set,
+        swap: a.swap,
+        start: None,
+        stop: a.stop,
+        step: a.step,
+        algorithm: a.algorithm,
+        record: a.record,
+        record_all: a.record_all,
+        max_steps: a.max_steps,
+        output_interval: a.output_interval,
+        input_file: a.input_file,
+    };
+    run(&a.target, &a.out, &overrides, a.reference, &a.format).map(|_| ())
+}
+
+fn load(target: &Path, overrides: &Overrides) -> Result<Scenario, Failure> {
+    if target.extension().is_some_and(|e| e == "fmu") {
+        Scenario::single_fmu(target, overrides).map_err(bad)
+    } else {
+        Scenario::load(target, overrides).map_err(bad)
+    }
+}
+
+fn simulate(s: &Scenario, csv: &Path, names: &[String]) -> Result<RunResult, Failure> {
+    let mut master = Master::new(s)?;
+    // Its errors name the file.
+    let mut stream = results::CsvStream::create(csv, names)?;
+    let started = Instant::now();
+    let mut bar: Option<indicatif::ProgressBar> = None;
+    let mut last = 0.0;
+    let mut sink = |t: f64, row: &[f64]| stream.row(t, row);
+    let result = master.run_to(
+        |fraction| {
+            if fraction - last < 0.002 {
+                return;
+            }
+            last = fraction;
+            if bar.is_none() && started.elapsed().as_secs_f64() > 1.0 {
+                let b = indicatif::ProgressBar::new(1000);
+                b.set_style(
+                    indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {percent}% {elapsed} (eta {eta})")
+                        .expect("valid template"),
+                );
+                b.set_message(s.name.clone());
+                bar = Some(b);
+            }
+            if let Some(b) = &bar {
+                b.set_position((fraction * 1000.0) as u64);
+            }
+        },
+        Some(&mut sink),
+    );
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    let mut result = result?;
+    stream.finish()?;
+    // The run's time includes writing its last rows.
+    result.wall_seconds = started.elapsed().as_secs_f64();
+    // The figures and plots read the rows back from the file.
+    results::read_rows(csv, &mut result).with_context(|| format!("reading {} back", csv.display()))?;
+    Ok(result)
+}
+
+pub fn run(
+    target: &Path,
+    out: &Path,
+    overrides: &Overrides,
+    reference: bool,
+    formats: &[Format],
+) -> Result<(Scenario, RunResult), Failure> {
+    let s = load(target, overrides)?;
+    if reference && (s.inputs.is_some() || s.experiment.output_interval.is_some()) {
+        return Err(bad(anyhow::anyhow!(
+            "--reference runs the composed ODE without the master: it takes no --input-file and records at every step (no --output-interval)"
+        )));
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let csv = out.join("results.csv");
+    // One FMU alone: columns are the variables' names, as fmusim writes them.
+    let prefix = format!("{}.", s.instances[0].name);
+    let single = s.path.extension().is_some_and(|e| e == "fmu");
+    let csv_name = |c: &String| if single { c.strip_prefix(&prefix).unwrap_or(c).to_string() } else { c.clone() };
+    let columns: Vec<results::Column> =
+        s.record.iter().map(|p| results::Column::of(&s, p, &csv_name(&p.name))).collect();
+    let names: Vec<String> = columns.iter().map(|c| c.name.clone()).collect();
+    let r = if reference {
+        let r = harness_reference::run(&s).map_err(|e| Failure::Failed(anyhow::anyhow!(e)))?;
+        let mut named = r.clone();
+        // The reference records the scenario's list, in its order (reference.rs).
+        named.columns = names;
+        results::write_csv(&csv, &named).with_context(|| format!("writing {}", csv.display()))?;
+        r
+    } else {
+        simulate(&s, &csv, &names)?
+    };
+    let units = out.join("results.units.csv");
+    results::write_units(&units, &columns)?;
+    if formats.contains(&Format::Parquet) {
+        results::write_parquet(&out.join("results.parquet"), &columns, &r).map_err(|e| anyhow::anyhow!(e))?;
+        if !formats.contains(&Format::Csv) {
+            std::fs::remove_file(&csv).with_context(|| format!("removing {}", csv.display()))?;
+        }
+    }
+    let mut csv_result = r.clone();
+    csv_result.columns = r.columns.iter().map(csv_name).collect();
+    let figures = results::figures(&s, &r);
+    results::write_summary(&out.join("summary.json"), &s, &r, &figures, Some(&columns))?;
+    if let Err(e) = harness_results::plot::signals(&out.join("signals.png"), &s.name, &csv_result) {
+        eprintln!("harness: no plot: {e}");
+    }
+    if let Err(e) = harness_results::plot::ledger(&out.join("ledger.png"), &format!("{}: energy per unit", s.name), &r) {
+        eprintln!("harness: no ledger plot: {e}");
+    }
+    print!("{}", results::report(&s, &r, &figures));
+    println!("results in {}", out.display());
+    Ok((s, r))
+}

@@ -1,0 +1,672 @@
+//! Loading FMI 2.0 Co-Simulation FMUs (ours or another tool's) and a safe
+//! Rust API over their C functions.
+//!
+//! [`Fmu::load`] unzips the FMU into a temporary directory, reads and checks
+//! `modelDescription.xml`, and `dlopen`s `binaries/linux64/<modelIdentifier>.so`
+//! through fmi-sys's [`Fmi2Binding`]. [`Fmu::instantiate`] gives an
+//! [`Instance`], whose methods call the FMU's functions and turn their status
+//! into `Result`s. The library and the extracted files live as long as the
+//! last `Fmu`, `Instance` or `FmuState` that uses them (shared through `Arc`).
+//!
+//! Messages: each instance gets the logger callback of csrc/fmu_logger.c,
+//! with its own log as `componentEnvironment`. The log keeps the instance's
+//! last messages (for [`FmiError::message`]); warnings and errors are also
+//! printed to stderr, prefixed by the instance's name (see [`QuietFmus`]).
+//!
+//! Cost on the hot path: a call such as `get_real` or `do_step` is one
+//! indirect call and a status comparison; no allocation, no lock. Only when a
+//! call fails is the error built (one lock to take the instance's messages).
+
+use std::ffi::{c_void, CStr, CString};
+use std::fmt;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use fmi_sys::fmi2 as sys;
+use fmi_sys::fmi2::Fmi2Binding;
+use model_description::{ModelDescription, ScalarVariable, Severity, Violation};
+
+/// The platform folder this harness loads binaries from.
+
+mod instance;
+mod log;
+
+use crate::archive::{check_entries, extract, open_archive, read_description};
+use crate::cleanup::{remove_stale_temp_dirs, temp_prefix};
+use instance::Core;
+use log::{harness_fmu_logger, InstanceLog};
+pub use instance::{settable_before_init, FmuState, Instance};
+pub use log::{install_logger, QuietFmus};
+
+pub const PLATFORM: &str = "linux64";
+
+/// The functions every FMI 2.0 FMU must export (section 2.1.x: common
+/// functions and functions for Co-Simulation). `harness validate` reports
+/// any that is missing.
+pub const MANDATORY_FUNCTIONS: &[&str] = &[
+    // Common to ME and CS.
+    "fmi2GetTypesPlatform",
+    "fmi2GetVersion",
+    "fmi2SetDebugLogging",
+    "fmi2Instantiate",
+    "fmi2FreeInstance",
+    "fmi2SetupExperiment",
+    "fmi2EnterInitializationMode",
+    "fmi2ExitInitializationMode",
+    "fmi2Terminate",
+    "fmi2Reset",
+    "fmi2GetReal",
+    "fmi2GetInteger",
+    "fmi2GetBoolean",
+    "fmi2GetString",
+    "fmi2SetReal",
+    "fmi2SetInteger",
+    "fmi2SetBoolean",
+    "fmi2SetString",
+    "fmi2GetFMUstate",
+    "fmi2SetFMUstate",
+    "fmi2FreeFMUstate",
+    "fmi2SerializedFMUstateSize",
+    "fmi2SerializeFMUstate",
+    "fmi2DeSerializeFMUstate",
+    "fmi2GetDirectionalDerivative",
+    // Co-Simulation.
+    "fmi2SetRealInputDerivatives",
+    "fmi2GetRealOutputDerivatives",
+    "fmi2DoStep",
+    "fmi2CancelStep",
+    "fmi2GetStatus",
+    "fmi2GetRealStatus",
+    "fmi2GetIntegerStatus",
+    "fmi2GetBooleanStatus",
+    "fmi2GetStringStatus",
+];
+
+/// The functions [`Fmu::load`] requires: those the harness calls on every
+/// FMU. Functions for optional capabilities are required only when the
+/// description claims the capability (see [`Fmu::load`]).
+pub const REQUIRED_FUNCTIONS: &[&str] = &[
+    "fmi2SetDebugLogging",
+    "fmi2Instantiate",
+    "fmi2FreeInstance",
+    "fmi2SetupExperiment",
+    "fmi2EnterInitializationMode",
+    "fmi2ExitInitializationMode",
+    "fmi2Terminate",
+    "fmi2Reset",
+    "fmi2GetReal",
+    "fmi2GetInteger",
+    "fmi2GetBoolean",
+    "fmi2GetString",
+    "fmi2SetReal",
+    "fmi2SetInteger",
+    "fmi2SetBoolean",
+    "fmi2SetString",
+    "fmi2DoStep",
+];
+
+// ---------------------------------------------------------------------------
+// Errors
+// ---------------------------------------------------------------------------
+
+/// Why an FMU could not be loaded. Every variant names the FMU file.
+#[derive(Debug, thiserror::Error)]
+pub enum LoadError {
+    #[error("{path}: no such file")]
+    MissingFile { path: PathBuf },
+    #[error("{path}: cannot read the file: {reason}")]
+    Unreadable { path: PathBuf, reason: String },
+    #[error("{path}: not a ZIP archive (an FMU is a ZIP file): {reason}")]
+    NotZip { path: PathBuf, reason: String },
+    #[error("{path}: cannot extract entry \"{entry}\": {reason}")]
+    Extract { path: PathBuf, entry: String, reason: String },
+    #[error("{path}: no modelDescription.xml at the root of the archive{hint}")]
+    NoDescription { path: PathBuf, hint: String },
+    #[error("{path}: unreadable modelDescription.xml: {message}")]
+    Description { path: PathBuf, message: String },
+    #[error("{path}: not a Co-Simulation FMU: modelDescription.xml has no <CoSimulation> element{}", model_exchange_note(.model_exchange))]
+    NotCoSimulation { path: PathBuf, model_exchange: bool },
+    #[error("{path}: no binaries/{PLATFORM}/{identifier}.so: {found}")]
+    NoBinary { path: PathBuf, identifier: String, found: String },
+    #[error("{path}: cannot load {}: {reason}", .library.display())]
+    Dlopen { path: PathBuf, library: PathBuf, reason: String },
+    #[error("{path}: binaries/{PLATFORM}/{identifier}.so does not export {}", .missing.join(", "))]
+    MissingSymbols { path: PathBuf, identifier: String, missing: Vec<String> },
+    #[error("{path}: modelDescription.xml breaks rules the harness relies on:{}", list_violations(.errors))]
+    Rules { path: PathBuf, errors: Vec<Violation> },
+    #[error("{path}: entry \"{entry}\" {reason}")]
+    BadEntry { path: PathBuf, entry: String, reason: String },
+    #[error("{path}: refused, over the archive limits: {reason}")]
+    TooLarge { path: PathBuf, reason: String },
+}
+
+fn model_exchange_note(model_exchange: &bool) -> &'static str {
+    if *model_exchange {
+        " (it is a Model Exchange FMU; the harness runs Co-Simulation FMUs only)"
+    } else {
+        ""
+    }
+}
+
+fn list_violations(v: &[Violation]) -> String {
+    v.iter().map(|v| format!("\n  {v}")).collect()
+}
+
+/// The status of an FMI call.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Status {
+    Ok,
+    Warning,
+    Discard,
+    Error,
+    Fatal,
+    Pending,
+}
+
+impl Status {
+    /// The status of a raw `fmi2Status`; values outside the standard's count as Fatal.
+    pub fn from_raw(s: sys::fmi2Status) -> Status {
+        match s {
+            sys::fmi2Status_fmi2OK => Status::Ok,
+            sys::fmi2Status_fmi2Warning => Status::Warning,
+            sys::fmi2Status_fmi2Discard => Status::Discard,
+            sys::fmi2Status_fmi2Error => Status::Error,
+            sys::fmi2Status_fmi2Pending => Status::Pending,
+            _ => Status::Fatal,
+        }
+    }
+}
+
+impl fmt::Display for Status {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Status::Ok => "fmi2OK",
+            Status::Warning => "fmi2Warning",
+            Status::Discard => "fmi2Discard",
+            Status::Error => "fmi2Error",
+            Status::Fatal => "fmi2Fatal",
+            Status::Pending => "fmi2Pending",
+        })
+    }
+}
+
+/// A failed FMI call: which instance, which function, what status, and what
+/// the instance logged just before (its last messages, or "").
+/// Errors found by the harness itself before calling (e.g. slices of
+/// different lengths, a missing optional function) have status `Error` and
+/// say so in `message`.
+#[derive(Debug, Clone, thiserror::Error)]
+#[error("{instance}: {function} returned {status}: {message}")]
+pub struct FmiError {
+    pub instance: String,
+    pub function: &'static str,
+    pub status: Status,
+    pub message: String,
+}
+
+/// The result of a `fmi2DoStep` that did not fail.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StepResult {
+    /// fmi2OK or fmi2Warning: the step was done.
+    Ok,
+    /// fmi2Discard: the FMU could not do the whole step (see
+    /// [`Instance::last_successful_time`] and [`Instance::take_messages`]).
+    Discard,
+}
+
+// ---------------------------------------------------------------------------
+// The FMU
+// ---------------------------------------------------------------------------
+
+/// What the library, its instances and their states share.
+pub(crate) struct Shared {
+    /// Declared before `dir`: the library is unloaded before its file is removed.
+    pub(crate) binding: Fmi2Binding,
+    pub(crate) dir: tempfile::TempDir,
+}
+
+/// A loaded FMU: its description and its library. Instances keep the library
+/// and the extracted files alive after the `Fmu` is dropped.
+pub struct Fmu {
+    /// The .fmu file.
+    pub path: PathBuf,
+    pub description: ModelDescription,
+    /// Rule-check violations that do not prevent running the FMU (both
+    /// severities: errors of the standard the harness can live with, e.g.
+    /// undeclared units or missing InitialUnknowns, and warnings).
+    pub warnings: Vec<Violation>,
+    shared: Arc<Shared>,
+}
+
+impl fmt::Debug for Fmu {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Fmu")
+            .field("path", &self.path)
+            .field("model", &self.description.model_name)
+            .field("dir", &self.shared.dir.path())
+            .finish()
+    }
+}
+
+/// An FMU's description, read from the archive alone: nothing is extracted
+/// to disk and no binary is loaded, so none of the FMU's code runs
+/// (`harness info`).
+#[derive(Debug, Clone)]
+pub struct Described {
+    pub path: PathBuf,
+    pub description: ModelDescription,
+    /// The rule check's findings (as [`Fmu::warnings`]).
+    pub warnings: Vec<Violation>,
+}
+
+impl Described {
+    /// Reads and checks `modelDescription.xml` (the same limits and entry
+    /// checks as [`Fmu::load`]).
+    pub fn read(path: &Path) -> Result<Described, LoadError> {
+        let mut archive = open_archive(path)?;
+        check_entries(path, &mut archive)?;
+        let description = read_description(path, &mut archive)?;
+        let warnings = model_description::check(&description);
+        Ok(Described { path: path.to_path_buf(), description, warnings })
+    }
+
+    /// The CoSimulation modelIdentifier.
+    pub fn model_identifier(&self) -> &str {
+        self.description.co_simulation.as_ref().map_or("", |cs| cs.model_identifier.as_str())
+    }
+}
+
+/// Problems of a description that the harness cannot work around (the rest
+/// of the rule check is reported as warnings): variable names must be
+/// unique and non-empty (variables are addressed by name), ModelStructure
+/// indices must point to variables (the master orders units with them), the
+/// CoSimulation modelIdentifier must name the binary.
+pub(crate) fn blocking_problems(md: &ModelDescription) -> Vec<Violation> {
+    let mut out = Vec::new();
+    let mut err = |subject: &str, message: String| {
+        out.push(Violation { severity: Severity::Error, subject: subject.to_string(), message })
+    };
+    if let Some(cs) = &md.co_simulation {
+        let id = &cs.model_identifier;
+        let c_ident = id.chars().next().is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+            && id.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+        if !c_ident {
+            err(
+                "CoSimulation",
+                format!("modelIdentifier=\"{id}\" is not a C identifier, so it cannot name the binary"),
+            );
+        }
+    }
+    let vars = &md.model_variables.variables;
+    let mut seen = std::collections::HashMap::new();
+    for (i, v) in vars.iter().enumerate() {
+        if v.name.is_empty() {
+            err(
+                &format!("ScalarVariable {}", i + 1),
+                "has an empty name; the harness addresses variables by name".into(),
+            );
+        } else if let Some(first) = seen.insert(v.name.as_str(), i + 1) {
+            err(
+                &v.name,
+                format!(
+                    "ScalarVariables {first} and {} have the same name; the harness addresses variables by name",
+                    i + 1
+                ),
+            );
+        }
+    }
+    let n = vars.len() as u32;
+    let structure = &md.model_structure;
+    for (list, unknowns) in [
+        ("ModelStructure/Outputs", &structure.outputs),
+        ("ModelStructure/Derivatives", &structure.derivatives),
+        ("ModelStructure/InitialUnknowns", &structure.initial_unknowns),
+    ] {
+        for u in unknowns.iter().flat_map(|l| &l.unknowns) {
+            if u.index == 0 || u.index > n {
+                err(list, format!("Unknown index=\"{}\" is not a ScalarVariable index (valid: 1..={n})", u.index));
+            }
+            for &d in u.dependencies.iter().flatten() {
+                if d == 0 || d > n {
+                    err(
+                        list,
+                        format!(
+                            "Unknown index=\"{}\": dependency {d} is not a ScalarVariable index (valid: 1..={n})",
+                            u.index
+                        ),
+                    );
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The binary file name of each platform folder (FMI 2.0 names and FMI 3.0 platform tuples).
+pub(crate) fn binary_extension(platform: &str) -> &'static str {
+    if platform.starts_with("win") || platform.ends_with("-windows") {
+        "dll"
+    } else if platform.starts_with("darwin") || platform.ends_with("-darwin") {
+        "dylib"
+    } else {
+        "so"
+    }
+}
+
+/// What the FMU has instead of binaries/linux64/<id>.so, for the error.
+fn describe_binaries(dir: &Path, identifier: &str) -> String {
+    let binaries = dir.join("binaries");
+    let mut platforms: Vec<(String, Vec<String>)> = Vec::new();
+    if let Ok(entries) = std::fs::read_dir(&binaries) {
+        for e in entries.flatten() {
+            if e.path().is_dir() {
+                let mut files: Vec<String> = std::fs::read_dir(e.path())
+                    .map(|r| r.flatten().map(|f| f.file_name().to_string_lossy().into_owned()).collect())
+                    .unwrap_or_default();
+                files.sort();
+                platforms.push((e.file_name().to_string_lossy().into_owned(), files));
+            }
+        }
+    }
+    platforms.sort();
+    let sources = dir.join("sources").is_dir();
+    if platforms.is_empty() {
+        return if sources {
+            "the FMU has no binaries folder, only sources/ (a source-code FMU: compile it for linux64 first)".into()
+        } else {
+            "the FMU has no binaries folder".into()
+        };
+    }
+    match platforms.iter().find(|(p, _)| p == PLATFORM) {
+        Some((_, files)) => format!(
+            "binaries/{PLATFORM} has {} (the CoSimulation modelIdentifier is \"{identifier}\")",
+            if files.is_empty() { "no files".to_string() } else { files.join(", ") }
+        ),
+        None => {
+            let list: Vec<String> = platforms
+                .iter()
+                .map(|(p, files)| if files.is_empty() { p.clone() } else { format!("{p} ({})", files.join(", ")) })
+                .collect();
+            let only = if platforms.len() == 1 { " only" } else { "" };
+            format!("binary for {}{only}", list.join(", "))
+        }
+    }
+}
+
+/// Whether the binding has the function `name` (any FMI 2.0 function name).
+fn has_function(b: &Fmi2Binding, name: &str) -> bool {
+    macro_rules! present {
+        ($($f:ident),* $(,)?) => {
+            match name {
+                $(stringify!($f) => b.$f.is_ok(),)*
+                _ => false,
+            }
+        };
+    }
+    present!(
+        fmi2GetTypesPlatform,
+        fmi2GetVersion,
+        fmi2SetDebugLogging,
+        fmi2Instantiate,
+        fmi2FreeInstance,
+        fmi2SetupExperiment,
+        fmi2EnterInitializationMode,
+        fmi2ExitInitializationMode,
+        fmi2Terminate,
+        fmi2Reset,
+        fmi2GetReal,
+        fmi2GetInteger,
+        fmi2GetBoolean,
+        fmi2GetString,
+        fmi2SetReal,
+        fmi2SetInteger,
+        fmi2SetBoolean,
+        fmi2SetString,
+        fmi2GetFMUstate,
+        fmi2SetFMUstate,
+        fmi2FreeFMUstate,
+        fmi2SerializedFMUstateSize,
+        fmi2SerializeFMUstate,
+        fmi2DeSerializeFMUstate,
+        fmi2GetDirectionalDerivative,
+        fmi2EnterEventMode,
+        fmi2NewDiscreteStates,
+        fmi2EnterContinuousTimeMode,
+        fmi2CompletedIntegratorStep,
+        fmi2SetTime,
+        fmi2SetContinuousStates,
+        fmi2GetDerivatives,
+        fmi2GetEventIndicators,
+        fmi2GetContinuousStates,
+        fmi2GetNominalsOfContinuousStates,
+        fmi2SetRealInputDerivatives,
+        fmi2GetRealOutputDerivatives,
+        fmi2DoStep,
+        fmi2CancelStep,
+        fmi2GetStatus,
+        fmi2GetRealStatus,
+        fmi2GetIntegerStatus,
+        fmi2GetBooleanStatus,
+        fmi2GetStringStatus,
+    )
+}
+
+impl Fmu {
+    /// Loads an FMU: unzips it into a temporary directory, reads and checks
+    /// the description, loads `binaries/linux64/<modelIdentifier>.so` and
+    /// checks that it exports the functions the harness calls
+    /// ([`REQUIRED_FUNCTIONS`]) and those of the capabilities the
+    /// description claims (canGetAndSetFMUstate: get/set/free FMU state;
+    /// canSerializeFMUstate: the three serialization functions;
+    /// canInterpolateInputs: fmi2SetRealInputDerivatives;
+    /// maxOutputDerivativeOrder > 0: fmi2GetRealOutputDerivatives).
+    ///
+    /// The rule check of `model-description` is lenient here, for FMUs of
+    /// other tools: only problems the harness cannot work around (see
+    /// [`LoadError::Rules`]) refuse the FMU; all violations are kept in
+    /// `warnings`. `harness validate` reports them all.
+    pub fn load(path: &Path) -> Result<Fmu, LoadError> {
+        let p = || path.to_path_buf();
+        let mut archive = open_archive(path)?;
+        check_entries(path, &mut archive)?;
+        let description = read_description(path, &mut archive)?;
+        let Some(cs) = &description.co_simulation else {
+            return Err(LoadError::NotCoSimulation { path: p(), model_exchange: description.model_exchange.is_some() });
+        };
+        let blocking = blocking_problems(&description);
+        if !blocking.is_empty() {
+            return Err(LoadError::Rules { path: p(), errors: blocking });
+        }
+        let warnings = model_description::check(&description);
+        let identifier = cs.model_identifier.clone();
+
+        remove_stale_temp_dirs();
+        let dir = tempfile::Builder::new().prefix(&temp_prefix(std::process::id())).tempdir().map_err(|e| {
+            LoadError::Extract {
+                path: p(),
+                entry: "(all)".into(),
+                reason: format!("cannot create a temporary directory: {e}"),
+            }
+        })?;
+        extract(path, &mut archive, dir.path())?;
+
+        let library = dir.path().join("binaries").join(PLATFORM).join(format!("{identifier}.so"));
+        if !library.is_file() {
+            return Err(LoadError::NoBinary {
+                path: p(),
+                found: describe_binaries(dir.path(), &identifier),
+                identifier,
+            });
+        }
+        // SAFETY: loading a library runs its initializers; an FMU is trusted
+        // code by nature (`harness validate` probes an FMU in a child process).
+        let binding = unsafe { Fmi2Binding::new(&library) }.map_err(|e| LoadError::Dlopen {
+            path: p(),
+            library: library.clone(),
+            reason: e.to_string(),
+        })?;
+
+        let flag = |v: Option<bool>| v.unwrap_or(false);
+        let mut needed: Vec<&str> = REQUIRED_FUNCTIONS.to_vec();
+        if flag(cs.can_get_and_set_fmu_state) {
+            needed.extend(["fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate"]);
+        }
+        if flag(cs.can_serialize_fmu_state) {
+            needed.extend(["fmi2SerializedFMUstateSize", "fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate"]);
+        }
+        if flag(cs.can_interpolate_inputs) {
+            needed.push("fmi2SetRealInputDerivatives");
+        }
+        if cs.max_output_derivative_order.unwrap_or(0) > 0 {
+            needed.push("fmi2GetRealOutputDerivatives");
+        }
+        let missing: Vec<String> =
+            needed.iter().filter(|f| !has_function(&binding, f)).map(|f| f.to_string()).collect();
+        if !missing.is_empty() {
+            return Err(LoadError::MissingSymbols { path: p(), identifier, missing });
+        }
+        Ok(Fmu { path: p(), description, warnings, shared: Arc::new(Shared { binding, dir }) })
+    }
+
+    /// The description part (what `harness info` shows).
+    pub fn described(&self) -> Described {
+        Described { path: self.path.clone(), description: self.description.clone(), warnings: self.warnings.clone() }
+    }
+
+    /// The extracted library (`binaries/linux64/<modelIdentifier>.so`), loaded
+    /// as long as this `Fmu` or one of its instances lives: opened again
+    /// (dlopen of the same file), it is the same library, with the same
+    /// statics (`harness/tests/allocations.rs` reads a counter in it).
+    pub fn library_path(&self) -> PathBuf {
+        self.shared.dir.path().join("binaries").join(PLATFORM).join(format!("{}.so", self.model_identifier()))
+    }
+
+    /// The CoSimulation modelIdentifier (the binary's name).
+    pub fn model_identifier(&self) -> &str {
+        self.description.co_simulation.as_ref().map_or("", |cs| cs.model_identifier.as_str())
+    }
+
+    /// Where the FMU was extracted.
+    pub fn unzip_dir(&self) -> &Path {
+        self.shared.dir.path()
+    }
+
+    /// The FMI functions of the list that the binary does not export.
+    pub fn missing_functions(&self, names: &[&str]) -> Vec<String> {
+        names.iter().filter(|f| !has_function(&self.shared.binding, f)).map(|f| f.to_string()).collect()
+    }
+
+    /// `fmi2GetVersion()` and `fmi2GetTypesPlatform()` of the binary (None where not exported or NULL).
+    pub fn version_and_platform(&self) -> (Option<String>, Option<String>) {
+        let b = &self.shared.binding;
+        let text = |p: *const std::os::raw::c_char| {
+            // SAFETY: the standard makes these static NUL-terminated strings.
+            (!p.is_null()).then(|| unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned())
+        };
+        // SAFETY: functions of the loaded library, without arguments.
+        let version = b.fmi2GetVersion.as_ref().ok().and_then(|f| text(unsafe { f() }));
+        let platform = b.fmi2GetTypesPlatform.as_ref().ok().and_then(|f| text(unsafe { f() }));
+        (version, platform)
+    }
+
+    /// The URI of the extracted `resources` folder (absolute, `file:///...`;
+    /// the folder may not exist).
+    pub fn resource_uri(&self) -> String {
+        file_uri(&self.shared.dir.path().join("resources"))
+    }
+
+    /// The variable with this name.
+    pub fn variable(&self, name: &str) -> Option<&ScalarVariable> {
+        self.description.variable(name)
+    }
+
+    /// Creates a Co-Simulation instance with the description's GUID.
+    pub fn instantiate(&self, instance_name: &str, logging_on: bool) -> Result<Instance, FmiError> {
+        self.instantiate_with_guid(instance_name, logging_on, &self.description.guid)
+    }
+
+    /// Like [`Fmu::instantiate`] with another GUID (`harness validate` checks
+    /// that a wrong one is refused).
+    pub fn instantiate_with_guid(
+        &self,
+        instance_name: &str,
+        logging_on: bool,
+        guid: &str,
+    ) -> Result<Instance, FmiError> {
+        let fail = |message: String| FmiError {
+            instance: instance_name.to_string(),
+            function: "fmi2Instantiate",
+            status: Status::Error,
+            message,
+        };
+        let c_string =
+            |s: &str, what: &str| CString::new(s).map_err(|_| fail(format!("the {what} contains a NUL character")));
+        let name_c = c_string(instance_name, "instance name")?;
+        let guid_c = c_string(guid, "GUID")?;
+        let resources_c = c_string(&self.resource_uri(), "resource URI")?;
+        let log = InstanceLog::new(instance_name);
+        let callbacks = Box::new(sys::fmi2CallbackFunctions {
+            logger: Some(harness_fmu_logger),
+            allocateMemory: Some(calloc),
+            freeMemory: Some(free),
+            stepFinished: None,
+            componentEnvironment: Arc::as_ptr(&log) as sys::fmi2ComponentEnvironment,
+        });
+        let Ok(f) = &self.shared.binding.fmi2Instantiate else {
+            return Err(fail("the FMU does not export fmi2Instantiate".into()));
+        };
+        // SAFETY: valid NUL-terminated strings and callbacks, all kept alive
+        // in the instance for as long as the FMU may use them.
+        let component = unsafe {
+            f(
+                name_c.as_ptr(),
+                sys::fmi2Type_fmi2CoSimulation,
+                guid_c.as_ptr(),
+                resources_c.as_ptr(),
+                &*callbacks,
+                0,
+                logging_on as sys::fmi2Boolean,
+            )
+        };
+        if component.is_null() {
+            let logged = log.take();
+            let message = if logged.is_empty() {
+                "fmi2Instantiate returned NULL and logged no reason".to_string()
+            } else {
+                logged
+            };
+            return Err(FmiError { status: Status::Error, ..fail(message) });
+        }
+        let core = Arc::new(Core {
+            shared: self.shared.clone(),
+            component,
+            name: instance_name.to_string(),
+            _name_c: name_c,
+            _guid_c: guid_c,
+            _resources_c: resources_c,
+            _callbacks: callbacks,
+            log,
+        });
+        Ok(Instance { component, core, bools: Vec::new(), warnings_logged: 0 })
+    }
+}
+
+extern "C" {
+    fn calloc(nobj: usize, size: usize) -> *mut c_void;
+    fn free(obj: *mut c_void);
+}
+
+/// `file:///...` of an absolute path, percent-encoding what a URI path may not contain.
+fn file_uri(path: &Path) -> String {
+    let absolute = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+    let mut uri = String::from("file://");
+    for &b in absolute.to_string_lossy().as_bytes() {
+        if b.is_ascii_alphanumeric() || b"/-._~!$&'()*+,;=:@".contains(&b) {
+            uri.push(b as char);
+        } else {
+            uri.push_str(&format!("%{b:02X}"));
+        }
+    }
+    uri
+}
+

@@ -1,0 +1,11 @@
+//! Hosting one FMI 2.0 FMU, ours or anyone's, safely: the archive read
+//! within limits ([`archive`]), the description checked, the binary loaded, and a safe
+//! API over its C functions ([`fmu`]); what an archive holds ([`info`]);
+//! the conformance probe ([`validate`]); and the cleanup of extracted files
+//! when the process is interrupted ([`cleanup`]).
+
+pub mod archive;
+pub mod cleanup;
+pub mod fmu;
+pub mod info;
+pub mod validate;

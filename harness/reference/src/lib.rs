@@ -1,0 +1,189 @@
+//! The in-process reference: the scenario's units composed into one ODE with
+//! the same Rust models as the FMUs, without the FMI boundary. Its difference
+//! to a co-simulation is the coupling error; its speed is the limit a master
+//! is measured against. Only this project's units have an in-process model.
+
+use harness_master::RunResult;
+use harness_system::scenario::{Port, Scenario, StartValue};
+use fmu_builder::composite::{Composed, Composite, Link, Unit};
+use model_description::BaseType;
+use std::time::Instant;
+
+/// A unit of this project by its model identifier.
+fn unit(model_identifier: &str) -> Option<Box<dyn Unit>> {
+    Some(match model_identifier {
+        "road" => Box::new(Composed::<road::Road>::new()),
+        "suspension" => Box::new(Composed::<suspension::Suspension>::new()),
+        "piezo_beam" => Box::new(Composed::<piezo_beam::PiezoBeam>::new()),
+        "piezo_stack" => Box::new(Composed::<piezo_stack::PiezoStack>::new()),
+        "power_electronics" => Box::new(Composed::<power_electronics::PowerElectronics>::new()),
+        "seat" => Box::new(Composed::<seat::Seat>::new()),
+        "bldc_actuator" => Box::new(Composed::<bldc_actuator::Bldc>::new()),
+        "controller" => Box::new(Composed::<controller::Controller>::new()),
+        "full_vehicle" => Box::new(Composed::<full_vehicle::FullVehicle>::new()),
+        _ => return None,
+    })
+}
+
+fn var_name(p: &Port) -> &str {
+    p.name.split_once('.').map_or(p.name.as_str(), |(_, v)| v)
+}
+
+fn lookup(units: &[Box<dyn Unit>], s: &Scenario, p: &Port) -> Result<u32, String> {
+    let name = var_name(p);
+    units[p.instance].variable(name).map(|(_, vr)| vr).ok_or_else(|| {
+        format!(
+            "{}: the in-process model of {} has no variable '{name}'",
+            s.path.display(),
+            s.instances[p.instance].name
+        )
+    })
+}
+
+/// Runs the scenario as one ODE on the scenario's communication grid.
+pub fn run(s: &Scenario) -> Result<RunResult, String> {
+    let started = Instant::now();
+    let mut units = Vec::new();
+    for inst in &s.instances {
+        let id = inst.fmu.model_identifier();
+        units.push(unit(id).ok_or_else(|| {
+            format!(
+                "{}: instance {} ({}) is not a unit of this project: the reference composes this project's units only",
+                s.path.display(),
+                inst.name,
+                id
+            )
+        })?);
+    }
+    for (i, inst) in s.instances.iter().enumerate() {
+        for (p, v) in &inst.starts {
+            let vr = lookup(&units, s, p)?;
+            let u = &mut units[i];
+            match v {
+                StartValue::Real(x) => u.set_real(vr, *x)?,
+                StartValue::Integer(x) => u.set_integer(vr, *x)?,
+                StartValue::Boolean(x) => u.set_boolean(vr, *x)?,
+                StartValue::String(x) => u.set_string(vr, x)?,
+            }
+        }
+    }
+    // Initialize in the order the parameter connections need: a unit whose
+    // calculated parameter another reads comes first.
+    let n = units.len();
+    let mut initialized = vec![false; n];
+    for _ in 0..n {
+        for i in 0..n {
+            if initialized[i] {
+                continue;
+            }
+            let waits = s.parameter_connections.iter().any(|c| c.to.instance == i && !initialized[c.from.instance]);
+            if waits {
+                continue;
+            }
+            for c in s.parameter_connections.iter().filter(|c| c.to.instance == i) {
+                let (fvr, tvr) = (lookup(&units, s, &c.from)?, lookup(&units, s, &c.to)?);
+                match c.from.ty {
+                    BaseType::Real => {
+                        let v = units[c.from.instance].real(fvr);
+                        units[i].set_real(tvr, v)?;
+                    }
+                    BaseType::Integer => {
+                        let v = units[c.from.instance].integer(fvr);
+                        units[i].set_integer(tvr, v)?;
+                    }
+                    BaseType::Boolean => {
+                        let v = units[c.from.instance].boolean(fvr);
+                        units[i].set_boolean(tvr, v)?;
+                    }
+                    BaseType::String => {
+                        return Err(format!("{}: String parameter connections are not supported", c.text))
+                    }
+                }
+            }
+            units[i].initialize(s.experiment.start).map_err(|e| format!("{}: {e}", s.instances[i].name))?;
+            initialized[i] = true;
+        }
+    }
+    if initialized.iter().any(|x| !x) {
+        return Err(format!("{}: the parameter connections form a cycle", s.path.display()));
+    }
+    let mut links = Vec::new();
+    for c in &s.connections {
+        links.push(Link {
+            from: c.from.instance,
+            to: c.to.instance,
+            ty: c.from.ty,
+            from_vr: lookup(&units, s, &c.from)?,
+            to_vr: lookup(&units, s, &c.to)?,
+        });
+    }
+    let order = evaluation_order(&units, &links)?;
+    let mut composite = Composite::new(units, links, &order);
+    let mut x = composite.initial_state();
+    let mut integrator = composite.integrator();
+    let mut t = s.experiment.start;
+    composite.evaluate(t, &x);
+
+    let record: Vec<(usize, BaseType, u32)> = s
+        .record
+        .iter()
+        .map(|p| Ok((p.instance, p.ty, lookup(&composite.units, s, p)?)))
+        .collect::<Result<_, String>>()?;
+    let sample = |c: &Composite| -> Vec<f64> {
+        record
+            .iter()
+            .map(|&(u, ty, vr)| match ty {
+                BaseType::Real => c.units[u].real(vr),
+                BaseType::Integer => c.units[u].integer(vr) as f64,
+                BaseType::Boolean => c.units[u].boolean(vr) as u8 as f64,
+                BaseType::String => f64::NAN,
+            })
+            .collect()
+    };
+    let mut result = RunResult { columns: s.record.iter().map(|p| p.name.clone()).collect(), ..Default::default() };
+    result.times.push(t);
+    result.rows.push(sample(&composite));
+    let e = &s.experiment;
+    let steps = ((e.stop - e.start) / e.step).round().max(1.0) as u64;
+    for k in 1..=steps {
+        let t_next = if k == steps { e.stop } else { e.start + k as f64 * e.step };
+        composite.advance(&mut integrator, &mut t, &mut x, t_next)?;
+        result.times.push(t);
+        result.rows.push(sample(&composite));
+    }
+    result.steps = steps;
+    result.wall_seconds = started.elapsed().as_secs_f64();
+    result.order = order.iter().map(|&i| s.instances[i].name.clone()).collect();
+    Ok(result)
+}
+
+/// Kahn's topological order over the links into feedthrough outputs.
+fn evaluation_order(units: &[Box<dyn Unit>], links: &[Link]) -> Result<Vec<usize>, String> {
+    let n = units.len();
+    let mut indegree = vec![0usize; n];
+    let mut edges = vec![Vec::new(); n];
+    for l in links {
+        // The consumer's outputs need this input now if any depends on it.
+        let consumer_outputs: Vec<u32> = links.iter().filter(|m| m.from == l.to).map(|m| m.from_vr).collect();
+        if consumer_outputs.iter().any(|&o| units[l.to].feedthrough(o, l.to_vr)) && !edges[l.from].contains(&l.to) {
+            edges[l.from].push(l.to);
+            indegree[l.to] += 1;
+        }
+    }
+    let mut ready: Vec<usize> = (0..n).filter(|&i| indegree[i] == 0).collect();
+    let mut order = Vec::new();
+    while let Some(u) = ready.first().copied() {
+        ready.remove(0);
+        order.push(u);
+        for &v in &edges[u] {
+            indegree[v] -= 1;
+            if indegree[v] == 0 {
+                ready.push(v);
+            }
+        }
+    }
+    if order.len() != n {
+        return Err("the units' direct feedthrough forms an algebraic loop".into());
+    }
+    Ok(order)
+}

@@ -1,0 +1,10 @@
+//! The system description: what to couple and how, read from a scenario
+//! file ([`scenario`]) or an SSP archive ([`ssp`]), with the overrides of
+//! the command line and an input table ([`input_table`]); and an FMU
+//! repacked with other start values ([`repack`]). This layer reads FMU
+//! descriptions; it never loads a binary.
+
+pub mod input_table;
+pub mod repack;
+pub mod scenario;
+pub mod ssp;

@@ -1,0 +1,95 @@
+//! Re-packaging an FMU of this project with other parameter start values (a
+//! calibrated FMU: see fmu-builder's calibration module). The description gets the
+//! new start values and a recomputed GUID, and is also written to
+//! `resources/calibration.xml`, where the binary reads it; every other entry
+//! is copied as it is. Only FMUs built with fmu-builder accept it.
+
+use crate::scenario::StartValue;
+use harness_host::archive;
+use harness_host::fmu::LoadError;
+use model_description as md;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Why an FMU could not be repacked.
+#[derive(Debug, thiserror::Error)]
+pub enum RepackError {
+    /// The source archive could not be read (within the limits of every archive).
+    #[error(transparent)]
+    Read(#[from] LoadError),
+    #[error("{path}: no variable '{name}'")]
+    NoVariable { path: PathBuf, name: String },
+    #[error("{path}: '{name}' is not a parameter")]
+    NotAParameter { path: PathBuf, name: String },
+    #[error("{path}: '{name}' has another type than {value:?}")]
+    WrongType { path: PathBuf, name: String, value: StartValue },
+    #[error("{path}: entry {entry}: {reason}")]
+    Entry { path: PathBuf, entry: String, reason: String },
+    #[error("{path}: {source}")]
+    Write { path: PathBuf, source: std::io::Error },
+    #[error("{path}: {source}")]
+    Zip { path: PathBuf, source: zip::result::ZipError },
+    #[error(transparent)]
+    Description(#[from] md::Error),
+}
+
+/// Writes `dst`: `src` with the given parameter start values. The source is
+/// read within the limits of every archive the harness opens
+/// (harness_host::archive); its binary is not loaded.
+pub fn with_start_values(src: &Path, dst: &Path, values: &[(String, StartValue)]) -> Result<(), RepackError> {
+    let mut archive = archive::open_archive(src)?;
+    archive::check_entries(src, &mut archive)?;
+    let mut desc = archive::read_description(src, &mut archive)?;
+    for (name, value) in values {
+        let v = desc
+            .model_variables
+            .variables
+            .iter_mut()
+            .find(|v| &v.name == name)
+            .ok_or_else(|| RepackError::NoVariable { path: src.to_path_buf(), name: name.clone() })?;
+        if v.causality != md::Causality::Parameter {
+            return Err(RepackError::NotAParameter { path: src.to_path_buf(), name: name.clone() });
+        }
+        match (&mut v.kind, value) {
+            (md::VariableKind::Real(r), StartValue::Real(x)) => r.start = Some(*x),
+            (md::VariableKind::Integer(r), StartValue::Integer(x)) => r.start = Some(*x),
+            (md::VariableKind::Enumeration(r), StartValue::Integer(x)) => r.start = Some(*x),
+            (md::VariableKind::Boolean(r), StartValue::Boolean(x)) => r.start = Some(*x),
+            (md::VariableKind::String(r), StartValue::String(x)) => r.start = Some(x.clone()),
+            _ => {
+                return Err(RepackError::WrongType { path: src.to_path_buf(), name: name.clone(), value: value.clone() })
+            }
+        }
+    }
+    desc.guid = md::guid_of(&desc);
+    let xml = md::to_xml(&desc)?;
+    let write = |source| RepackError::Write { path: dst.to_path_buf(), source };
+    let zip_err = |source| RepackError::Zip { path: dst.to_path_buf(), source };
+    let out = std::fs::File::create(dst).map_err(write)?;
+    let mut zip = zip::ZipWriter::new(out);
+    let calibration = format!("resources/{}", md::CALIBRATION_FILE);
+    let opts = |mode: u32| {
+        zip::write::SimpleFileOptions::default()
+            .compression_method(zip::CompressionMethod::Deflated)
+            .last_modified_time(zip::DateTime::default())
+            .unix_permissions(mode)
+    };
+    for i in 0..archive.len() {
+        let mut entry = archive.by_index(i).map_err(|source| RepackError::Zip { path: src.to_path_buf(), source })?;
+        let name = entry.name().map_err(|source| RepackError::Zip { path: src.to_path_buf(), source })?.to_string();
+        if name == calibration {
+            continue; // replaced below
+        }
+        zip.start_file(name.as_str(), opts(entry.unix_mode().unwrap_or(0o644))).map_err(zip_err)?;
+        if name == "modelDescription.xml" {
+            zip.write_all(xml.as_bytes()).map_err(write)?;
+        } else {
+            archive::copy_bounded(&mut entry, &mut zip)
+                .map_err(|reason| RepackError::Entry { path: src.to_path_buf(), entry: name.clone(), reason })?;
+        }
+    }
+    zip.start_file(calibration.as_str(), opts(0o644)).map_err(zip_err)?;
+    zip.write_all(xml.as_bytes()).map_err(write)?;
+    zip.finish().map_err(zip_err)?;
+    Ok(())
+}
