@@ -80,7 +80,7 @@ fn allocations_after_the_first_step(path: &Path, dist: &Path) -> Vec<(String, u6
         }
         Ok(())
     };
-    let r = master.run_to(|_| {}, Some(&mut sink)).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let r = master.run_observed(&mut sink).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     csv.finish().unwrap();
     assert!(r.steps as f64 >= STEPS.min((stop - e.start) / e.step) - 1.0, "{}: {} steps", path.display(), r.steps);
     let last = rows.len() / n - 1;
@@ -157,7 +157,7 @@ parameters = { tau = 0.5, h_int = 0.01 }
         Ok(())
     };
     let mut master = Master::new(&s).unwrap_or_else(|e| panic!("{e}"));
-    let r = master.run_to(|_| {}, Some(&mut sink)).unwrap_or_else(|e| panic!("{e}"));
+    let r = master.run_observed(&mut sink).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(r.steps, 300);
     assert_eq!(counts.len(), 301);
     assert_eq!(counts[300] - counts[1], 0, "the harness allocated in steps 2 to 300");

@@ -341,7 +341,7 @@ fn rows_go_to_the_sink_as_they_come_and_not_to_memory() {
         streamed.push((t, row.to_vec()));
         Ok(())
     };
-    let r = harness_master::Master::new(&s).unwrap().run_to(|_| {}, Some(&mut sink)).unwrap();
+    let r = harness_master::Master::new(&s).unwrap().run_observed(&mut sink).unwrap();
     assert!(r.times.is_empty() && r.rows.is_empty(), "streamed rows are not kept");
     assert_eq!(streamed.len() as u64, r.steps + 1);
     let pairs: Vec<(f64, Vec<f64>)> = kept.times.iter().copied().zip(kept.rows.iter().cloned()).collect();

@@ -197,12 +197,6 @@ pub enum Probe {
     Skip,
 }
 
-/// Validates an FMU: static checks, then the dynamic probe in a child
-/// process (`harness probe <fmu>`).
-pub fn validate(path: &Path) -> Report {
-    validate_with(path, Probe::CurrentExe)
-}
-
 pub fn validate_with(path: &Path, probe: Probe) -> Report {
     validate_set(path, probe, &[])
 }

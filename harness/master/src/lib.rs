@@ -91,13 +91,14 @@ mod energy;
 mod graph;
 mod loops;
 mod node;
+mod observer;
 mod result;
 mod values;
 
 pub use graph::{algebraic_loops, find_algebraic_loop};
 pub use loops::LOOP_MAX_ITERATIONS;
 pub use result::RunResult;
-pub use values::RowSink;
+pub use observer::Observer;
 
 #[derive(Debug, thiserror::Error)]
 pub enum MasterError {
@@ -130,7 +131,6 @@ pub struct Master<'s> {
     sig_start: Signals,
     /// Observed values, one slot per observed port.
     obs: Vec<f64>,
-    obs_index: HashMap<(usize, BaseType, u32), usize>,
     record_slots: Vec<usize>,
     /// Per bond: effort a, flow a, effort b, flow b.
     bond_ports: Vec<[BondPort; 4]>,
@@ -353,7 +353,6 @@ impl<'s> Master<'s> {
             sig_start: Signals::default(),
             obs: vec![0.0; n_obs],
             obs_prev: vec![0.0; n_obs],
-            obs_index,
             record_slots,
             bond_ports,
             ledger_slots,
@@ -635,19 +634,20 @@ impl<'s> Master<'s> {
         Ok(())
     }
 
-    /// Runs to the stop time. `progress` is called with the fraction done.
+    /// Runs to the stop time, the recorded rows kept in the result's
+    /// `times` and `rows`. `progress` is called with the fraction done.
     pub fn run(&mut self, progress: impl FnMut(f64)) -> Result<RunResult, MasterError> {
-        self.run_to(progress, None)
+        let mut kept = observer::Kept { times: Vec::new(), rows: Vec::new(), progress };
+        let mut result = self.run_observed(&mut kept)?;
+        result.times = kept.times;
+        result.rows = kept.rows;
+        Ok(result)
     }
 
-    /// Like [`Master::run`], each recorded row (time, values in the order of
-    /// `columns`) handed to `sink` as it comes instead of kept in
-    /// `times`/`rows`, which stay empty: results go to disk during the run.
-    pub fn run_to(
-        &mut self,
-        mut progress: impl FnMut(f64),
-        mut sink: Option<&mut RowSink<'_>>,
-    ) -> Result<RunResult, MasterError> {
+    /// Runs to the stop time, each recorded row (time, values in the order
+    /// of `columns`) handed to `observer` as it comes; the result's
+    /// `times`/`rows` stay empty: results go to disk during the run.
+    pub fn run_observed(&mut self, observer: &mut dyn Observer) -> Result<RunResult, MasterError> {
         let started = Instant::now();
         let s = self.scenario;
         let e = &s.experiment;
@@ -671,21 +671,12 @@ impl<'s> Master<'s> {
         let mut bond_defect_abs = vec![0.0; s.bonds.len()];
         self.observe()?;
         let mut row = Vec::new();
-        let mut record_row = |m: &Master, r: &mut RunResult, t: f64| -> Result<(), MasterError> {
+        let mut record_row = |m: &Master, observer: &mut dyn Observer, t: f64| -> Result<(), MasterError> {
             row.clear();
             row.extend(m.record_slots.iter().map(|&k| m.obs[k]));
-            match sink.as_mut() {
-                Some(write) => {
-                    write(t, &row).map_err(|e| MasterError::Coupling(format!("writing the results at t = {t} s: {e}")))
-                }
-                None => {
-                    r.times.push(t);
-                    r.rows.push(row.clone());
-                    Ok(())
-                }
-            }
+            observer.row(t, &row).map_err(|e| MasterError::Coupling(format!("writing the results at t = {t} s: {e}")))
         };
-        record_row(self, &mut result, e.start)?;
+        record_row(self, observer, e.start)?;
         let mut t = e.start;
         let mut h = e.step;
         let mut h_prev = 0.0;
@@ -813,9 +804,9 @@ impl<'s> Master<'s> {
                 }
             };
             if due {
-                record_row(self, &mut result, t)?;
+                record_row(self, observer, t)?;
             }
-            progress((t - e.start) / (e.stop - e.start));
+            observer.progress((t - e.start) / (e.stop - e.start));
         }
         for n in &mut self.nodes {
             n.inst.terminate()?;
@@ -836,7 +827,6 @@ impl<'s> Master<'s> {
         result.loop_iterations = self.loop_iterations;
         result.loop_max_iterations = self.loop_max_iterations;
         result.wall_seconds = started.elapsed().as_secs_f64();
-        let _ = &self.obs_index;
         Ok(result)
     }
 }

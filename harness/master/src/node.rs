@@ -43,7 +43,7 @@ pub(crate) struct Node {
     pub(crate) feedthrough: bool,
     /// Whether `real_in.slope` was given to the FMU for the current step.
     pub(crate) slopes_applied: bool,
-    /// State saved for a rollback (see [`Master::run_to`]), with the inputs
+    /// State saved for a rollback (see [`Master::run_observed`]), with the inputs
     /// of the step before it (what the next step extrapolates from).
     pub(crate) saved: Option<FmuState>,
     pub(crate) saved_prev_inputs: Vec<f64>,

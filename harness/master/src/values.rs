@@ -170,8 +170,6 @@ impl Clone for Signals {
     }
 }
 
-/// Where [`Master::run_to`] hands each recorded row: (time, values).
-pub type RowSink<'a> = dyn FnMut(f64, &[f64]) -> std::io::Result<()> + 'a;
 
 impl Signals {
     /// A new slot of kind `ty`, initially zero or false; none for String.

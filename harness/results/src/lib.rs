@@ -7,7 +7,7 @@ pub mod number_text;
 pub mod plot;
 pub mod weighting;
 
-use harness_master::RunResult;
+use harness_master::{Observer, RunResult};
 use harness_system::scenario::{FigureKind, PaperClass, Scenario};
 use serde::Serialize;
 use std::io::Write;
@@ -310,7 +310,8 @@ fn write_blocks(mut sink: impl Write, width: usize, x: &Exchange) -> std::io::Re
     }
 }
 
-/// `results.csv` written during a run ([`harness_master::Master::run_to`]).
+/// `results.csv` written during a run: an [`Observer`] of
+/// [`harness_master::Master::run_observed`].
 /// The run's thread only copies each row into a block of plain f64s; a
 /// writer thread (named `results`) formats and writes the blocks and gives
 /// them back (three blocks, allocated here: a row allocates nothing). The
@@ -326,6 +327,13 @@ pub struct CsvStream {
     rows: u64,
     exchange: std::sync::Arc<Exchange>,
     writer: Option<std::thread::JoinHandle<std::io::Result<()>>>,
+}
+
+/// The stream observes a run's rows.
+impl Observer for CsvStream {
+    fn row(&mut self, t: f64, values: &[f64]) -> std::io::Result<()> {
+        CsvStream::row(self, t, values)
+    }
 }
 
 impl CsvStream {

@@ -4,7 +4,7 @@
 use clap::builder::TypedValueParser;
 use crate::failure::{bad, Failure};
 use anyhow::Context;
-use harness_master::{Master, RunResult};
+use harness_master::{Master, Observer, RunResult};
 use harness_results as results;
 use harness_system::scenario::{Algorithm, Overrides, Scenario};
 use std::path::{Path, PathBuf};
@@ -122,42 +122,55 @@ fn load(target: &Path, overrides: &Overrides) -> Result<Scenario, Failure> {
 fn simulate(s: &Scenario, csv: &Path, names: &[String]) -> Result<RunResult, Failure> {
     let mut master = Master::new(s)?;
     // Its errors name the file.
-    let mut stream = results::CsvStream::create(csv, names)?;
-    let started = Instant::now();
-    let mut bar: Option<indicatif::ProgressBar> = None;
-    let mut last = 0.0;
-    let mut sink = |t: f64, row: &[f64]| stream.row(t, row);
-    let result = master.run_to(
-        |fraction| {
-            if fraction - last < 0.002 {
-                return;
-            }
-            last = fraction;
-            if bar.is_none() && started.elapsed().as_secs_f64() > 1.0 {
-                let b = indicatif::ProgressBar::new(1000);
-                b.set_style(
-                    indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {percent}% {elapsed} (eta {eta})")
-                        .expect("valid template"),
-                );
-                b.set_message(s.name.clone());
-                bar = Some(b);
-            }
-            if let Some(b) = &bar {
-                b.set_position((fraction * 1000.0) as u64);
-            }
-        },
-        Some(&mut sink),
-    );
-    if let Some(b) = bar {
+    let stream = results::CsvStream::create(csv, names)?;
+    let mut observer = Progressed { stream, started: Instant::now(), bar: None, last: 0.0, name: s.name.clone() };
+    let result = master.run_observed(&mut observer);
+    if let Some(b) = observer.bar.take() {
         b.finish_and_clear();
     }
     let mut result = result?;
-    stream.finish()?;
+    observer.stream.finish()?;
     // The run's time includes writing its last rows.
-    result.wall_seconds = started.elapsed().as_secs_f64();
+    result.wall_seconds = observer.started.elapsed().as_secs_f64();
     // The figures and plots read the rows back from the file.
     results::read_rows(csv, &mut result).with_context(|| format!("reading {} back", csv.display()))?;
     Ok(result)
+}
+
+/// The run's observer: the rows to results.csv, and a progress bar once the
+/// run has taken over a second.
+struct Progressed {
+    stream: results::CsvStream,
+    started: Instant,
+    bar: Option<indicatif::ProgressBar>,
+    /// The fraction last shown.
+    last: f64,
+    name: String,
+}
+
+impl Observer for Progressed {
+    fn row(&mut self, t: f64, values: &[f64]) -> std::io::Result<()> {
+        self.stream.row(t, values)
+    }
+
+    fn progress(&mut self, fraction: f64) {
+        if fraction - self.last < 0.002 {
+            return;
+        }
+        self.last = fraction;
+        if self.bar.is_none() && self.started.elapsed().as_secs_f64() > 1.0 {
+            let b = indicatif::ProgressBar::new(1000);
+            b.set_style(
+                indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {percent}% {elapsed} (eta {eta})")
+                    .expect("valid template"),
+            );
+            b.set_message(self.name.clone());
+            self.bar = Some(b);
+        }
+        if let Some(b) = &self.bar {
+            b.set_position((fraction * 1000.0) as u64);
+        }
+    }
 }
 
 pub fn run(

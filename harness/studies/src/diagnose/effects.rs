@@ -94,9 +94,6 @@ pub fn declared(fmu: &Fmu) -> Result<Vec<Effect>, String> {
     Ok(out)
 }
 
-/// The measurement layer's effects, per channel: y = gain * y_sim(t - tau)
-/// (sign and offset are fitted on every channel, see `layer`).
-pub const SENSOR_EFFECTS: [&str; 2] = ["sensor_delay", "sensor_gain"];
 
 /// The largest sensor delay searched by default, as a fraction of the
 /// dominant period (a DAQ's filters and skew add a little, never a period).

@@ -203,7 +203,7 @@ impl Evaluator {
                 }
                 Ok(())
             };
-            Master::new(&self.scenario).and_then(|mut m| m.run_to(|_| {}, Some(&mut sink)))
+            Master::new(&self.scenario).and_then(|mut m| m.run_observed(&mut sink))
         };
         self.scenario.experiment.stop = full_stop;
         match (result, passed) {
