@@ -14,7 +14,7 @@ pub(crate) fn loops_of(loops: &[AlgebraicLoop], i: usize) -> Option<usize> {
 
 /// Outputs of an instance that depend directly on each of its inputs, from
 /// ModelStructure/Outputs (no `dependencies` attribute: on every input).
-pub(crate) fn direct_dependencies(fmu: &harness_host::fmu::Fmu) -> HashMap<u32, Vec<u32>> {
+fn direct_dependencies(fmu: &harness_host::fmu::Fmu) -> HashMap<u32, Vec<u32>> {
     let md = &fmu.description;
     let vars = &md.model_variables.variables;
     let inputs: Vec<u32> = vars.iter().filter(|v| v.causality == Causality::Input).map(|v| v.value_reference).collect();
@@ -37,6 +37,26 @@ pub(crate) fn direct_dependencies(fmu: &harness_host::fmu::Fmu) -> HashMap<u32, 
     out
 }
 
+/// The coupling graph of a scenario, built once: each instance's direct
+/// dependencies, the algebraic loops and the Gauss-Seidel order.
+pub(crate) struct CouplingGraph {
+    /// Per instance: output vr -> the input vrs it depends on directly.
+    pub(crate) dependencies: Vec<HashMap<u32, Vec<u32>>>,
+    /// See [`algebraic_loops`].
+    pub(crate) loops: Vec<(String, Vec<usize>)>,
+    /// See [`gauss_seidel_order`].
+    pub(crate) gauss_seidel: Vec<usize>,
+}
+
+impl CouplingGraph {
+    pub(crate) fn of(s: &Scenario) -> CouplingGraph {
+        let dependencies: Vec<HashMap<u32, Vec<u32>>> = s.instances.iter().map(|i| direct_dependencies(&i.fmu)).collect();
+        let loops = loops_of_graph(s, &dependencies);
+        let gauss_seidel = gauss_seidel_order(s, &dependencies);
+        CouplingGraph { dependencies, loops, gauss_seidel }
+    }
+}
+
 /// Names an algebraic loop if the connections and the direct dependencies close one.
 pub fn find_algebraic_loop(s: &Scenario) -> Option<String> {
     algebraic_loops(s).into_iter().next().map(|(name, _)| name)
@@ -46,8 +66,11 @@ pub fn find_algebraic_loop(s: &Scenario) -> Option<String> {
 /// component of the variable graph; `; ` between components solved together)
 /// and its instances, sorted. Components that share an instance are merged.
 pub fn algebraic_loops(s: &Scenario) -> Vec<(String, Vec<usize>)> {
+    CouplingGraph::of(s).loops
+}
+
+fn loops_of_graph(s: &Scenario, deps: &[HashMap<u32, Vec<u32>>]) -> Vec<(String, Vec<usize>)> {
     // Variable-level graph: output -> input (connection), input -> output (direct dependency).
-    let deps: Vec<HashMap<u32, Vec<u32>>> = s.instances.iter().map(|i| direct_dependencies(&i.fmu)).collect();
     let name_of = |inst: usize, vr: u32, causality: Causality| -> String {
         let md = &s.instances[inst].fmu.description;
         let v =
@@ -204,9 +227,8 @@ pub(crate) fn strongly_connected(adj: &[Vec<usize>]) -> Vec<Vec<usize>> {
 /// inside a cycle (coupled through states, not algebraically), those whose
 /// outputs to the others have no direct feedthrough step first, since they can
 /// produce t+h outputs without t+h inputs.
-pub(crate) fn gauss_seidel_order(s: &Scenario) -> Vec<usize> {
+fn gauss_seidel_order(s: &Scenario, deps: &[HashMap<u32, Vec<u32>>]) -> Vec<usize> {
     let n = s.instances.len();
-    let deps: Vec<HashMap<u32, Vec<u32>>> = s.instances.iter().map(|i| direct_dependencies(&i.fmu)).collect();
     let mut adj = vec![Vec::new(); n];
     for c in &s.connections {
         if !adj[c.from.instance].contains(&c.to.instance) {

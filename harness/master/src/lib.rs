@@ -67,8 +67,7 @@
 
 use crate::energy::BondPort;
 use crate::energy::product_integral;
-use crate::graph::direct_dependencies;
-use crate::graph::gauss_seidel_order;
+use crate::graph::CouplingGraph;
 use crate::graph::loops_of;
 use crate::loops::AlgebraicLoop;
 use crate::loops::Propagate;
@@ -120,6 +119,24 @@ struct Checkpoint {
     since: Vec<(f64, f64, f64)>,
 }
 
+/// How the instances take each other's outputs within a macro step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Coupling {
+    /// All from the table at t, stepped together.
+    Jacobi,
+    /// In order, each from the newest values (the adaptive step couples so too).
+    GaussSeidel,
+}
+
+impl Coupling {
+    fn of(algorithm: Algorithm) -> Coupling {
+        match algorithm {
+            Algorithm::Jacobi => Coupling::Jacobi,
+            Algorithm::GaussSeidel | Algorithm::Adaptive => Coupling::GaussSeidel,
+        }
+    }
+}
+
 /// The coupled system of a scenario, instantiated and ready to run.
 pub struct Master<'s> {
     scenario: &'s Scenario,
@@ -167,8 +184,8 @@ impl<'s> Master<'s> {
     /// Instantiates every FMU, sets start values and parameter connections,
     /// initializes, and fills the signal table at the start time.
     pub fn new(scenario: &'s Scenario) -> Result<Self, MasterError> {
-        let found_loops = algebraic_loops(scenario);
-        for (cycle, members) in &found_loops {
+        let graph = CouplingGraph::of(scenario);
+        for (cycle, members) in &graph.loops {
             let stateless = members.iter().find(|&&i| {
                 let cs = scenario.instances[i].fmu.description.co_simulation.as_ref();
                 !cs.and_then(|c| c.can_get_and_set_fmu_state).unwrap_or(false)
@@ -185,8 +202,7 @@ impl<'s> Master<'s> {
                 )));
             }
         }
-        let deps: Vec<HashMap<u32, Vec<u32>>> =
-            scenario.instances.iter().map(|i| direct_dependencies(&i.fmu)).collect();
+        let deps = &graph.dependencies;
         // Signal slots: one per distinct connected output.
         let mut slot: HashMap<(usize, BaseType, u32), usize> = HashMap::new();
         let mut sig = Signals::default();
@@ -258,13 +274,13 @@ impl<'s> Master<'s> {
             }
         }
         let n_obs = obs_index.len();
-        let gs_order = gauss_seidel_order(scenario);
+        let gs_order = graph.gauss_seidel.clone();
         let position: Vec<usize> = (0..nodes.len())
             .map(|i| gs_order.iter().position(|&j| j == i).expect("every instance is ordered"))
             .collect();
         // Algebraic loops: members in Gauss-Seidel order, the signals they publish.
         let mut loops: Vec<AlgebraicLoop> = Vec::new();
-        for (l, (name, members)) in found_loops.into_iter().enumerate() {
+        for (l, (name, members)) in graph.loops.iter().cloned().enumerate() {
             let mut members = members;
             members.sort_by_key(|&i| position[i]);
             let mut lp = AlgebraicLoop {
@@ -504,73 +520,90 @@ impl<'s> Master<'s> {
         out.extend(energies);
     }
 
-    /// One macro step with the scenario's algorithm (Jacobi or Gauss-Seidel).
-    fn step(&mut self, t: f64, h: f64, h_prev: f64, jacobi: bool) -> Result<StepResult, MasterError> {
-        let extrapolate = self.scenario.experiment.extrapolate_inputs;
-        if jacobi {
-            for k in 0..self.nodes.len() {
-                let n = &mut self.nodes[k];
-                n.exchange_in(&self.sig)?;
-                n.slopes_applied = false;
-                if extrapolate {
-                    n.extrapolate(h_prev)?;
-                }
-                self.hold_bond_inputs(k);
-            }
-            let discarded = if self.scenario.experiment.parallel {
-                let results: Vec<Result<StepResult, FmiError>> = std::thread::scope(|sc| {
-                    let handles: Vec<_> =
-                        self.nodes.iter_mut().map(|n| sc.spawn(move || n.inst.do_step(t, h, false))).collect();
-                    handles.into_iter().map(|h| h.join().expect("a stepping thread panicked")).collect()
-                });
-                let mut d = false;
-                for (k, r) in results.into_iter().enumerate() {
-                    if r? == StepResult::Discard && !d {
-                        d = true;
-                        self.discarded_by = Some(k);
-                    }
-                }
-                d
-            } else {
-                let mut d = false;
-                for (k, n) in self.nodes.iter_mut().enumerate() {
-                    if n.inst.do_step(t, h, false)? == StepResult::Discard && !d {
-                        d = true;
-                        self.discarded_by = Some(k);
-                    }
-                }
-                d
-            };
-            if discarded {
-                return Ok(StepResult::Discard);
-            }
-            for n in &mut self.nodes {
-                n.publish(&mut self.sig)?;
-                n.remember_inputs();
-            }
-        } else {
-            self.sig_start.clone_from(&self.sig);
-            for k in 0..self.gs_order.len() {
-                let i = self.gs_order[k];
-                let n = &mut self.nodes[i];
-                n.exchange_in_gauss_seidel(&self.sig_start, &self.sig, h, h_prev, extrapolate)?;
-                self.hold_bond_inputs(i);
-                let n = &mut self.nodes[i];
-                if n.inst.do_step(t, h, false)? == StepResult::Discard {
-                    self.discarded_by = Some(i);
-                    return Ok(StepResult::Discard);
-                }
-                n.remember_inputs();
-                match n.in_loop {
-                    None => n.publish(&mut self.sig)?,
-                    // A loop member publishes when the loop is solved at
-                    // t+h, after its last member has stepped (module doc).
-                    Some(l) if self.loops[l].last_gs == k => self.solve(l, t + h, true)?,
-                    Some(_) => {}
-                }
-            }
+    /// One macro step with the scenario's coupling.
+    fn step(&mut self, t: f64, h: f64, h_prev: f64, coupling: Coupling) -> Result<StepResult, MasterError> {
+        let stepped = match coupling {
+            Coupling::Jacobi => self.step_jacobi(t, h, h_prev)?,
+            Coupling::GaussSeidel => self.step_gauss_seidel(t, h, h_prev)?,
+        };
+        if stepped == StepResult::Discard {
+            return Ok(StepResult::Discard);
         }
         self.propagate_feedthrough(t + h)?;
+        Ok(StepResult::Ok)
+    }
+
+    /// Jacobi: every instance takes its inputs at t, all step (on threads
+    /// with `experiment.parallel`), then all publish.
+    fn step_jacobi(&mut self, t: f64, h: f64, h_prev: f64) -> Result<StepResult, MasterError> {
+        let extrapolate = self.scenario.experiment.extrapolate_inputs;
+        for k in 0..self.nodes.len() {
+            let n = &mut self.nodes[k];
+            n.exchange_in(&self.sig)?;
+            n.slopes_applied = false;
+            if extrapolate {
+                n.extrapolate(h_prev)?;
+            }
+            self.hold_bond_inputs(k);
+        }
+        let discarded = if self.scenario.experiment.parallel {
+            let results: Vec<Result<StepResult, FmiError>> = std::thread::scope(|sc| {
+                let handles: Vec<_> =
+                    self.nodes.iter_mut().map(|n| sc.spawn(move || n.inst.do_step(t, h, false))).collect();
+                handles.into_iter().map(|h| h.join().expect("a stepping thread panicked")).collect()
+            });
+            let mut d = false;
+            for (k, r) in results.into_iter().enumerate() {
+                if r? == StepResult::Discard && !d {
+                    d = true;
+                    self.discarded_by = Some(k);
+                }
+            }
+            d
+        } else {
+            let mut d = false;
+            for (k, n) in self.nodes.iter_mut().enumerate() {
+                if n.inst.do_step(t, h, false)? == StepResult::Discard && !d {
+                    d = true;
+                    self.discarded_by = Some(k);
+                }
+            }
+            d
+        };
+        if discarded {
+            return Ok(StepResult::Discard);
+        }
+        for n in &mut self.nodes {
+            n.publish(&mut self.sig)?;
+            n.remember_inputs();
+        }
+        Ok(StepResult::Ok)
+    }
+
+    /// Gauss-Seidel: instances step in order, each taking the newest values;
+    /// a loop is solved at t+h once its last member has stepped.
+    fn step_gauss_seidel(&mut self, t: f64, h: f64, h_prev: f64) -> Result<StepResult, MasterError> {
+        let extrapolate = self.scenario.experiment.extrapolate_inputs;
+        self.sig_start.clone_from(&self.sig);
+        for k in 0..self.gs_order.len() {
+            let i = self.gs_order[k];
+            let n = &mut self.nodes[i];
+            n.exchange_in_gauss_seidel(&self.sig_start, &self.sig, h, h_prev, extrapolate)?;
+            self.hold_bond_inputs(i);
+            let n = &mut self.nodes[i];
+            if n.inst.do_step(t, h, false)? == StepResult::Discard {
+                self.discarded_by = Some(i);
+                return Ok(StepResult::Discard);
+            }
+            n.remember_inputs();
+            match n.in_loop {
+                None => n.publish(&mut self.sig)?,
+                // A loop member publishes when the loop is solved at
+                // t+h, after its last member has stepped (module doc).
+                Some(l) if self.loops[l].last_gs == k => self.solve(l, t + h, true)?,
+                Some(_) => {}
+            }
+        }
         Ok(StepResult::Ok)
     }
 
@@ -613,7 +646,7 @@ impl<'s> Master<'s> {
     /// the observed values saved there), then the steps taken since, again:
     /// restored to the same states and given the same inputs, the FMUs
     /// repeat them. The run is then where it was before the step that failed.
-    fn roll_back(&mut self, checkpoint: &Checkpoint, jacobi: bool) -> Result<(), MasterError> {
+    fn roll_back(&mut self, checkpoint: &Checkpoint, coupling: Coupling) -> Result<(), MasterError> {
         for n in &mut self.nodes {
             n.restore()?;
         }
@@ -622,7 +655,7 @@ impl<'s> Master<'s> {
         for &(t, h, h_prev) in &checkpoint.since {
             self.obs_prev.clone_from(&self.obs);
             self.apply_inputs(t)?;
-            if self.step(t, h, h_prev, jacobi)? == StepResult::Discard {
+            if self.step(t, h, h_prev, coupling)? == StepResult::Discard {
                 let who = self.discarded_by.map_or("an instance".to_string(), |i| self.nodes[i].name.clone());
                 return Err(MasterError::Coupling(format!(
                     "{who} returned fmi2Discard for the step from t = {t} s of {h} s when it was repeated from the state \
@@ -652,7 +685,7 @@ impl<'s> Master<'s> {
         let s = self.scenario;
         let e = &s.experiment;
         let adaptive = e.algorithm == Algorithm::Adaptive;
-        let jacobi = e.algorithm == Algorithm::Jacobi;
+        let coupling = Coupling::of(e.algorithm);
         let rollback = self.all_can_state();
         if adaptive && s.bonds.is_empty() {
             return Err(MasterError::Coupling(format!(
@@ -718,7 +751,7 @@ impl<'s> Master<'s> {
             }
             self.obs_prev.clone_from(&self.obs);
             self.apply_inputs(t)?;
-            match self.step(t, h_try, h_prev, jacobi)? {
+            match self.step(t, h_try, h_prev, coupling)? {
                 StepResult::Discard => {
                     if !rollback {
                         let who = self.discarded_by.map_or("an instance".to_string(), |i| self.nodes[i].name.clone());
@@ -736,7 +769,7 @@ impl<'s> Master<'s> {
                             "fmi2Discard at t = {t} s even with a step of {h_try} s (minimum {h_min} s)"
                         )));
                     }
-                    self.roll_back(&checkpoint, jacobi)?;
+                    self.roll_back(&checkpoint, coupling)?;
                     result.retried += 1;
                     h = h_try / 2.0;
                     retry_limit = h_try / 2.0;
@@ -762,7 +795,7 @@ impl<'s> Master<'s> {
                     }
                 }
                 if err > 1.0 && h_try > h_min && rollback {
-                    self.roll_back(&checkpoint, jacobi)?;
+                    self.roll_back(&checkpoint, coupling)?;
                     result.rejected += 1;
                     h = (h_try * (0.9 / err.sqrt()).max(0.2)).max(h_min);
                     continue;
