@@ -157,7 +157,7 @@ impl<M: Model> Unit for Composed<M> {
     }
     fn on_event(&mut self, t: f64, x: &mut [f64]) -> Result<(), String> {
         let sim = &mut self.inst.sim;
-        sim.model.on_event(t, x, &mut sim.values)
+        sim.model.on_event(t, x, &mut sim.values).map_err(|e| e.to_string())
     }
     fn next_time_event(&self, t: f64) -> Option<f64> {
         self.inst.sim.model.next_time_event(t, &self.inst.sim.values)

@@ -4,7 +4,7 @@
 use crate::declare::{Decl, Declarations, Kind, Real};
 use crate::describe::{self, FrameworkVars};
 use crate::logger::{Category, Logger};
-use crate::model::Model;
+use crate::model::{Model, SpacedUnit};
 use crate::solver::linear::{LinearStep, LinearSystem, Probe};
 use crate::solver::{Advance, Integrator, OdeSystem, SolverError, Tolerances};
 use crate::values::Values;
@@ -429,19 +429,6 @@ fn check_real_value(d: &Decl, value: f64) -> Result<(), String> {
     Ok(())
 }
 
-/// A unit after a space in a message, or nothing for no unit.
-struct SpacedUnit<'a>(&'a str);
-
-impl std::fmt::Display for SpacedUnit<'_> {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        if self.0.is_empty() {
-            Ok(())
-        } else {
-            write!(f, " {}", self.0)
-        }
-    }
-}
-
 /// The most events handled within one communication step before the step is
 /// refused as chattering.
 pub(crate) const MAX_EVENTS_PER_STEP: usize = 100_000;
@@ -741,7 +728,7 @@ impl<M: Model> Instance<M> {
     fn initialize(&mut self) -> Result<(), String> {
         let sim = &mut self.sim;
         let mut model = self.stat.prototype.clone();
-        model.initialize(&mut sim.values)?;
+        model.initialize(&mut sim.values).map_err(|e| e.to_string())?;
         sim.model = Arc::new(model);
         sim.x.iter_mut().for_each(|x| *x = 0.0);
         sim.model.initial_state(&sim.values, &mut sim.x);
@@ -932,7 +919,7 @@ impl<M: Model> Instance<M> {
                     ));
                 }
                 apply_inputs(&sim.inputs, &stat.real_inputs, &mut sim.values, sim.t);
-                sim.model.on_event(sim.t, &mut sim.x, &mut sim.values)?;
+                sim.model.on_event(sim.t, &mut sim.x, &mut sim.values).map_err(|e| e.to_string())?;
                 if let Some(i) = sim.integrator.as_mut() {
                     i.restart();
                 }
@@ -1232,7 +1219,7 @@ pub mod serial {
             // the saved values, discrete state included, are kept as saved.
             let mut scratch = sim.values.clone();
             let mut model = inst.stat.prototype.clone();
-            model.initialize(&mut scratch)?;
+            model.initialize(&mut scratch).map_err(|e| e.to_string())?;
             sim.model = Arc::new(model);
             // An integrator like the one that was saved: same tolerances, same
             // next step size; event signs are re-evaluated on the next step.

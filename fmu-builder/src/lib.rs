@@ -47,7 +47,7 @@ pub use declare::{
     kind, Bool, Declarations, Enum, Enumeration, Int, LedgerRole, Real, Replay, Search, State, Str, Var, VarRef,
 };
 pub use fmi_sys;
-pub use model::{Model, ModelInfo};
+pub use model::{Model, ModelError, ModelInfo};
 pub use model_description::Signature;
 pub use runner::Runner;
 pub use solver::Method;

@@ -42,8 +42,9 @@ pub trait Model: Clone + Send + Sync + 'static {
     /// Checks the parameters, computes the calculated parameters (written into
     /// `v`) and internal tables. Called when initialization values are read and
     /// on `fmi2ExitInitializationMode`. An `Err` names the parameter and says
-    /// what is wrong; it becomes `fmi2Error` with that message logged.
-    fn initialize(&mut self, v: &mut Values) -> Result<(), String>;
+    /// what is wrong ([`ModelError`]); it becomes `fmi2Error` with its message
+    /// logged.
+    fn initialize(&mut self, v: &mut Values) -> Result<(), ModelError>;
 
     /// Initial values of the continuous states (all zero unless set here).
     fn initial_state(&self, _v: &Values, _x: &mut [f64]) {}
@@ -65,7 +66,7 @@ pub trait Model: Clone + Send + Sync + 'static {
 
     /// Discrete update at an event (indicator crossing or time event): may
     /// change discrete variables and states. `Err` stops the step with fmi2Error.
-    fn on_event(&self, _t: f64, _x: &mut [f64], _v: &mut Values) -> Result<(), String> {
+    fn on_event(&self, _t: f64, _x: &mut [f64], _v: &mut Values) -> Result<(), ModelError> {
         Ok(())
     }
 
@@ -107,5 +108,62 @@ pub trait Model: Clone + Send + Sync + 'static {
     /// initialization (e.g. a stack stiff enough to lock the suspension).
     fn warnings(&self, _v: &Values) -> Vec<String> {
         Vec::new()
+    }
+}
+
+/// Why a unit refuses its parameters ([`Model::initialize`]) or an event
+/// ([`Model::on_event`]). The framework returns it as `fmi2Error` with its
+/// message logged (through `fmi2ExitInitializationMode`, `fmi2DoStep`, ...).
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    /// A parameter outside the values the unit accepts, read as
+    /// `name = value unit: range` (`unit` empty for none): e.g.
+    /// `ModelError::out_of_range("m1", m1, "kg", "a mass must be positive and finite")`.
+    #[error("{name} = {value}{}: {range}", SpacedUnit(unit))]
+    ParameterOutOfRange { name: String, value: f64, unit: &'static str, range: String },
+    /// Anything else, in words: a condition between parameters, a table
+    /// that cannot be built. `From<String>` and `From<&str>` make one.
+    #[error("{0}")]
+    Rejected(String),
+    /// An error of the unit's own type (a file it reads, its own checks),
+    /// kept with its sources; its message is the unit's.
+    #[error(transparent)]
+    Other(Box<dyn std::error::Error + Send + Sync + 'static>),
+}
+
+impl ModelError {
+    /// A [`ModelError::ParameterOutOfRange`].
+    pub fn out_of_range(name: impl Into<String>, value: f64, unit: &'static str, range: impl Into<String>) -> Self {
+        ModelError::ParameterOutOfRange { name: name.into(), value, unit, range: range.into() }
+    }
+
+    /// A [`ModelError::Other`] from the unit's own error.
+    pub fn other(e: impl std::error::Error + Send + Sync + 'static) -> Self {
+        ModelError::Other(Box::new(e))
+    }
+}
+
+impl From<String> for ModelError {
+    fn from(why: String) -> Self {
+        ModelError::Rejected(why)
+    }
+}
+
+impl From<&str> for ModelError {
+    fn from(why: &str) -> Self {
+        ModelError::Rejected(why.to_string())
+    }
+}
+
+/// A unit after a space in a message, or nothing for no unit.
+pub(crate) struct SpacedUnit<'a>(pub(crate) &'a str);
+
+impl std::fmt::Display for SpacedUnit<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.0.is_empty() {
+            Ok(())
+        } else {
+            write!(f, " {}", self.0)
+        }
     }
 }

@@ -4,7 +4,7 @@
 //! dx/dt = rate when `on`, else 0: piecewise linear, which Dormand-Prince and
 //! TR-BDF2 integrate exactly when every stage sees the new input.
 
-use fmu_builder::{Bool, Declarations, Method, Model, ModelInfo, Real, Runner, State, Values, Var};
+use fmu_builder::{Bool, Declarations, Method, Model, ModelError, ModelInfo, Real, Runner, State, Values, Var};
 
 macro_rules! switched {
     ($name:ident, $method:expr) => {
@@ -36,7 +36,7 @@ macro_rules! switched {
                 let x = d.state(Var::output("x", "1", "The integral").nominal(1.0));
                 $name { rate, on, x }
             }
-            fn initialize(&mut self, _v: &mut Values) -> Result<(), String> {
+            fn initialize(&mut self, _v: &mut Values) -> Result<(), ModelError> {
                 Ok(())
             }
             fn derivatives(&self, _t: f64, _x: &[f64], v: &Values, dx: &mut [f64]) {

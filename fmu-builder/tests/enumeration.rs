@@ -3,7 +3,7 @@
 //! declared items, the values and the variants agree, and values outside the
 //! type never reach the unit.
 
-use fmu_builder::{Declarations, Enum, Enumeration, Method, Model, ModelInfo, Real, Runner, Values, Var};
+use fmu_builder::{Declarations, Enum, Enumeration, Method, Model, ModelError, ModelInfo, Real, Runner, Values, Var};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Colour {
@@ -47,7 +47,7 @@ impl Model for Picker {
         let code = d.add(Var::output("code", "1", "10 red, 20 green, 30 blue"));
         Picker { colour, code }
     }
-    fn initialize(&mut self, _v: &mut Values) -> Result<(), String> {
+    fn initialize(&mut self, _v: &mut Values) -> Result<(), ModelError> {
         Ok(())
     }
     fn derivatives(&self, _t: f64, _x: &[f64], _v: &Values, _dx: &mut [f64]) {}

@@ -3,7 +3,7 @@
 //! that panics on purpose. Results are compared with closed forms.
 
 use fmu_builder::fmi_sys::fmi2::*;
-use fmu_builder::{Declarations, Int, Method, Model, ModelInfo, Real, State, Values, Var};
+use fmu_builder::{Declarations, Int, Method, Model, ModelError, ModelInfo, Real, State, Values, Var};
 use std::ffi::{c_char, CStr, CString};
 use std::sync::Mutex;
 
@@ -57,7 +57,7 @@ impl Model for Oscillator {
         }
     }
 
-    fn initialize(&mut self, v: &mut Values) -> Result<(), String> {
+    fn initialize(&mut self, v: &mut Values) -> Result<(), ModelError> {
         // As the units do: discrete variables start over at initialization.
         v[self.crossings] = 0;
         Ok(())
@@ -83,7 +83,7 @@ impl Model for Oscillator {
         z[0] = x[self.x.index];
     }
 
-    fn on_event(&self, _t: f64, _x: &mut [f64], v: &mut Values) -> Result<(), String> {
+    fn on_event(&self, _t: f64, _x: &mut [f64], v: &mut Values) -> Result<(), ModelError> {
         v[self.crossings] += 1;
         Ok(())
     }

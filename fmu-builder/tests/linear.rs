@@ -11,7 +11,7 @@
 //! - A saved FMU state continues bit for bit.
 
 use fmu_builder::instance::serial;
-use fmu_builder::{Bool, Declarations, Method, Model, ModelInfo, Real, Runner, State, Values, Var};
+use fmu_builder::{Bool, Declarations, Method, Model, ModelError, ModelInfo, Real, Runner, State, Values, Var};
 
 const OMEGA: f64 = 40.0;
 const ZETA: f64 = 0.05;
@@ -52,7 +52,7 @@ macro_rules! oscillator {
                 let e_force = d.state(Var::output("e_force", "J", "Work of the force (unit mass)").nominal(0.01));
                 $name { exact, force, x, v, e_damper, e_force }
             }
-            fn initialize(&mut self, _v: &mut Values) -> Result<(), String> {
+            fn initialize(&mut self, _v: &mut Values) -> Result<(), ModelError> {
                 Ok(())
             }
             fn derivatives(&self, _t: f64, x: &[f64], v: &Values, dx: &mut [f64]) {
@@ -174,7 +174,7 @@ impl Model for ReadsItsOutput {
         let y = d.add(Var::output("y", "m", "Twice x"));
         ReadsItsOutput { x, y }
     }
-    fn initialize(&mut self, _v: &mut Values) -> Result<(), String> {
+    fn initialize(&mut self, _v: &mut Values) -> Result<(), ModelError> {
         Ok(())
     }
     fn initial_state(&self, _v: &Values, x: &mut [f64]) {
@@ -224,7 +224,7 @@ impl Model for Switched {
         let v = d.state(Var::output("v", "m/s", "Velocity").nominal(0.1));
         Switched { exact, x, v }
     }
-    fn initialize(&mut self, _v: &mut Values) -> Result<(), String> {
+    fn initialize(&mut self, _v: &mut Values) -> Result<(), ModelError> {
         Ok(())
     }
     fn derivatives(&self, _t: f64, x: &[f64], _v: &Values, dx: &mut [f64]) {

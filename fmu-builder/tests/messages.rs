@@ -7,7 +7,7 @@
 
 use fmu_builder::composite::{Composed, Composite, Unit};
 use fmu_builder::fmi_sys::fmi2::*;
-use fmu_builder::{Bool, Declarations, Enum, Enumeration, Int, Method, Model, ModelInfo, Real, Runner};
+use fmu_builder::{Bool, Declarations, Enum, Enumeration, Int, Method, Model, ModelError, ModelInfo, Real, Runner};
 use fmu_builder::{State, Str, Values, Var};
 use sha2::{Digest, Sha256};
 use std::ffi::{CStr, CString};
@@ -85,10 +85,10 @@ impl Model for Probe {
         }
     }
 
-    fn initialize(&mut self, v: &mut Values) -> Result<(), String> {
+    fn initialize(&mut self, v: &mut Values) -> Result<(), ModelError> {
         let _ = (v[self.count], v.item::<Colour>(self.colour), &v[self.label]);
         if v[self.fail_init] {
-            return Err(format!("mass = {} kg: refused, as fail_init asks", v[self.mass]));
+            return Err(ModelError::out_of_range("mass", v[self.mass], "kg", "refused, as fail_init asks"));
         }
         Ok(())
     }
@@ -112,9 +112,9 @@ impl Model for Probe {
         z[0] = x[self.x.index];
     }
 
-    fn on_event(&self, t: f64, _x: &mut [f64], v: &mut Values) -> Result<(), String> {
+    fn on_event(&self, t: f64, _x: &mut [f64], v: &mut Values) -> Result<(), ModelError> {
         if v[self.fail_event] {
-            return Err(format!("the event at t = {t:.3} s is refused, as fail_event asks"));
+            return Err(ModelError::Rejected(format!("the event at t = {t:.3} s is refused, as fail_event asks")));
         }
         Ok(())
     }

@@ -3,7 +3,7 @@
 //! (1 - e^(-2 k t)) / (2 k); the same unit with v declared a quadrature (its
 //! own derivative reads it) fails its step with a message naming v.
 
-use fmu_builder::{Declarations, Method, Model, ModelInfo, Runner, State, Values, Var};
+use fmu_builder::{Declarations, Method, Model, ModelError, ModelInfo, Runner, State, Values, Var};
 
 const K: f64 = 3.0;
 
@@ -36,7 +36,7 @@ macro_rules! decay {
                 let e = d.quadrature(Var::output("e", "s", "Integral of v^2").nominal(0.1));
                 $name { v, e }
             }
-            fn initialize(&mut self, _v: &mut Values) -> Result<(), String> {
+            fn initialize(&mut self, _v: &mut Values) -> Result<(), ModelError> {
                 Ok(())
             }
             fn initial_state(&self, _v: &Values, x: &mut [f64]) {

@@ -2,7 +2,9 @@
 //! current-controlled motor or regenerative brake (Maciejewski Eq. 2.2-2.3, Fig. 3).
 //! Equations, sources and departures from the paper: README.md.
 
-use fmu_builder::{Bool, Declarations, Int, Method, Model, ModelInfo, Real, Search, Signature, State, Values, Var};
+use fmu_builder::{
+    Bool, Declarations, Int, Method, Model, ModelError, ModelInfo, Real, Search, Signature, State, Values, Var,
+};
 use std::f64::consts::PI;
 
 /// Normalised trapezoidal back-EMF shape of phase a (120 degrees flat top,
@@ -506,7 +508,7 @@ impl Model for Bldc {
         }
     }
 
-    fn initialize(&mut self, v: &mut Values) -> Result<(), String> {
+    fn initialize(&mut self, v: &mut Values) -> Result<(), ModelError> {
         // The rotor starts centred in the play on the lever's initial position.
         v[self.play_side] = 0;
         v[self.r_hold] = v[self.travel];
@@ -597,7 +599,7 @@ impl Model for Bldc {
         }
     }
 
-    fn on_event(&self, t: f64, _x: &mut [f64], v: &mut Values) -> Result<(), String> {
+    fn on_event(&self, t: f64, _x: &mut [f64], v: &mut Values) -> Result<(), ModelError> {
         let b2 = self.half_play(v);
         if b2 == 0.0 || v[self.motoring] {
             return Ok(());

@@ -2,7 +2,7 @@
 //! control of the seat's BLDC actuator, sampled at its own rate.
 //! Equations, sources and departures from the paper: README.md.
 
-use fmu_builder::{Bool, Declarations, Enum, Enumeration, Method, Model, ModelInfo, Real, Values, Var};
+use fmu_builder::{Bool, Declarations, Enum, Enumeration, Method, Model, ModelError, ModelInfo, Real, Values, Var};
 
 /// The control mode (the `mode` enumeration).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -207,7 +207,7 @@ impl Model for Controller {
         }
     }
 
-    fn initialize(&mut self, v: &mut Values) -> Result<(), String> {
+    fn initialize(&mut self, v: &mut Values) -> Result<(), ModelError> {
         // The first sample is taken at the start, from the initial inputs.
         self.sample(v);
         Ok(())
@@ -227,7 +227,7 @@ impl Model for Controller {
         Some(te)
     }
 
-    fn on_event(&self, _t: f64, _x: &mut [f64], v: &mut Values) -> Result<(), String> {
+    fn on_event(&self, _t: f64, _x: &mut [f64], v: &mut Values) -> Result<(), ModelError> {
         self.sample(v);
         Ok(())
     }

@@ -7,7 +7,7 @@
 
 pub mod ride;
 
-use fmu_builder::{Declarations, LedgerRole, Method, Model, ModelInfo, Real, State, Values, Var};
+use fmu_builder::{Declarations, LedgerRole, Method, Model, ModelError, ModelInfo, Real, State, Values, Var};
 use ride::{is_front, Body, Inputs, Params, Response, CORNERS};
 
 /// One corner's handles: inputs, wheel states, outputs.
@@ -445,7 +445,7 @@ impl Model for FullVehicle {
         }
     }
 
-    fn initialize(&mut self, v: &mut Values) -> Result<(), String> {
+    fn initialize(&mut self, v: &mut Values) -> Result<(), ModelError> {
         // The framework refuses values <= 0 of the positive parameters at set
         // time; checked again here for start values of a modified description.
         let positive = [
@@ -463,7 +463,7 @@ impl Model for FullVehicle {
         ];
         for (h, name) in positive {
             if !(v[h] > 0.0 && v[h].is_finite()) {
-                return Err(format!("{name} = {}: must be a finite value greater than 0", v[h]));
+                return Err(ModelError::out_of_range(name, v[h], "", "must be a finite value greater than 0"));
             }
         }
         let non_negative = [
@@ -475,12 +475,13 @@ impl Model for FullVehicle {
         ];
         for (h, name) in non_negative {
             if !(v[h] >= 0.0 && v[h].is_finite()) {
-                return Err(format!("{name} = {}: must be finite and not negative", v[h]));
+                return Err(ModelError::out_of_range(name, v[h], "", "must be finite and not negative"));
             }
         }
         for (c, name) in self.corners.iter().zip(CORNERS) {
             if !(v[c.m_attached] >= 0.0 && v[c.m_attached].is_finite()) {
-                return Err(format!("m_attached_{name} = {}: must be finite and not negative", v[c.m_attached]));
+                let name = format!("m_attached_{name}");
+                return Err(ModelError::out_of_range(name, v[c.m_attached], "", "must be finite and not negative"));
             }
         }
         let p = self.params(v);

@@ -7,8 +7,8 @@
 pub mod modal;
 
 use fmu_builder::{
-    Declarations, Enum, Enumeration, Int, LedgerRole, Method, Model, ModelInfo, Real, Search, Signature, State, Values,
-    Var,
+    Declarations, Enum, Enumeration, Int, LedgerRole, Method, Model, ModelError, ModelInfo, Real, Search, Signature,
+    State, Values, Var,
 };
 use modal::{Beam, BeamParams, Connection, MAX_MODES};
 
@@ -626,7 +626,7 @@ impl Model for PiezoBeam {
         }
     }
 
-    fn initialize(&mut self, v: &mut Values) -> Result<(), String> {
+    fn initialize(&mut self, v: &mut Values) -> Result<(), ModelError> {
         for (h, name) in [
             (self.length, "length"),
             (self.width, "width"),
@@ -640,13 +640,13 @@ impl Model for PiezoBeam {
             (self.r_load, "r_load"),
         ] {
             if !(v[h] > 0.0 && v[h].is_finite()) {
-                return Err(format!("{name} = {}: must be greater than 0", v[h]));
+                return Err(ModelError::out_of_range(name, v[h], "", "must be greater than 0"));
             }
         }
         let z = v[self.zeta];
         let n = v[self.n_modes];
         if !(1..=MAX_MODES as i32).contains(&n) {
-            return Err(format!("n_modes = {n}: must be 1 to {MAX_MODES}"));
+            return Err(ModelError::out_of_range("n_modes", n.into(), "", format!("must be 1 to {MAX_MODES}")));
         }
         for (h, name) in [
             (self.m_tip, "m_tip"),
@@ -656,32 +656,41 @@ impl Model for PiezoBeam {
             (self.r_leak, "r_leak"),
         ] {
             if !(v[h] >= 0.0 && v[h].is_finite()) {
-                return Err(format!("{name} = {}: must not be negative", v[h]));
+                return Err(ModelError::out_of_range(name, v[h], "", "must not be negative"));
             }
         }
         if !v[self.k_quad].is_finite() {
-            return Err(format!("k_quad = {}: must be finite", v[self.k_quad]));
+            return Err(ModelError::out_of_range("k_quad", v[self.k_quad], "", "must be finite"));
         }
         let e = v[self.tip_offset];
         if !(e > -v[self.length] && e.is_finite()) {
-            return Err(format!(
-                "tip_offset = {e} m: the tip mass's centre must lie beyond the clamp (above -length = {} m)",
-                -v[self.length]
+            return Err(ModelError::out_of_range(
+                "tip_offset",
+                e,
+                "m",
+                format!("the tip mass's centre must lie beyond the clamp (above -length = {} m)", -v[self.length]),
             ));
         }
         let two_pi = 2.0 * std::f64::consts::PI;
         if self.lumped(v) {
             for (h, name) in [(self.f_n, "f_n"), (self.m_modal, "m_modal"), (self.c_electrode, "c_electrode")] {
                 if !(v[h] > 0.0 && v[h].is_finite()) {
-                    return Err(format!(
-                        "{name} = {}: must be greater than 0 and finite (parameterization = lumped)",
-                        v[h]
+                    return Err(ModelError::out_of_range(
+                        name,
+                        v[h],
+                        "",
+                        "must be greater than 0 and finite (parameterization = lumped)",
                     ));
                 }
             }
             let k = v[self.coupling];
             if !(k != 0.0 && k.is_finite()) {
-                return Err(format!("coupling = {k}: must be finite and not 0 (parameterization = lumped; its sign is the electrode polarity)"));
+                return Err(ModelError::out_of_range(
+                    "coupling",
+                    k,
+                    "",
+                    "must be finite and not 0 (parameterization = lumped; its sign is the electrode polarity)",
+                ));
             }
             let beam = Beam::lumped(v[self.f_n], v[self.m_modal], k, v[self.c_electrode]);
             // The parameters themselves where the synthetic mode would round.

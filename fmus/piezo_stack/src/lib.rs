@@ -6,7 +6,8 @@
 pub mod stack;
 
 use fmu_builder::{
-    Bool, Declarations, Enum, Enumeration, Int, LedgerRole, Method, Model, ModelInfo, Real, State, Values, Var,
+    Bool, Declarations, Enum, Enumeration, Int, LedgerRole, Method, Model, ModelError, ModelInfo, Real, State, Values,
+    Var,
 };
 use stack::{StackConstants, StackParams};
 
@@ -287,7 +288,7 @@ impl Model for PiezoStack {
         }
     }
 
-    fn initialize(&mut self, v: &mut Values) -> Result<(), String> {
+    fn initialize(&mut self, v: &mut Values) -> Result<(), ModelError> {
         let p = self.params(v);
         let c = p.constants();
         v[self.c_p] = if self.series(v) { c.c_free } else { c.c_clamped };

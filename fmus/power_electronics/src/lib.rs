@@ -8,8 +8,8 @@
 //! discrete locals; the ideal diodes are constraints, not stiff resistors.
 
 use fmu_builder::{
-    Bool, Declarations, Enum, Enumeration, Int, LedgerRole, Method, Model, ModelInfo, Real, Search, Signature, State,
-    Values, Var,
+    Bool, Declarations, Enum, Enumeration, Int, LedgerRole, Method, Model, ModelError, ModelInfo, Real, Search,
+    Signature, State, Values, Var,
 };
 
 /// The `topology` enumeration.
@@ -554,35 +554,37 @@ impl Model for PowerElectronics {
         s
     }
 
-    fn initialize(&mut self, v: &mut Values) -> Result<(), String> {
+    fn initialize(&mut self, v: &mut Values) -> Result<(), ModelError> {
         if self.top(v) == Topology::Ltc3588 {
             let vset = v[self.v_out_set];
             if !V_OUT_CHOICES.iter().any(|c| (c - vset).abs() < 1e-9) {
-                return Err(format!("v_out_set = {vset} V is not an LTC3588 output: choose 1.8, 2.5, 3.3 or 3.6 V"));
+                return Err(ModelError::Rejected(format!(
+                    "v_out_set = {vset} V is not an LTC3588 output: choose 1.8, 2.5, 3.3 or 3.6 V"
+                )));
             }
             if v[self.uvlo_fall] >= v[self.uvlo_rise] {
-                return Err(format!(
+                return Err(ModelError::Rejected(format!(
                     "uvlo_fall = {} V must be below uvlo_rise = {} V (UVLO hysteresis)",
                     v[self.uvlo_fall], v[self.uvlo_rise]
-                ));
+                )));
             }
             if v[self.uvlo_fall] <= vset {
-                return Err(format!(
+                return Err(ModelError::Rejected(format!(
                     "uvlo_fall = {} V must be above v_out_set = {vset} V (a buck steps down)",
                     v[self.uvlo_fall]
-                ));
+                )));
             }
             if v[self.v_shunt] <= v[self.uvlo_rise] {
-                return Err(format!(
+                return Err(ModelError::Rejected(format!(
                     "v_shunt = {} V must be above uvlo_rise = {} V (the shunt would hold the input in UVLO)",
                     v[self.v_shunt], v[self.uvlo_rise]
-                ));
+                )));
             }
             if v[self.load_on_time] > v[self.load_period] {
-                return Err(format!(
+                return Err(ModelError::Rejected(format!(
                     "load_on_time = {} s must not exceed load_period = {} s (equal: the consumer is always enabled)",
                     v[self.load_on_time], v[self.load_period]
-                ));
+                )));
             }
         }
         Ok(())
@@ -701,7 +703,7 @@ impl Model for PowerElectronics {
         [k * p + p - on, (k + 1.0) * p, (k + 1.0) * p + p - on].into_iter().find(|&b| b > t + margin)
     }
 
-    fn on_event(&self, t: f64, x: &mut [f64], v: &mut Values) -> Result<(), String> {
+    fn on_event(&self, t: f64, x: &mut [f64], v: &mut Values) -> Result<(), ModelError> {
         self.switch(t, x, v);
         Ok(())
     }

@@ -5,7 +5,9 @@
 
 pub mod profile;
 
-use fmu_builder::{Declarations, Enum, Enumeration, Int, Method, Model, ModelInfo, Real, Replay, Str, Values, Var};
+use fmu_builder::{
+    Declarations, Enum, Enumeration, Int, Method, Model, ModelError, ModelInfo, Real, Replay, Str, Values, Var,
+};
 use profile::{Profile, ProfileKind, RoadParams};
 
 /// The `profile` enumeration: [`ProfileKind`] in its order, with the item
@@ -235,7 +237,7 @@ impl Model for Road {
         road
     }
 
-    fn initialize(&mut self, v: &mut Values) -> Result<(), String> {
+    fn initialize(&mut self, v: &mut Values) -> Result<(), ModelError> {
         self.profile = Some(Profile::new(&self.params(v)?)?);
         Ok(())
     }

@@ -3,7 +3,7 @@
 //! law; the ports are listed in docs/interfaces.md).
 //! Equations, sources and departures from the paper: README.md.
 
-use fmu_builder::{Declarations, Method, Model, ModelInfo, Real, Search, Signature, State, Values, Var};
+use fmu_builder::{Declarations, Method, Model, ModelError, ModelInfo, Real, Search, Signature, State, Values, Var};
 
 #[derive(Clone)]
 pub struct Seat {
@@ -264,10 +264,10 @@ impl Model for Seat {
         }
     }
 
-    fn initialize(&mut self, v: &mut Values) -> Result<(), String> {
+    fn initialize(&mut self, v: &mut Values) -> Result<(), ModelError> {
         for (h, n) in [(self.m1, "m1"), (self.m2, "m2"), (self.m3, "m3")] {
             if !(v[h] > 0.0 && v[h].is_finite()) {
-                return Err(format!("{n} = {} kg: a mass must be positive and finite", v[h]));
+                return Err(ModelError::out_of_range(n, v[h], "kg", "a mass must be positive and finite"));
             }
         }
         v[self.f_friction_max] = v[self.mu_s] * (v[self.m1] + v[self.m2] + v[self.m3]) * v[self.g];

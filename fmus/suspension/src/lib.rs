@@ -7,7 +7,7 @@
 pub mod strut;
 
 use fmu_builder::{
-    Bool, Declarations, LedgerRole, Method, Model, ModelInfo, Real, Search, Signature, State, Values, Var,
+    Bool, Declarations, LedgerRole, Method, Model, ModelError, ModelInfo, Real, Search, Signature, State, Values, Var,
 };
 use strut::{StrutParams, TireParams};
 
@@ -356,12 +356,12 @@ impl Model for Suspension {
         }
     }
 
-    fn initialize(&mut self, v: &mut Values) -> Result<(), String> {
+    fn initialize(&mut self, v: &mut Values) -> Result<(), ModelError> {
         // The framework refuses m_s, m_u <= 0 at set time; checked again here
         // for values that come from the start values of a modified description.
         for (h, name) in [(self.m_s, "m_s"), (self.m_u, "m_u"), (self.k_t, "k_t")] {
             if !(v[h] > 0.0) {
-                return Err(format!("{name} = {}: must be greater than 0", v[h]));
+                return Err(ModelError::out_of_range(name, v[h], "", "must be greater than 0"));
             }
         }
         for (h, name) in [
@@ -373,13 +373,15 @@ impl Model for Suspension {
             (self.k_bump, "k_bump"),
         ] {
             if !(v[h] >= 0.0) {
-                return Err(format!("{name} = {}: must not be negative", v[h]));
+                return Err(ModelError::out_of_range(name, v[h], "", "must not be negative"));
             }
         }
         if !(v[self.damper_asymmetry] > 0.0) {
-            return Err(format!(
-                "damper_asymmetry = {}: the rebound/compression ratio must be greater than 0",
-                v[self.damper_asymmetry]
+            return Err(ModelError::out_of_range(
+                "damper_asymmetry",
+                v[self.damper_asymmetry],
+                "",
+                "the rebound/compression ratio must be greater than 0",
             ));
         }
         v[self.m_wheel] = v[self.m_u] + v[self.m_attached];
