@@ -9,10 +9,10 @@
 //! handed to the unit that owns the indicator.
 
 use crate::declare::Kind;
-use crate::instance::Instance;
+use crate::instance::{Instance, InstanceError, MAX_EVENTS_PER_STEP};
 use crate::logger::Logger;
-use crate::model::Model;
-use crate::solver::{Advance, Integrator, Method, OdeSystem, Tolerances};
+use crate::model::{Model, ModelError};
+use crate::solver::{Advance, Integrator, Method, OdeSystem, SolverError, Tolerances};
 use model_description::BaseType;
 
 /// A unit behind a trait object, for composition.
@@ -21,12 +21,12 @@ pub trait Unit: Send {
     /// Value reference and type of a variable.
     fn variable(&self, name: &str) -> Option<(BaseType, u32)>;
     /// Sets a start value (parameters, inputs) before `initialize`.
-    fn set_real(&mut self, vr: u32, v: f64) -> Result<(), String>;
-    fn set_integer(&mut self, vr: u32, v: i32) -> Result<(), String>;
-    fn set_boolean(&mut self, vr: u32, v: bool) -> Result<(), String>;
-    fn set_string(&mut self, vr: u32, v: &str) -> Result<(), String>;
+    fn set_real(&mut self, vr: u32, v: f64) -> Result<(), InstanceError>;
+    fn set_integer(&mut self, vr: u32, v: i32) -> Result<(), InstanceError>;
+    fn set_boolean(&mut self, vr: u32, v: bool) -> Result<(), InstanceError>;
+    fn set_string(&mut self, vr: u32, v: &str) -> Result<(), InstanceError>;
     /// Initialization: calculated parameters and initial states.
-    fn initialize(&mut self, start: f64) -> Result<(), String>;
+    fn initialize(&mut self, start: f64) -> Result<(), InstanceError>;
     fn method(&self) -> Method;
     fn tolerances(&self) -> Tolerances;
     fn n_states(&self) -> usize;
@@ -43,12 +43,33 @@ pub trait Unit: Send {
     fn outputs(&mut self, t: f64, x: &[f64]);
     fn derivatives(&mut self, t: f64, x: &[f64], dx: &mut [f64]);
     fn event_indicators(&mut self, t: f64, x: &[f64], z: &mut [f64]);
-    fn on_event(&mut self, t: f64, x: &mut [f64]) -> Result<(), String>;
+    fn on_event(&mut self, t: f64, x: &mut [f64]) -> Result<(), ModelError>;
     fn next_time_event(&self, t: f64) -> Option<f64>;
     /// After a run: the final states back into the unit (for `real` of states).
     fn set_states(&mut self, t: f64, x: &[f64]);
     /// Which outputs depend directly on which inputs (value references).
     fn feedthrough(&self, output_vr: u32, input_vr: u32) -> bool;
+}
+
+/// Why the composite could not advance: the integrator's error, chattering
+/// events, or a unit's refusal of an event.
+#[derive(Debug, thiserror::Error)]
+pub enum CompositeError {
+    #[error(transparent)]
+    Solver(#[from] SolverError),
+    #[error("more than {MAX_EVENTS_PER_STEP} events before t = {t_end} s: chattering at t = {t}")]
+    Chattering { t_end: f64, t: f64 },
+    /// A unit's `on_event` refused the event.
+    #[error(transparent)]
+    Event(#[from] ModelError),
+}
+
+/// The message, for callers whose errors are still Strings (the harness's
+/// in-process reference).
+impl From<CompositeError> for String {
+    fn from(e: CompositeError) -> String {
+        e.to_string()
+    }
 }
 
 /// A unit of type `M` for composition.
@@ -83,19 +104,19 @@ impl<M: Model> Unit for Composed<M> {
         };
         Some((t, d.value_reference))
     }
-    fn set_real(&mut self, vr: u32, v: f64) -> Result<(), String> {
+    fn set_real(&mut self, vr: u32, v: f64) -> Result<(), InstanceError> {
         self.inst.set_reals(&[vr], &[v])
     }
-    fn set_integer(&mut self, vr: u32, v: i32) -> Result<(), String> {
+    fn set_integer(&mut self, vr: u32, v: i32) -> Result<(), InstanceError> {
         self.inst.set_integers(&[vr], &[v])
     }
-    fn set_boolean(&mut self, vr: u32, v: bool) -> Result<(), String> {
+    fn set_boolean(&mut self, vr: u32, v: bool) -> Result<(), InstanceError> {
         self.inst.set_booleans(&[vr], [v])
     }
-    fn set_string(&mut self, vr: u32, v: &str) -> Result<(), String> {
+    fn set_string(&mut self, vr: u32, v: &str) -> Result<(), InstanceError> {
         self.inst.set_strings(&[vr], &[v.to_string()])
     }
-    fn initialize(&mut self, start: f64) -> Result<(), String> {
+    fn initialize(&mut self, start: f64) -> Result<(), InstanceError> {
         self.inst.setup_experiment(None, start, None)?;
         self.inst.enter_initialization_mode();
         self.inst.exit_initialization_mode()
@@ -155,9 +176,9 @@ impl<M: Model> Unit for Composed<M> {
         let sim = &self.inst.sim;
         sim.model.event_indicators(t, x, &sim.values, z);
     }
-    fn on_event(&mut self, t: f64, x: &mut [f64]) -> Result<(), String> {
+    fn on_event(&mut self, t: f64, x: &mut [f64]) -> Result<(), ModelError> {
         let sim = &mut self.inst.sim;
-        sim.model.on_event(t, x, &mut sim.values).map_err(|e| e.to_string())
+        sim.model.on_event(t, x, &mut sim.values)
     }
     fn next_time_event(&self, t: f64) -> Option<f64> {
         self.inst.sim.model.next_time_event(t, &self.inst.sim.values)
@@ -302,7 +323,7 @@ impl Composite {
         t: &mut f64,
         x: &mut [f64],
         t_end: f64,
-    ) -> Result<(), String> {
+    ) -> Result<(), CompositeError> {
         let mut events = 0usize;
         while *t < t_end {
             let t_event = self
@@ -312,7 +333,7 @@ impl Composite {
                 .filter(|&te| te > *t && te <= t_end)
                 .fold(None, |m: Option<f64>, te| Some(m.map_or(te, |m| m.min(te))));
             let target = t_event.unwrap_or(t_end);
-            let hit = integrator.advance(self, t, x, target).map_err(|e| e.to_string())?;
+            let hit = integrator.advance(self, t, x, target)?;
             let owner: Option<Option<usize>> = match hit {
                 Advance::Event { indicator } => Some(Some(
                     self.event_offsets.iter().rposition(|&o| o <= indicator).expect("indicator belongs to a unit"),
@@ -325,11 +346,8 @@ impl Composite {
             };
             if let Some(owner) = owner {
                 events += 1;
-                if events > crate::instance::MAX_EVENTS_PER_STEP {
-                    return Err(format!(
-                        "more than {} events before t = {t_end} s: chattering at t = {t}",
-                        crate::instance::MAX_EVENTS_PER_STEP
-                    ));
+                if events > MAX_EVENTS_PER_STEP {
+                    return Err(CompositeError::Chattering { t_end, t: *t });
                 }
                 self.evaluate(*t, x);
                 let units: Vec<usize> = match owner {

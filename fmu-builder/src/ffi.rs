@@ -159,7 +159,7 @@ fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
 /// `c` must be null or a pointer returned by this library's `fmi2Instantiate`.
 pub unsafe fn call<M: Model>(
     c: fmi2Component,
-    function: &str,
+    function: &'static str,
     allowed: Allowed,
     body: impl FnOnce(&mut Instance<M>) -> Result<fmi2Status, String>,
 ) -> fmi2Status {
@@ -176,7 +176,7 @@ pub unsafe fn call<M: Model>(
         return FATAL;
     }
     if let Err(e) = inst.check_phase(function, allowed) {
-        inst.log(Category::Error, &e);
+        inst.log(Category::Error, &e.to_string());
         return ERROR;
     }
     inst.log(Category::Calls, function);
@@ -804,7 +804,7 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
                 return Err("FMUstate is NULL".into());
             }
             let data = slice(bytes as *const u8, size, "serializedState")?;
-            let sim = instance::serial::deserialize(inst, data)?;
+            let sim = instance::serial::deserialize(inst, data).map_err(|e| e.to_string())?;
             if (*state).is_null() {
                 let p = Box::into_raw(Box::new(sim)) as fmi2FMUstate;
                 state_insert(p as usize, inst as *const Instance<M> as usize);
@@ -819,7 +819,7 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
 
 /// # Safety
 /// `c` as returned by `fmi2Instantiate`.
-pub unsafe fn unsupported<M: Model>(c: fmi2Component, function: &str, why: &str) -> fmi2Status {
+pub unsafe fn unsupported<M: Model>(c: fmi2Component, function: &'static str, why: &str) -> fmi2Status {
     unsafe { call::<M>(c, function, instance::ANY, |_| Err(why.to_string())) }
 }
 

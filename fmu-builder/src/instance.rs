@@ -4,8 +4,9 @@
 use crate::declare::{Decl, Declarations, Kind, Real};
 use crate::describe::{self, FrameworkVars};
 use crate::logger::{Category, Logger};
+use crate::model::ModelError;
 use crate::model::{Model, SpacedUnit};
-use crate::solver::linear::{LinearStep, LinearSystem, Probe};
+use crate::solver::linear::{LinearStep, LinearSystem, NotLinear, Probe};
 use crate::solver::{Advance, Integrator, OdeSystem, SolverError, Tolerances};
 use crate::values::Values;
 use model_description::{BaseType, Causality, Initial};
@@ -40,8 +41,21 @@ impl Phase {
 }
 
 /// Phases in which an FMI function may be called.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Allowed(pub &'static [Phase]);
+
+/// The phases' names, joined by commas.
+impl std::fmt::Display for Allowed {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        for (k, p) in self.0.iter().enumerate() {
+            if k > 0 {
+                f.write_str(", ")?;
+            }
+            f.write_str(p.name())?;
+        }
+        Ok(())
+    }
+}
 
 pub const ANY: Allowed = Allowed(&[
     Phase::Instantiated,
@@ -59,6 +73,100 @@ pub const INIT_MODE: Allowed = Allowed(&[Phase::InitializationMode]);
 pub const STEPPING: Allowed = Allowed(&[Phase::StepComplete]);
 pub const RUNNING: Allowed = Allowed(&[Phase::InitializationMode, Phase::StepComplete]);
 pub const TERMINATE: Allowed = Allowed(&[Phase::StepComplete, Phase::StepFailed, Phase::Error]);
+
+/// Why an instance refused a call: the variable, the value and the bound, the
+/// phase, or the unit's own reason ([`ModelError`]) or the integrator's
+/// ([`SolverError`]) as the source. The FMI functions log its message with the
+/// function's name and return `fmi2Error`.
+#[derive(Debug, thiserror::Error)]
+pub enum InstanceError {
+    #[error("{function} is not allowed in the {} state (allowed in: {allowed})", .phase.name())]
+    NotAllowed { function: &'static str, phase: Phase, allowed: Allowed },
+    #[error("there is no {ty:?} variable with value reference {vr}")]
+    NoVariable { ty: BaseType, vr: u32 },
+    #[error("parameter '{name}' is fixed: it can only be set before fmi2ExitInitializationMode")]
+    FixedParameter { name: String },
+    #[error("'{name}' is a{} {causality:?} variable and cannot be set", article(*.causality))]
+    NotSettable { name: String, causality: Causality },
+    #[error("'{name}' = {value} is not a finite number")]
+    NotFinite { name: String, value: f64 },
+    #[error("'{name}' = {value}{} must be greater than 0", SpacedUnit(.unit))]
+    NotPositive { name: String, value: f64, unit: String },
+    #[error("'{name}' = {value}{u} is below its minimum {min}{u}", u = SpacedUnit(.unit))]
+    BelowMinimum { name: String, value: f64, min: f64, unit: String },
+    #[error("'{name}' = {value}{u} must be below {bound}{u}", u = SpacedUnit(.unit))]
+    NotBelow { name: String, value: f64, bound: f64, unit: String },
+    #[error("'{name}' = {value}{u} is above its maximum {max}{u}", u = SpacedUnit(.unit))]
+    AboveMaximum { name: String, value: f64, max: f64, unit: String },
+    #[error("'{name}' = {value} is outside its range {}..{}", OrNothing(*.min), OrNothing(*.max))]
+    IntegerOutOfRange { name: String, value: i32, min: Option<i32>, max: Option<i32> },
+    #[error("'{name}' = {value} is not an item of {type_name} (1..{}: {})", .items.len(), .items.join(", "))]
+    NotAnItem { name: String, value: i32, type_name: String, items: Vec<String> },
+    #[error("startTime = {start} is not finite")]
+    StartTimeNotFinite { start: f64 },
+    #[error("stopTime = {stop} s is before startTime = {start} s")]
+    StopBeforeStart { start: f64, stop: f64 },
+    #[error("tolerance = {tolerance} must be in (0, 1)")]
+    ToleranceOutOfRange { tolerance: f64 },
+    #[error("communicationStepSize = {h} s must be positive and finite")]
+    StepSize { h: f64 },
+    #[error("currentCommunicationPoint = {t_cp} s does not match the instance's time {t} s")]
+    CommunicationPoint { t_cp: f64, t: f64 },
+    /// The unit refused its parameters or an event.
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    /// The integrator failed.
+    #[error(transparent)]
+    Solver(#[from] SolverError),
+    /// The integrator found that a state declared a quadrature is not one.
+    #[error("{name}: {source}")]
+    NotAQuadrature { name: String, source: SolverError },
+    #[error("a state became NaN or infinite at t = {t} s")]
+    StateNotFinite { t: f64 },
+    #[error("more than {MAX_EVENTS_PER_STEP} events in one step at t = {t} s: the unit chatters")]
+    Chattering { t: f64 },
+    #[error("'{name}' is not a Real input: input derivatives are for inputs only")]
+    NotAnInput { name: String },
+    #[error("'{name}': derivative order {order} given; this FMU interpolates inputs to first order only")]
+    InputDerivativeOrder { name: String, order: i32 },
+    #[error("'{name}': derivative {value} is not finite")]
+    InputDerivativeNotFinite { name: String, value: f64 },
+    #[error("'{name}' is not an output")]
+    NotAnOutput { name: String },
+    #[error("'{name}': derivative order {order} asked; this FMU gives orders 1..{max}")]
+    OutputDerivativeOrder { name: String, order: i32, max: i32 },
+    #[error("the derivative of '{name}' is not available")]
+    OutputDerivativeUnavailable { name: String },
+}
+
+/// The message, for callers whose errors are still Strings (the harness's
+/// in-process reference).
+impl From<InstanceError> for String {
+    fn from(e: InstanceError) -> String {
+        e.to_string()
+    }
+}
+
+/// The article before a causality's name in a message.
+fn article(c: Causality) -> &'static str {
+    if matches!(c, Causality::Output | Causality::Input | Causality::Independent) {
+        "n"
+    } else {
+        ""
+    }
+}
+
+/// A bound of a range in a message, or nothing for none.
+struct OrNothing(Option<i32>);
+
+impl std::fmt::Display for OrNothing {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.0 {
+            Some(v) => write!(f, "{v}"),
+            None => Ok(()),
+        }
+    }
+}
 
 /// What every instance of one FMU shares, read-only: built once per process.
 pub struct Static<M: Model> {
@@ -374,7 +482,7 @@ impl<M: Model> Probe for ModelProbe<'_, M> {
 /// The exact stepper for the model at the values in `sim`: `Ok(None)` when
 /// the model does not claim to be linear there, `Err` (for the log) when it
 /// claims it and the probes disprove it.
-fn linear_step<M: Model>(stat: &Static<M>, sim: &Sim<M>) -> Result<Option<LinearStep>, String> {
+fn linear_step<M: Model>(stat: &Static<M>, sim: &Sim<M>) -> Result<Option<LinearStep>, NotLinear> {
     if !sim.model.linear(&sim.values) {
         return Ok(None);
     }
@@ -388,41 +496,43 @@ fn linear_step<M: Model>(stat: &Static<M>, sim: &Sim<M>) -> Result<Option<Linear
     }
     let mut probe = ModelProbe { model: &*sim.model, values, real_inputs: &stat.real_inputs };
     let (n, m, n_z) = (stat.decls.n_states(), stat.real_inputs.len(), stat.decls.n_event_indicators);
-    LinearSystem::probe(&mut probe, sim.t, n, m, n_z)
-        .map(|s| Some(LinearStep::new(s)))
-        .map_err(|e| e.describe(|state| format!("'{}'", stat.decls.variables[stat.decls.states[state].0].name)))
+    LinearSystem::probe(&mut probe, sim.t, n, m, n_z).map(|s| Some(LinearStep::new(s)))
 }
 
-/// The stepper, or none with the reason logged as a warning.
-fn logged(linear: Result<Option<LinearStep>, String>, logger: &Logger) -> Option<LinearStep> {
+/// The stepper, or none with the reason logged as a warning (the states by name).
+fn logged<M: Model>(
+    linear: Result<Option<LinearStep>, NotLinear>,
+    stat: &Static<M>,
+    logger: &Logger,
+) -> Option<LinearStep> {
     linear.unwrap_or_else(|e| {
+        let e = e.describe(|state| format!("'{}'", stat.decls.variables[stat.decls.states[state].0].name));
         logger.log(Category::Warning, &format!("declared linear, but {e}: stepping with the integrator"));
         None
     })
 }
 
 /// Whether `value` is in the range a Real declaration gives it; the error says why not.
-fn check_real_value(d: &Decl, value: f64) -> Result<(), String> {
+fn check_real_value(d: &Decl, value: f64) -> Result<(), InstanceError> {
     if let Kind::Real { min, max, positive, below_max, unit, .. } = &d.kind {
-        // Formatted only into an error message: nothing allocated per call.
-        let unit = SpacedUnit(unit);
+        // The name and unit are copied only into an error: nothing allocated per call.
         if !value.is_finite() {
-            return Err(format!("'{}' = {value} is not a finite number", d.name));
+            return Err(InstanceError::NotFinite { name: d.name.clone(), value });
         }
         if *positive && value <= 0.0 {
-            return Err(format!("'{}' = {value}{unit} must be greater than 0", d.name));
+            return Err(InstanceError::NotPositive { name: d.name.clone(), value, unit: unit.clone() });
         }
-        if let Some(lo) = min {
-            if value < *lo {
-                return Err(format!("'{}' = {value}{unit} is below its minimum {lo}{unit}", d.name));
+        if let Some(min) = *min {
+            if value < min {
+                return Err(InstanceError::BelowMinimum { name: d.name.clone(), value, min, unit: unit.clone() });
             }
         }
-        if let Some(hi) = max {
-            if *below_max && value >= *hi {
-                return Err(format!("'{}' = {value}{unit} must be below {hi}{unit}", d.name));
+        if let Some(hi) = *max {
+            if *below_max && value >= hi {
+                return Err(InstanceError::NotBelow { name: d.name.clone(), value, bound: hi, unit: unit.clone() });
             }
-            if value > *hi {
-                return Err(format!("'{}' = {value}{unit} is above its maximum {hi}{unit}", d.name));
+            if value > hi {
+                return Err(InstanceError::AboveMaximum { name: d.name.clone(), value, max: hi, unit: unit.clone() });
             }
         }
     }
@@ -522,21 +632,12 @@ impl<M: Model> Instance<M> {
     }
 
     #[inline]
-    pub fn check_phase(&self, function: &str, allowed: Allowed) -> Result<(), String> {
+    pub fn check_phase(&self, function: &'static str, allowed: Allowed) -> Result<(), InstanceError> {
         if allowed.0.contains(&self.sim.phase) {
             Ok(())
         } else {
-            Err(self.phase_refusal(function, allowed))
+            Err(InstanceError::NotAllowed { function, phase: self.sim.phase, allowed })
         }
-    }
-
-    #[cold]
-    fn phase_refusal(&self, function: &str, allowed: Allowed) -> String {
-        format!(
-            "{function} is not allowed in the {} state (allowed in: {})",
-            self.sim.phase.name(),
-            allowed.0.iter().map(|p| p.name()).collect::<Vec<_>>().join(", ")
-        )
     }
 
     #[inline]
@@ -545,11 +646,11 @@ impl<M: Model> Instance<M> {
     }
 
     /// The declaration for a value reference of a base type.
-    pub fn decl(&self, ty: BaseType, vr: u32) -> Result<&'static Decl, String> {
+    pub fn decl(&self, ty: BaseType, vr: u32) -> Result<&'static Decl, InstanceError> {
         let table = &self.stat.by_vr[ty as usize];
         match table.get(vr as usize) {
             Some(&i) if i != usize::MAX => Ok(&self.stat.decls.variables[i]),
-            _ => Err(format!("there is no {ty:?} variable with value reference {vr}")),
+            _ => Err(InstanceError::NoVariable { ty, vr }),
         }
     }
 
@@ -559,26 +660,17 @@ impl<M: Model> Instance<M> {
     }
 
     /// Whether the variable may be set now (`settable`); the error says why not.
-    fn check_settable(&self, d: &Decl) -> Result<(), String> {
+    fn check_settable(&self, d: &Decl) -> Result<(), InstanceError> {
         if settable(d, self.before_init()) {
             Ok(())
         } else if d.causality == Causality::Parameter {
-            Err(format!("parameter '{}' is fixed: it can only be set before fmi2ExitInitializationMode", d.name))
+            Err(InstanceError::FixedParameter { name: d.name.clone() })
         } else {
-            Err(format!(
-                "'{}' is a{} {:?} variable and cannot be set",
-                d.name,
-                if matches!(d.causality, Causality::Output | Causality::Input | Causality::Independent) {
-                    "n"
-                } else {
-                    ""
-                },
-                d.causality
-            ))
+            Err(InstanceError::NotSettable { name: d.name.clone(), causality: d.causality })
         }
     }
 
-    pub fn set_reals(&mut self, vrs: &[u32], vals: &[f64]) -> Result<(), String> {
+    pub fn set_reals(&mut self, vrs: &[u32], vals: &[f64]) -> Result<(), InstanceError> {
         // Validate everything first, so that a refused call changes nothing.
         let before_init = self.before_init();
         for (&vr, &value) in vrs.iter().zip(vals) {
@@ -617,7 +709,7 @@ impl<M: Model> Instance<M> {
     /// The declaration's checks of a Real value to be set, with the reason
     /// of a refusal: for a value outside its `RealRange`.
     #[cold]
-    fn check_real(&self, vr: u32, value: f64) -> Result<(), String> {
+    fn check_real(&self, vr: u32, value: f64) -> Result<(), InstanceError> {
         let d = self.decl(BaseType::Real, vr)?;
         self.check_settable(d)?;
         check_real_value(d, value)
@@ -635,30 +727,26 @@ impl<M: Model> Instance<M> {
         }
     }
 
-    pub fn set_integers(&mut self, vrs: &[u32], vals: &[i32]) -> Result<(), String> {
+    pub fn set_integers(&mut self, vrs: &[u32], vals: &[i32]) -> Result<(), InstanceError> {
         for (&vr, &value) in vrs.iter().zip(vals) {
             let d = self.decl(BaseType::Integer, vr)?;
             self.check_settable(d)?;
             match &d.kind {
                 Kind::Integer { min, max, .. } => {
                     if min.is_some_and(|lo| value < lo) || max.is_some_and(|hi| value > hi) {
-                        return Err(format!(
-                            "'{}' = {value} is outside its range {}..{}",
-                            d.name,
-                            min.map_or("".into(), |v| v.to_string()),
-                            max.map_or("".into(), |v| v.to_string())
-                        ));
+                        let (min, max) = (*min, *max);
+                        return Err(InstanceError::IntegerOutOfRange { name: d.name.clone(), value, min, max });
                     }
                 }
                 Kind::Enumeration { type_name, .. } => {
                     let et = self.stat.decls.enum_types.iter().find(|e| &e.name == type_name).expect("declared");
                     if value < 1 || value as usize > et.items.len() {
-                        return Err(format!(
-                            "'{}' = {value} is not an item of {type_name} (1..{}: {})",
-                            d.name,
-                            et.items.len(),
-                            et.items.iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>().join(", ")
-                        ));
+                        return Err(InstanceError::NotAnItem {
+                            name: d.name.clone(),
+                            value,
+                            type_name: type_name.clone(),
+                            items: et.items.iter().map(|(n, _)| n.clone()).collect(),
+                        });
                     }
                 }
                 _ => unreachable!(),
@@ -679,7 +767,7 @@ impl<M: Model> Instance<M> {
 
     /// `vals` as an iterator: fmi2SetBoolean's fmi2Booleans are read as they
     /// are, without a vector of bools per call.
-    pub fn set_booleans(&mut self, vrs: &[u32], vals: impl IntoIterator<Item = bool>) -> Result<(), String> {
+    pub fn set_booleans(&mut self, vrs: &[u32], vals: impl IntoIterator<Item = bool>) -> Result<(), InstanceError> {
         for &vr in vrs {
             let d = self.decl(BaseType::Boolean, vr)?;
             self.check_settable(d)?;
@@ -697,7 +785,7 @@ impl<M: Model> Instance<M> {
         Ok(())
     }
 
-    pub fn set_strings(&mut self, vrs: &[u32], vals: &[String]) -> Result<(), String> {
+    pub fn set_strings(&mut self, vrs: &[u32], vals: &[String]) -> Result<(), InstanceError> {
         for &vr in vrs {
             let d = self.decl(BaseType::String, vr)?;
             self.check_settable(d)?;
@@ -710,7 +798,7 @@ impl<M: Model> Instance<M> {
     }
 
     /// Brings outputs up to date before a get.
-    pub fn refresh(&mut self) -> Result<(), String> {
+    pub fn refresh(&mut self) -> Result<(), InstanceError> {
         if !self.sim.dirty {
             return Ok(());
         }
@@ -725,10 +813,10 @@ impl<M: Model> Instance<M> {
 
     /// Runs the unit's initialization from the current parameters: calculated
     /// parameters, initial states, outputs.
-    fn initialize(&mut self) -> Result<(), String> {
+    fn initialize(&mut self) -> Result<(), InstanceError> {
         let sim = &mut self.sim;
         let mut model = self.stat.prototype.clone();
-        model.initialize(&mut sim.values).map_err(|e| e.to_string())?;
+        model.initialize(&mut sim.values)?;
         sim.model = Arc::new(model);
         sim.x.iter_mut().for_each(|x| *x = 0.0);
         sim.model.initial_state(&sim.values, &mut sim.x);
@@ -750,7 +838,7 @@ impl<M: Model> Instance<M> {
 
     /// Brings outputs up to date, and the `der(x)` values too when one of
     /// `vrs` (Real value references) is one: what a get of those needs.
-    pub fn refresh_reals(&mut self, vrs: &[u32]) -> Result<(), String> {
+    pub fn refresh_reals(&mut self, vrs: &[u32]) -> Result<(), InstanceError> {
         self.refresh()?;
         if self.sim.derivatives_stale
             && vrs.iter().any(|&r| self.stat.is_derivative.get(r as usize).copied().unwrap_or(false))
@@ -760,18 +848,23 @@ impl<M: Model> Instance<M> {
         Ok(())
     }
 
-    pub fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> Result<(), String> {
+    pub fn setup_experiment(
+        &mut self,
+        tolerance: Option<f64>,
+        start: f64,
+        stop: Option<f64>,
+    ) -> Result<(), InstanceError> {
         if !start.is_finite() {
-            return Err(format!("startTime = {start} is not finite"));
+            return Err(InstanceError::StartTimeNotFinite { start });
         }
         if let Some(stop) = stop {
             if !(stop >= start) {
-                return Err(format!("stopTime = {stop} s is before startTime = {start} s"));
+                return Err(InstanceError::StopBeforeStart { start, stop });
             }
         }
-        if let Some(tol) = tolerance {
-            if !(tol > 0.0 && tol < 1.0) {
-                return Err(format!("tolerance = {tol} must be in (0, 1)"));
+        if let Some(tolerance) = tolerance {
+            if !(tolerance > 0.0 && tolerance < 1.0) {
+                return Err(InstanceError::ToleranceOutOfRange { tolerance });
             }
         }
         self.sim.t = start;
@@ -786,7 +879,7 @@ impl<M: Model> Instance<M> {
         self.sim.dirty = true;
     }
 
-    pub fn exit_initialization_mode(&mut self) -> Result<(), String> {
+    pub fn exit_initialization_mode(&mut self) -> Result<(), InstanceError> {
         self.initialize()?;
         for w in self.sim.model.warnings(&self.sim.values) {
             self.log(Category::Warning, &w);
@@ -815,7 +908,7 @@ impl<M: Model> Instance<M> {
     /// its integrator.
     fn rebuild_linear(&mut self) {
         let had_stepper = self.sim.linear.is_some();
-        self.sim.linear = logged(linear_step(self.stat, &self.sim), &self.logger);
+        self.sim.linear = logged(linear_step(self.stat, &self.sim), self.stat, &self.logger);
         if let (true, None, Some(i)) = (had_stepper, &self.sim.linear, self.sim.integrator.as_mut()) {
             // It has not followed the states or the inputs while the stepper
             // took the steps, and `integrate` no longer restarts it.
@@ -831,13 +924,13 @@ impl<M: Model> Instance<M> {
         })
     }
 
-    pub fn do_step(&mut self, t_cp: f64, h: f64) -> Result<(), String> {
+    pub fn do_step(&mut self, t_cp: f64, h: f64) -> Result<(), InstanceError> {
         if !(h > 0.0 && h.is_finite()) {
-            return Err(format!("communicationStepSize = {h} s must be positive and finite"));
+            return Err(InstanceError::StepSize { h });
         }
         let t = self.sim.t;
         if !t_cp.is_finite() || (t_cp - t).abs() > 1e-9 * t.abs().max(1.0) {
-            return Err(format!("currentCommunicationPoint = {t_cp} s does not match the instance's time {t} s"));
+            return Err(InstanceError::CommunicationPoint { t_cp, t });
         }
         self.sim.t = t_cp;
         let result = self.integrate(t_cp + h, h);
@@ -850,7 +943,7 @@ impl<M: Model> Instance<M> {
 
     /// Integrates from the current time to `t_end`, handling events. `h` is
     /// the master's step: the exact stepper keys its matrices on it.
-    fn integrate(&mut self, t_end: f64, h: f64) -> Result<(), String> {
+    fn integrate(&mut self, t_end: f64, h: f64) -> Result<(), InstanceError> {
         let stat = self.stat;
         let sim = &mut self.sim;
         let mut events = 0usize;
@@ -881,9 +974,10 @@ impl<M: Model> Instance<M> {
                     };
                     integrator.advance(&mut ode, &mut sim.t, &mut sim.x, target).map_err(|e| match e {
                         SolverError::NotAQuadrature { state, .. } => {
-                            format!("{}: {e}", stat.decls.variables[stat.decls.states[state].0].name)
+                            let name = stat.decls.variables[stat.decls.states[state].0].name.clone();
+                            InstanceError::NotAQuadrature { name, source: e }
                         }
-                        e => e.to_string(),
+                        e => InstanceError::Solver(e),
                     })?
                 }
                 None => {
@@ -913,30 +1007,27 @@ impl<M: Model> Instance<M> {
             if is_event {
                 events += 1;
                 if events > MAX_EVENTS_PER_STEP {
-                    return Err(format!(
-                        "more than {MAX_EVENTS_PER_STEP} events in one step at t = {} s: the unit chatters",
-                        sim.t
-                    ));
+                    return Err(InstanceError::Chattering { t: sim.t });
                 }
                 apply_inputs(&sim.inputs, &stat.real_inputs, &mut sim.values, sim.t);
-                sim.model.on_event(sim.t, &mut sim.x, &mut sim.values).map_err(|e| e.to_string())?;
+                sim.model.on_event(sim.t, &mut sim.x, &mut sim.values)?;
                 if let Some(i) = sim.integrator.as_mut() {
                     i.restart();
                 }
                 // The discrete values may have changed the rates.
-                sim.linear = logged(linear_step(stat, sim), &self.logger);
+                sim.linear = logged(linear_step(stat, sim), stat, &self.logger);
             }
         }
         sim.t = t_end;
         if sim.x.iter().any(|x| !x.is_finite()) {
-            return Err(format!("a state became NaN or infinite at t = {t_end} s"));
+            return Err(InstanceError::StateNotFinite { t: t_end });
         }
         self.compute_outputs();
         self.sim.dirty = false;
         Ok(())
     }
 
-    pub fn set_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], vals: &[f64]) -> Result<(), String> {
+    pub fn set_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], vals: &[f64]) -> Result<(), InstanceError> {
         for ((&vr, &order), &value) in vrs.iter().zip(orders).zip(vals) {
             let is_input = self.stat.input_slot.get(vr as usize).is_some_and(Option::is_some);
             if !(is_input && order == 1 && value.is_finite()) {
@@ -958,36 +1049,42 @@ impl<M: Model> Instance<M> {
 
     /// Why fmi2SetRealInputDerivatives refused a value.
     #[cold]
-    fn input_derivative_refusal(&self, vr: u32, order: i32, value: f64) -> String {
+    fn input_derivative_refusal(&self, vr: u32, order: i32, value: f64) -> InstanceError {
         let d = match self.decl(BaseType::Real, vr) {
             Ok(d) => d,
             Err(e) => return e,
         };
+        let name = d.name.clone();
         if self.stat.input_slot.get(vr as usize).copied().flatten().is_none() {
-            format!("'{}' is not a Real input: input derivatives are for inputs only", d.name)
+            InstanceError::NotAnInput { name }
         } else if order != 1 {
-            format!("'{}': derivative order {order} given; this FMU interpolates inputs to first order only", d.name)
+            InstanceError::InputDerivativeOrder { name, order }
         } else {
-            format!("'{}': derivative {value} is not finite", d.name)
+            InstanceError::InputDerivativeNotFinite { name, value }
         }
     }
 
-    pub fn get_output_derivatives(&mut self, vrs: &[u32], orders: &[i32], out: &mut [f64]) -> Result<(), String> {
+    pub fn get_output_derivatives(
+        &mut self,
+        vrs: &[u32],
+        orders: &[i32],
+        out: &mut [f64],
+    ) -> Result<(), InstanceError> {
         self.refresh()?;
         let max = M::info().max_output_derivative_order as i32;
         for ((&vr, &order), o) in vrs.iter().zip(orders).zip(out.iter_mut()) {
             let d = self.decl(BaseType::Real, vr)?;
             if d.causality != Causality::Output {
-                return Err(format!("'{}' is not an output", d.name));
+                return Err(InstanceError::NotAnOutput { name: d.name.clone() });
             }
             if order < 1 || order > max {
-                return Err(format!("'{}': derivative order {order} asked; this FMU gives orders 1..{max}", d.name));
+                return Err(InstanceError::OutputDerivativeOrder { name: d.name.clone(), order, max });
             }
             let sim = &self.sim;
             *o = sim
                 .model
                 .output_derivative(sim.t, &sim.x, &sim.values, Real(vr))
-                .ok_or_else(|| format!("the derivative of '{}' is not available", d.name))?;
+                .ok_or_else(|| InstanceError::OutputDerivativeUnavailable { name: d.name.clone() })?;
         }
         Ok(())
     }
@@ -1001,7 +1098,7 @@ impl<M: Model> Instance<M> {
     }
 
     /// Applies a calibrated description's start values (checked like any set).
-    pub fn set_calibration(&mut self, starts: Vec<crate::calibration::Start>) -> Result<(), String> {
+    pub fn set_calibration(&mut self, starts: Vec<crate::calibration::Start>) -> Result<(), InstanceError> {
         use crate::calibration::Start;
         for s in &starts {
             match s {
@@ -1035,6 +1132,35 @@ pub mod serial {
     use sha2::{Digest, Sha256};
 
     const MAGIC: &[u8; 8] = b"FMUBST01";
+
+    /// Why bytes are not a serialized state of this FMU (`fmi2DeSerializeFMUstate`).
+    #[derive(Debug, thiserror::Error)]
+    pub enum SerialError {
+        #[error("the bytes are not a serialized FMU state of fmu-builder")]
+        NotAState,
+        #[error("the serialized FMU state is truncated")]
+        Truncated,
+        #[error(
+            "the serialized FMU state is damaged or truncated: its SHA-256 checksum does not match its {len} bytes"
+        )]
+        Checksum { len: usize },
+        #[error("the serialized FMU state belongs to another FMU (GUID {guid}, this FMU {expected})")]
+        OtherFmu { guid: String, expected: String },
+        #[error("the serialized FMU state has an unknown phase")]
+        UnknownPhase { code: u8 },
+        #[error("the serialized FMU state has {found} {what}, this FMU {expected}")]
+        Count { what: &'static str, found: usize, expected: usize },
+        /// `what`: Integer, Boolean or String.
+        #[error("the serialized FMU state has another number of {what} values")]
+        ValueCount { what: &'static str, found: usize, expected: usize },
+        #[error("a serialized String is not UTF-8")]
+        StringNotUtf8(#[source] std::string::FromUtf8Error),
+        #[error("the serialized FMU state has {n} bytes too many")]
+        TrailingBytes { n: usize },
+        /// The unit refused the saved parameters when its tables were rebuilt.
+        #[error(transparent)]
+        Model(#[from] ModelError),
+    }
 
     fn phase_code(p: Phase) -> u8 {
         match p {
@@ -1122,95 +1248,88 @@ pub mod serial {
     }
 
     impl Reader<'_> {
-        fn take(&mut self, n: usize) -> Result<&[u8], String> {
-            let end = self
-                .pos
-                .checked_add(n)
-                .filter(|&e| e <= self.bytes.len())
-                .ok_or("the serialized FMU state is truncated")?;
+        fn take(&mut self, n: usize) -> Result<&[u8], SerialError> {
+            let end = self.pos.checked_add(n).filter(|&e| e <= self.bytes.len()).ok_or(SerialError::Truncated)?;
             let s = &self.bytes[self.pos..end];
             self.pos = end;
             Ok(s)
         }
-        fn u8(&mut self) -> Result<u8, String> {
+        fn u8(&mut self) -> Result<u8, SerialError> {
             Ok(self.take(1)?[0])
         }
-        fn u64(&mut self) -> Result<usize, String> {
+        fn u64(&mut self) -> Result<usize, SerialError> {
             Ok(u64::from_le_bytes(self.take(8)?.try_into().expect("8 bytes")) as usize)
         }
-        fn f64(&mut self) -> Result<f64, String> {
+        fn f64(&mut self) -> Result<f64, SerialError> {
             Ok(f64::from_le_bytes(self.take(8)?.try_into().expect("8 bytes")))
         }
-        fn f64s(&mut self, expect: usize, what: &str) -> Result<Vec<f64>, String> {
-            let n = self.u64()?;
-            if n != expect {
-                return Err(format!("the serialized FMU state has {n} {what}, this FMU {expect}"));
+        fn f64s(&mut self, expected: usize, what: &'static str) -> Result<Vec<f64>, SerialError> {
+            let found = self.u64()?;
+            if found != expected {
+                return Err(SerialError::Count { what, found, expected });
             }
-            (0..n).map(|_| self.f64()).collect()
+            (0..found).map(|_| self.f64()).collect()
         }
     }
 
-    pub fn deserialize<M: Model>(inst: &Instance<M>, bytes: &[u8]) -> Result<Sim<M>, String> {
+    pub fn deserialize<M: Model>(inst: &Instance<M>, bytes: &[u8]) -> Result<Sim<M>, SerialError> {
         if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
-            return Err("the bytes are not a serialized FMU state of fmu-builder".into());
+            return Err(SerialError::NotAState);
         }
         if bytes.len() < MAGIC.len() + CHECKSUM_LEN {
-            return Err("the serialized FMU state is truncated".into());
+            return Err(SerialError::Truncated);
         }
         let (bytes, checksum) = bytes.split_at(bytes.len() - CHECKSUM_LEN);
         if Sha256::digest(bytes).as_slice() != checksum {
-            return Err(format!(
-                "the serialized FMU state is damaged or truncated: its SHA-256 checksum does not match its {} bytes",
-                bytes.len()
-            ));
+            return Err(SerialError::Checksum { len: bytes.len() });
         }
         let mut r = Reader { bytes, pos: 0 };
         r.take(MAGIC.len())?;
         let n = r.u64()?;
         let guid = r.take(n)?;
         if guid != inst.stat.description.guid.as_bytes() {
-            return Err(format!(
-                "the serialized FMU state belongs to another FMU (GUID {}, this FMU {})",
-                String::from_utf8_lossy(guid),
-                inst.stat.description.guid
-            ));
+            return Err(SerialError::OtherFmu {
+                guid: String::from_utf8_lossy(guid).into_owned(),
+                expected: inst.stat.description.guid.clone(),
+            });
         }
         let mut sim = Sim::new(inst.stat);
-        sim.phase = phase_of(r.u8()?).ok_or("the serialized FMU state has an unknown phase")?;
+        let code = r.u8()?;
+        sim.phase = phase_of(code).ok_or(SerialError::UnknownPhase { code })?;
         sim.dirty = r.u8()? != 0;
         sim.t = r.f64()?;
         let hint = r.f64()?;
         sim.x = r.f64s(sim.x.len(), "states")?;
         sim.values.reals = r.f64s(sim.values.reals.len(), "Real values")?;
+        let count = |what, found, expected| SerialError::ValueCount { what, found, expected };
         let ni = r.u64()?;
         if ni != sim.values.ints.len() {
-            return Err("the serialized FMU state has another number of Integer values".into());
+            return Err(count("Integer", ni, sim.values.ints.len()));
         }
         for i in 0..ni {
             sim.values.ints[i] = i32::from_le_bytes(r.take(4)?.try_into().expect("4 bytes"));
         }
         let nb = r.u64()?;
         if nb != sim.values.bools.len() {
-            return Err("the serialized FMU state has another number of Boolean values".into());
+            return Err(count("Boolean", nb, sim.values.bools.len()));
         }
         for i in 0..nb {
             sim.values.bools[i] = r.u8()? != 0;
         }
         let ns = r.u64()?;
         if ns != sim.values.strings.len() {
-            return Err("the serialized FMU state has another number of String values".into());
+            return Err(count("String", ns, sim.values.strings.len()));
         }
         for i in 0..ns {
             let len = r.u64()?;
-            sim.values.strings[i] =
-                String::from_utf8(r.take(len)?.to_vec()).map_err(|_| "a serialized String is not UTF-8")?;
+            sim.values.strings[i] = String::from_utf8(r.take(len)?.to_vec()).map_err(SerialError::StringNotUtf8)?;
         }
         let n_in = sim.inputs.value.len();
         sim.inputs.value = r.f64s(n_in, "input values")?;
         sim.inputs.slope = r.f64s(n_in, "input slopes")?;
         sim.inputs.t_set = r.f64s(n_in, "input times")?;
         if r.pos != bytes.len() {
-            return Err(format!("the serialized FMU state has {} bytes too many", bytes.len() - r.pos));
+            return Err(SerialError::TrailingBytes { n: bytes.len() - r.pos });
         }
         if matches!(sim.phase, Phase::StepComplete | Phase::StepFailed | Phase::Terminated | Phase::Error) {
             // The model's tables from the saved parameters. `initialize` also
@@ -1219,7 +1338,7 @@ pub mod serial {
             // the saved values, discrete state included, are kept as saved.
             let mut scratch = sim.values.clone();
             let mut model = inst.stat.prototype.clone();
-            model.initialize(&mut scratch).map_err(|e| e.to_string())?;
+            model.initialize(&mut scratch)?;
             sim.model = Arc::new(model);
             // An integrator like the one that was saved: same tolerances, same
             // next step size; event signs are re-evaluated on the next step.

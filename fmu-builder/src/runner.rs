@@ -2,7 +2,7 @@
 //! the C boundary: for the units' Rust tests, and as the building block of
 //! the harness's in-process reference.
 
-use crate::instance::{Fmu, Instance, Phase, Static};
+use crate::instance::{Fmu, Instance, InstanceError, Phase, Static};
 use crate::logger::Logger;
 use crate::model::Model;
 use model_description::BaseType;
@@ -27,6 +27,25 @@ pub fn shared<M: Model>() -> &'static Static<M> {
     fmu.downcast_ref::<Fmu<M>>().expect("registered under its own TypeId").get()
 }
 
+/// Why a [`Runner`] call failed: a variable it cannot find by name, or the
+/// instance's refusal.
+#[derive(Debug, thiserror::Error)]
+pub enum RunnerError {
+    /// `model`: the unit's name, where the message gives it.
+    #[error("no variable '{name}'{}", .model.map(|m| format!(" in {m}")).unwrap_or_default())]
+    NoVariable { name: String, model: Option<&'static str> },
+    #[error("'{name}' is not a {ty:?} variable")]
+    WrongType { name: String, ty: BaseType },
+    #[error("'{name}' is not an enumeration")]
+    NotAnEnumeration { name: String },
+    #[error("'{item}' is not an item of {type_name}")]
+    NotAnItem { item: String, type_name: String },
+    #[error("step before init")]
+    NotInitialized,
+    #[error(transparent)]
+    Instance(#[from] InstanceError),
+}
+
 pub struct Runner<M: Model> {
     inst: Instance<M>,
 }
@@ -43,65 +62,67 @@ impl<M: Model> Runner<M> {
         Runner { inst: Instance::new(shared::<M>(), Logger::new(None, std::ptr::null_mut(), "runner", false)) }
     }
 
-    fn vr(&self, name: &str, ty: BaseType) -> Result<u32, String> {
-        let d =
-            self.inst.stat.decls.by_name(name).ok_or_else(|| format!("no variable '{name}' in {}", M::info().name))?;
+    fn vr(&self, name: &str, ty: BaseType) -> Result<u32, RunnerError> {
+        let no_variable = || RunnerError::NoVariable { name: name.to_string(), model: Some(M::info().name) };
+        let d = self.inst.stat.decls.by_name(name).ok_or_else(no_variable)?;
         let vr = d.value_reference;
-        self.inst.decl(ty, vr).map_err(|_| format!("'{name}' is not a {ty:?} variable"))?;
+        self.inst.decl(ty, vr).map_err(|_| RunnerError::WrongType { name: name.to_string(), ty })?;
         Ok(vr)
     }
 
     /// Sets a Real parameter or input.
-    pub fn set(&mut self, name: &str, value: f64) -> Result<(), String> {
+    pub fn set(&mut self, name: &str, value: f64) -> Result<(), RunnerError> {
         let vr = self.vr(name, BaseType::Real)?;
-        self.inst.set_reals(&[vr], &[value])
+        Ok(self.inst.set_reals(&[vr], &[value])?)
     }
 
-    pub fn set_int(&mut self, name: &str, value: i32) -> Result<(), String> {
+    pub fn set_int(&mut self, name: &str, value: i32) -> Result<(), RunnerError> {
         let vr = self.vr(name, BaseType::Integer)?;
-        self.inst.set_integers(&[vr], &[value])
+        Ok(self.inst.set_integers(&[vr], &[value])?)
     }
 
-    pub fn set_bool(&mut self, name: &str, value: bool) -> Result<(), String> {
+    pub fn set_bool(&mut self, name: &str, value: bool) -> Result<(), RunnerError> {
         let vr = self.vr(name, BaseType::Boolean)?;
-        self.inst.set_booleans(&[vr], [value])
+        Ok(self.inst.set_booleans(&[vr], [value])?)
     }
 
-    pub fn set_string(&mut self, name: &str, value: &str) -> Result<(), String> {
+    pub fn set_string(&mut self, name: &str, value: &str) -> Result<(), RunnerError> {
         let vr = self.vr(name, BaseType::String)?;
-        self.inst.set_strings(&[vr], &[value.to_string()])
+        Ok(self.inst.set_strings(&[vr], &[value.to_string()])?)
     }
 
     /// Sets an enumeration by item name.
-    pub fn set_enum(&mut self, name: &str, item: &str) -> Result<(), String> {
-        let d = self.inst.stat.decls.by_name(name).ok_or_else(|| format!("no variable '{name}'"))?;
+    pub fn set_enum(&mut self, name: &str, item: &str) -> Result<(), RunnerError> {
+        let no_variable = || RunnerError::NoVariable { name: name.to_string(), model: None };
+        let d = self.inst.stat.decls.by_name(name).ok_or_else(no_variable)?;
         let crate::declare::Kind::Enumeration { type_name, .. } = &d.kind else {
-            return Err(format!("'{name}' is not an enumeration"));
+            return Err(RunnerError::NotAnEnumeration { name: name.to_string() });
         };
         let et = self.inst.stat.decls.enum_types.iter().find(|e| &e.name == type_name).expect("declared");
-        let value = et.value_of(item).ok_or_else(|| format!("'{item}' is not an item of {type_name}"))?;
-        self.inst.set_integers(&[d.value_reference], &[value])
+        let not_an_item = || RunnerError::NotAnItem { item: item.to_string(), type_name: type_name.clone() };
+        let value = et.value_of(item).ok_or_else(not_an_item)?;
+        Ok(self.inst.set_integers(&[d.value_reference], &[value])?)
     }
 
     /// Sets the slope of a Real input (fmi2SetRealInputDerivatives, order 1).
-    pub fn set_input_derivative(&mut self, name: &str, slope: f64) -> Result<(), String> {
+    pub fn set_input_derivative(&mut self, name: &str, slope: f64) -> Result<(), RunnerError> {
         let vr = self.vr(name, BaseType::Real)?;
-        self.inst.set_input_derivatives(&[vr], &[1], &[slope])
+        Ok(self.inst.set_input_derivatives(&[vr], &[1], &[slope])?)
     }
 
     /// setupExperiment(start), enter and exit initialization mode.
-    pub fn init(&mut self, start: f64) -> Result<(), String> {
+    pub fn init(&mut self, start: f64) -> Result<(), RunnerError> {
         self.inst.setup_experiment(None, start, None)?;
         self.inst.enter_initialization_mode();
-        self.inst.exit_initialization_mode()
+        Ok(self.inst.exit_initialization_mode()?)
     }
 
-    pub fn step(&mut self, h: f64) -> Result<(), String> {
+    pub fn step(&mut self, h: f64) -> Result<(), RunnerError> {
         if self.inst.phase() != Phase::StepComplete {
-            return Err("step before init".into());
+            return Err(RunnerError::NotInitialized);
         }
         let t = self.inst.sim.t;
-        self.inst.do_step(t, h)
+        Ok(self.inst.do_step(t, h)?)
     }
 
     pub fn time(&self) -> f64 {
@@ -109,26 +130,26 @@ impl<M: Model> Runner<M> {
     }
 
     /// A Real value (outputs brought up to date first).
-    pub fn get(&mut self, name: &str) -> Result<f64, String> {
+    pub fn get(&mut self, name: &str) -> Result<f64, RunnerError> {
         let vr = self.vr(name, BaseType::Real)?;
         self.inst.refresh_reals(&[vr])?;
         Ok(self.inst.sim.values.reals[vr as usize])
     }
 
-    pub fn get_int(&mut self, name: &str) -> Result<i32, String> {
+    pub fn get_int(&mut self, name: &str) -> Result<i32, RunnerError> {
         let vr = self.vr(name, BaseType::Integer)?;
         self.inst.refresh()?;
         Ok(self.inst.sim.values.ints[vr as usize])
     }
 
-    pub fn get_bool(&mut self, name: &str) -> Result<bool, String> {
+    pub fn get_bool(&mut self, name: &str) -> Result<bool, RunnerError> {
         let vr = self.vr(name, BaseType::Boolean)?;
         self.inst.refresh()?;
         Ok(self.inst.sim.values.bools[vr as usize])
     }
 
     /// First time derivative of an output.
-    pub fn get_output_derivative(&mut self, name: &str) -> Result<f64, String> {
+    pub fn get_output_derivative(&mut self, name: &str) -> Result<f64, RunnerError> {
         let vr = self.vr(name, BaseType::Real)?;
         let mut out = [0.0];
         self.inst.get_output_derivatives(&[vr], &[1], &mut out)?;

@@ -96,7 +96,7 @@ fn the_unit_sees_the_variant_set_and_nothing_outside_the_type() {
     let mut r: Runner<Picker> = Runner::new();
     r.set_int("colour", 1).unwrap();
     for bad in [0, 4, -1] {
-        let e = r.set_int("colour", bad).unwrap_err();
+        let e = r.set_int("colour", bad).unwrap_err().to_string();
         assert!(e.contains("not an item of Colour"), "{e}");
     }
     r.init(0.0).unwrap();

@@ -74,6 +74,6 @@ fn a_declared_quadrature_matches_its_closed_form() {
 fn a_wrong_quadrature_declaration_fails_the_step_and_names_the_state() {
     let mut r: Runner<DecayWronglyDeclared> = Runner::new();
     r.init(0.0).expect("init");
-    let err = r.step(0.1).expect_err("v' reads v, so v is no quadrature");
+    let err = r.step(0.1).expect_err("v' reads v, so v is no quadrature").to_string();
     assert!(err.starts_with("v: ") && err.contains("quadrature"), "{err}");
 }

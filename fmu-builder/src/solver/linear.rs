@@ -83,6 +83,8 @@ impl std::fmt::Display for NotLinear {
     }
 }
 
+impl std::error::Error for NotLinear {}
+
 /// A rate as a quadratic form in the primal coordinates `w = (x, u)`:
 /// `c + b·w + wᵀ q w`, `q` symmetric and dense (p x p, row-major).
 #[derive(Debug, Clone)]

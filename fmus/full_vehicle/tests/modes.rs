@@ -292,13 +292,13 @@ fn bad_parameters_are_refused_by_name() {
     for name in ["m_b", "i_pitch", "i_roll", "a", "b", "t_f", "t_r", "m_u_front", "m_u_rear", "k_t"] {
         for value in [0.0, -1.0] {
             let mut r: Runner<FullVehicle> = Runner::new();
-            let err = r.set(name, value).expect_err(&format!("{name} = {value} accepted"));
+            let err = r.set(name, value).expect_err(&format!("{name} = {value} accepted")).to_string();
             assert!(err.contains(&format!("'{name}'")), "{name} = {value}: message does not name it: {err}");
         }
     }
     for name in ["k_s_front", "c_s_rear", "c_t", "m_attached_fl", "m_attached_rr"] {
         let mut r: Runner<FullVehicle> = Runner::new();
-        let err = r.set(name, -1.0).expect_err(&format!("{name} = -1 accepted"));
+        let err = r.set(name, -1.0).expect_err(&format!("{name} = -1 accepted")).to_string();
         assert!(err.contains(&format!("'{name}'")), "{name}: {err}");
     }
     // A refused set changes nothing: the instance still initializes and runs.

@@ -454,18 +454,18 @@ fn bad_parameters_are_refused_naming_the_variable() {
         ("r_load", 0.0),
     ] {
         let mut r: Runner<PiezoBeam> = Runner::new();
-        let err = r.set(name, value).expect_err("refused");
+        let err = r.set(name, value).expect_err("refused").to_string();
         println!("{name} = {value}: {err}");
         assert!(err.contains(name));
     }
     let mut r: Runner<PiezoBeam> = Runner::new();
     // Declared below 1, and 1 itself refused, by the framework at the set.
-    let err = r.set("zeta", 1.0).expect_err("zeta = 1 refused");
+    let err = r.set("zeta", 1.0).expect_err("zeta = 1 refused").to_string();
     println!("zeta = 1: {err}");
     assert!(err.contains("zeta") && err.contains("must be below 1"), "{err}");
     for n in [0, 5, -1] {
         let mut r: Runner<PiezoBeam> = Runner::new();
-        let err = r.set_int("n_modes", n).expect_err("refused");
+        let err = r.set_int("n_modes", n).expect_err("refused").to_string();
         println!("n_modes = {n}: {err}");
         assert!(err.contains("n_modes"));
     }
@@ -983,14 +983,14 @@ fn bad_lumped_and_well_parameters_are_refused_naming_the_variable() {
         ("coupling", f64::INFINITY),
     ] {
         let mut r: Runner<PiezoBeam> = Runner::new();
-        let err = r.set(name, value).expect_err("refused");
+        let err = r.set(name, value).expect_err("refused").to_string();
         println!("{name} = {value}: {err}");
         assert!(err.contains(name));
     }
     let mut r: Runner<PiezoBeam> = Runner::new();
     r.set_enum("parameterization", "lumped").unwrap();
     r.set("coupling", 0.0).unwrap();
-    let err = r.init(0.0).expect_err("coupling = 0 refused");
+    let err = r.init(0.0).expect_err("coupling = 0 refused").to_string();
     println!("coupling = 0 (lumped): {err}");
     assert!(err.contains("coupling"));
     // The geometry ignores the lumped parameters.

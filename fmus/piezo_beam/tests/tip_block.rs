@@ -142,6 +142,6 @@ fn a_block_behind_the_clamp_is_refused() {
     let mut r = Runner::<PiezoBeam>::new();
     r.set("m_tip", 0.01).unwrap();
     r.set("tip_offset", -0.07).unwrap();
-    let e = r.init(0.0).unwrap_err();
+    let e = r.init(0.0).unwrap_err().to_string();
     assert!(e.contains("tip_offset"), "{e}");
 }

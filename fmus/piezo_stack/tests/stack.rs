@@ -266,14 +266,14 @@ fn parallel_mount_warns_and_closes_its_ledger() {
 #[test]
 fn bad_parameters_are_refused() {
     let mut r = runner("series");
-    let e = r.set("area", -1e-4).unwrap_err();
+    let e = r.set("area", -1e-4).unwrap_err().to_string();
     assert!(e.contains("area"), "{e}");
-    let e = r.set("t_wafer", 0.0).unwrap_err();
+    let e = r.set("t_wafer", 0.0).unwrap_err().to_string();
     assert!(e.contains("t_wafer"), "{e}");
-    let e = r.set_int("n_wafers", 0).unwrap_err();
+    let e = r.set_int("n_wafers", 0).unwrap_err().to_string();
     assert!(e.contains("n_wafers"), "{e}");
     // k33 < 1 (k33^2 is the fraction of energy converted): 1 itself is refused.
-    let e = r.set("k33", 1.0).unwrap_err();
+    let e = r.set("k33", 1.0).unwrap_err().to_string();
     assert!(e.contains("k33") && e.contains("must be below 1"), "{e}");
     r.set("k33", 0.999).unwrap();
     r.init(0.0).unwrap();

@@ -375,24 +375,24 @@ fn ltc3588_input_shunt_holds_v_rect_near_20_v() {
 #[test]
 fn bad_parameters_are_refused() {
     let mut r = Runner::<PowerElectronics>::new();
-    let e = r.set("c_p", -1e-9).unwrap_err();
+    let e = r.set("c_p", -1e-9).unwrap_err().to_string();
     assert!(e.contains("c_p"), "{e}");
-    let e = r.set("gamma_sshi", 1.5).unwrap_err();
+    let e = r.set("gamma_sshi", 1.5).unwrap_err().to_string();
     assert!(e.contains("gamma_sshi"), "{e}");
     let mut r = Runner::<PowerElectronics>::new();
     r.set_enum("topology", "ltc3588").unwrap();
     r.set("v_out_set", 3.0).unwrap();
-    let e = r.init(0.0).unwrap_err();
+    let e = r.init(0.0).unwrap_err().to_string();
     assert!(e.contains("v_out_set"), "{e}");
     let mut r = Runner::<PowerElectronics>::new();
     r.set_enum("topology", "ltc3588").unwrap();
     r.set("uvlo_fall", 6.0).unwrap();
-    let e = r.init(0.0).unwrap_err();
+    let e = r.init(0.0).unwrap_err().to_string();
     assert!(e.contains("uvlo_fall"), "{e}");
     let mut r = Runner::<PowerElectronics>::new();
     r.set_enum("topology", "ltc3588").unwrap();
     r.set("v_shunt", 5.0).unwrap();
-    let e = r.init(0.0).unwrap_err();
+    let e = r.init(0.0).unwrap_err().to_string();
     assert!(e.contains("v_shunt") && e.contains("uvlo_rise"), "{e}");
 }
 

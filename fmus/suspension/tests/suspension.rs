@@ -341,7 +341,7 @@ fn bad_parameters_are_refused_naming_the_variable() {
         ("damper_asymmetry", 0.0),
     ] {
         let mut r: Runner<Suspension> = Runner::new();
-        let err = r.set(name, value).expect_err("refused");
+        let err = r.set(name, value).expect_err("refused").to_string();
         println!("{name} = {value}: {err}");
         assert!(err.contains(name), "message '{err}' should name {name}");
     }
