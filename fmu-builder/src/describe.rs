@@ -352,10 +352,19 @@ fn display_units(unit: &str) -> Vec<md::DisplayUnit> {
         .collect()
 }
 
+/// Why [`si_base`] cannot read a unit.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum SiUnitError {
+    #[error("unit '{unit}': bad exponent in '{factor}'")]
+    BadExponent { unit: String, factor: String, source: std::num::ParseIntError },
+    #[error("unit '{unit}': unknown symbol '{symbol}'")]
+    UnknownSymbol { unit: String, symbol: String },
+}
+
 /// SI base-unit exponents of a unit written as factors joined by '.', with
 /// at most one '/', each factor a symbol and an optional integer exponent:
 /// `m/s2`, `N.s/m`, `kg.m2`, `F/m`, `1/s`, `cycle/m`.
-pub fn si_base(unit: &str) -> Result<md::BaseUnit, String> {
+pub fn si_base(unit: &str) -> Result<md::BaseUnit, SiUnitError> {
     // (kg, m, s, A, K, rad)
     fn symbol(s: &str) -> Option<[i32; 6]> {
         Some(match s {
@@ -394,9 +403,14 @@ pub fn si_base(unit: &str) -> Result<md::BaseUnit, String> {
             let power: i32 = if digits.is_empty() || sym == factor {
                 1
             } else {
-                digits.parse().map_err(|_| format!("unit '{unit}': bad exponent in '{factor}'"))?
+                digits.parse().map_err(|source| SiUnitError::BadExponent {
+                    unit: unit.to_string(),
+                    factor: factor.to_string(),
+                    source,
+                })?
             };
-            let e = symbol(sym).ok_or_else(|| format!("unit '{unit}': unknown symbol '{sym}'"))?;
+            let e = symbol(sym)
+                .ok_or_else(|| SiUnitError::UnknownSymbol { unit: unit.to_string(), symbol: sym.to_string() })?;
             for k in 0..6 {
                 exps[k] += sign * power * e[k];
             }

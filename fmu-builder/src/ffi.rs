@@ -6,8 +6,10 @@
 //! becomes fmi2Fatal with a log line, never an unwind across the C boundary),
 //! and logs the reason of every fmi2Error.
 
-use crate::instance::{self, Allowed, Fmu, Instance, Phase};
-use crate::logger::{Category, Logger};
+use crate::calibration::CalibrationError;
+use crate::instance::serial::SerialError;
+use crate::instance::{self, Allowed, Fmu, Instance, InstanceError, Phase};
+use crate::logger::{Category, Logger, UnknownCategory};
 use crate::model::Model;
 use fmi_sys::fmi2::*;
 use std::collections::{HashMap, HashSet};
@@ -21,6 +23,58 @@ pub const WARNING: fmi2Status = fmi2Status_fmi2Warning;
 pub const DISCARD: fmi2Status = fmi2Status_fmi2Discard;
 pub const ERROR: fmi2Status = fmi2Status_fmi2Error;
 pub const FATAL: fmi2Status = fmi2Status_fmi2Fatal;
+
+/// Why an FMI function returns fmi2Error: an argument it cannot use, or the
+/// refusal of the instance, of a serialized state or of a log category. Its
+/// message is logged with the function's name (see [`call`]).
+#[derive(Debug, thiserror::Error)]
+pub enum CallError {
+    #[error("{what} is NULL")]
+    Null { what: &'static str },
+    #[error("{what} is NULL with {n} elements")]
+    NullArray { what: &'static str, n: usize },
+    #[error("{what} is not UTF-8")]
+    NotUtf8 { what: &'static str, source: std::str::Utf8Error },
+    /// `state`: the pointer's address.
+    #[error("FMUstate {state:#x} is not a live state of this FMU (freed already, or made by another FMU)")]
+    StateNotLive { state: usize },
+    #[error("FMUstate was freed meanwhile")]
+    StateFreed,
+    #[error("the buffer has {size} bytes; the state needs {needed}")]
+    BufferTooSmall { size: usize, needed: usize },
+    #[error("fmi2DoStep runs synchronously: there is no step to cancel")]
+    NoStepToCancel,
+    /// A function this FMU does not provide, and why.
+    #[error("{why}")]
+    Unsupported { why: &'static str },
+    #[error(transparent)]
+    Instance(#[from] InstanceError),
+    #[error(transparent)]
+    State(#[from] SerialError),
+    #[error(transparent)]
+    Logging(#[from] UnknownCategory),
+}
+
+/// Why fmi2Instantiate returns NULL; logged as `fmi2Instantiate: <message>`.
+#[derive(Debug, thiserror::Error)]
+pub enum InstantiateError {
+    #[error("instanceName is NULL or empty")]
+    NoInstanceName,
+    #[error("the callback functions allocateMemory and freeMemory must not be NULL")]
+    NoMemoryCallbacks,
+    #[error("'{model}' supports Co-Simulation only; fmuType {fmu_type} was asked")]
+    NotCoSimulation { model: &'static str, fmu_type: fmi2Type },
+    /// fmuGUID or fmuResourceLocation is NULL or not UTF-8.
+    #[error(transparent)]
+    Argument(#[from] CallError),
+    #[error("fmuResourceLocation '{location}' is not a file URI (file:///... or file:/...)")]
+    NotFileUri { location: String },
+    /// Another GUID, and no calibrated description of this binary for it.
+    #[error("{0} (the modelDescription.xml belongs to another build)")]
+    Calibration(#[source] CalibrationError),
+    #[error("a calibrated start value is refused: {0}")]
+    CalibratedStart(#[source] InstanceError),
+}
 
 /// Addresses of the live instances of this library. Guards against calls
 /// with a freed or foreign pointer (a double free is refused, not a crash).
@@ -109,14 +163,12 @@ fn states_of(owner: usize) -> Vec<usize> {
 /// The state behind `state`, if it is a live state of this library.
 /// # Safety
 /// Live states are `Box<Sim<M>>` leaked by `get_fmu_state`/`deserialize_fmu_state`.
-unsafe fn live_state<'a, M: Model>(state: fmi2FMUstate) -> Result<&'a mut instance::Sim<M>, String> {
+unsafe fn live_state<'a, M: Model>(state: fmi2FMUstate) -> Result<&'a mut instance::Sim<M>, CallError> {
     if state.is_null() {
-        return Err("FMUstate is NULL".into());
+        return Err(CallError::Null { what: "FMUstate" });
     }
     if !state_is_live(state as usize) {
-        return Err(format!(
-            "FMUstate {state:p} is not a live state of this FMU (freed already, or made by another FMU)"
-        ));
+        return Err(CallError::StateNotLive { state: state as usize });
     }
     // SAFETY: as documented.
     Ok(unsafe { &mut *(state as *mut instance::Sim<M>) })
@@ -161,7 +213,7 @@ pub unsafe fn call<M: Model>(
     c: fmi2Component,
     function: &'static str,
     allowed: Allowed,
-    body: impl FnOnce(&mut Instance<M>) -> Result<fmi2Status, String>,
+    body: impl FnOnce(&mut Instance<M>) -> Result<fmi2Status, CallError>,
 ) -> fmi2Status {
     if c.is_null() || !is_live(c as usize) {
         return ERROR;
@@ -195,32 +247,32 @@ pub unsafe fn call<M: Model>(
 }
 
 /// A C string argument, or an error naming it.
-unsafe fn string_arg(p: fmi2String, what: &str) -> Result<String, String> {
+unsafe fn string_arg(p: fmi2String, what: &'static str) -> Result<String, CallError> {
     if p.is_null() {
-        return Err(format!("{what} is NULL"));
+        return Err(CallError::Null { what });
     }
     // SAFETY: the caller passes a NUL-terminated string.
-    unsafe { CStr::from_ptr(p) }.to_str().map(str::to_string).map_err(|_| format!("{what} is not UTF-8"))
+    unsafe { CStr::from_ptr(p) }.to_str().map(str::to_string).map_err(|source| CallError::NotUtf8 { what, source })
 }
 
 /// A C array argument of n elements, or an error (NULL with n > 0).
-unsafe fn slice<'a, T>(p: *const T, n: usize, what: &str) -> Result<&'a [T], String> {
+unsafe fn slice<'a, T>(p: *const T, n: usize, what: &'static str) -> Result<&'a [T], CallError> {
     if n == 0 {
         return Ok(&[]);
     }
     if p.is_null() {
-        return Err(format!("{what} is NULL with {n} elements"));
+        return Err(CallError::NullArray { what, n });
     }
     // SAFETY: the caller passes n valid elements.
     Ok(unsafe { std::slice::from_raw_parts(p, n) })
 }
 
-unsafe fn slice_mut<'a, T>(p: *mut T, n: usize, what: &str) -> Result<&'a mut [T], String> {
+unsafe fn slice_mut<'a, T>(p: *mut T, n: usize, what: &'static str) -> Result<&'a mut [T], CallError> {
     if n == 0 {
         return Ok(&mut []);
     }
     if p.is_null() {
-        return Err(format!("{what} is NULL with {n} elements"));
+        return Err(CallError::NullArray { what, n });
     }
     // SAFETY: the caller passes n valid elements.
     Ok(unsafe { std::slice::from_raw_parts_mut(p, n) })
@@ -254,48 +306,45 @@ pub unsafe fn instantiate<M: Model>(
         let cb = *functions;
         let name = string_arg(instance_name, "instanceName").unwrap_or_default();
         let logger = Logger::new(cb.logger, cb.componentEnvironment, &name, logging_on != 0);
-        let fail = |msg: String| {
-            logger.log(Category::Error, &format!("fmi2Instantiate: {msg}"));
+        let fail = |e: InstantiateError| {
+            logger.log(Category::Error, &format!("fmi2Instantiate: {e}"));
             std::ptr::null_mut()
         };
         if cb.logger.is_none() {
             return std::ptr::null_mut();
         }
         if name.is_empty() {
-            return fail("instanceName is NULL or empty".into());
+            return fail(InstantiateError::NoInstanceName);
         }
         if cb.allocateMemory.is_none() || cb.freeMemory.is_none() {
-            return fail("the callback functions allocateMemory and freeMemory must not be NULL".into());
+            return fail(InstantiateError::NoMemoryCallbacks);
         }
         if fmu_type != fmi2Type_fmi2CoSimulation {
-            return fail(format!("'{}' supports Co-Simulation only; fmuType {fmu_type} was asked", M::info().name));
+            return fail(InstantiateError::NotCoSimulation { model: M::info().name, fmu_type });
         }
         let stat = fmu.get();
         let given = match string_arg(guid, "fmuGUID") {
             Ok(g) => g,
-            Err(e) => return fail(e),
+            Err(e) => return fail(e.into()),
         };
         let location = match string_arg(resource_location, "fmuResourceLocation") {
             Ok(loc) if loc.starts_with("file:///") || loc.starts_with("file:/") => loc,
-            Ok(loc) => {
-                return fail(format!("fmuResourceLocation '{loc}' is not a file URI (file:///... or file:/...)"))
-            }
-            Err(e) => return fail(e),
+            Ok(location) => return fail(InstantiateError::NotFileUri { location }),
+            Err(e) => return fail(e.into()),
         };
         // Another GUID: a calibrated re-packaging of this unit, or a mistake.
         let calibrated = if given != stat.description.guid {
             match crate::calibration::calibrated_starts(&stat.description, &location, &given) {
                 Ok(starts) => starts,
-                Err(e) => {
-                    return fail(format!("{e} (the modelDescription.xml belongs to another build)"));
-                }
+                Err(e) => return fail(InstantiateError::Calibration(e)),
             }
         } else {
             Vec::new()
         };
         let mut inst = Box::new(Instance::<M>::new(stat, logger));
         if let Err(e) = inst.set_calibration(calibrated) {
-            inst.log(Category::Error, &format!("fmi2Instantiate: a calibrated start value is refused: {e}"));
+            let e = InstantiateError::CalibratedStart(e);
+            inst.log(Category::Error, &format!("fmi2Instantiate: {e}"));
             return std::ptr::null_mut();
         }
         let p = Box::into_raw(inst) as fmi2Component;
@@ -615,11 +664,7 @@ pub unsafe fn do_step<M: Model>(c: fmi2Component, t: fmi2Real, h: fmi2Real, _no_
 /// # Safety
 /// `c` as returned by `fmi2Instantiate`.
 pub unsafe fn cancel_step<M: Model>(c: fmi2Component) -> fmi2Status {
-    unsafe {
-        call::<M>(c, "fmi2CancelStep", instance::ANY, |_| {
-            Err("fmi2DoStep runs synchronously: there is no step to cancel".into())
-        })
-    }
+    unsafe { call::<M>(c, "fmi2CancelStep", instance::ANY, |_| Err(CallError::NoStepToCancel)) }
 }
 
 /// # Safety
@@ -704,7 +749,7 @@ pub unsafe fn get_fmu_state<M: Model>(c: fmi2Component, state: *mut fmi2FMUstate
     unsafe {
         call::<M>(c, "fmi2GetFMUstate", instance::ANY, |inst| {
             if state.is_null() {
-                return Err("FMUstate is NULL".into());
+                return Err(CallError::Null { what: "FMUstate" });
             }
             if (*state).is_null() {
                 let p = Box::into_raw(Box::new(inst.sim.clone())) as fmi2FMUstate;
@@ -740,7 +785,7 @@ pub unsafe fn free_fmu_state<M: Model>(c: fmi2Component, state: *mut fmi2FMUstat
             }
             live_state::<M>(*state)?;
             if !state_remove(*state as usize) {
-                return Err("FMUstate was freed meanwhile".into());
+                return Err(CallError::StateFreed);
             }
             drop(Box::from_raw(*state as *mut instance::Sim<M>));
             *state = std::ptr::null_mut();
@@ -759,7 +804,7 @@ pub unsafe fn serialized_fmu_state_size<M: Model>(
     unsafe {
         call::<M>(c, "fmi2SerializedFMUstateSize", instance::ANY, |inst| {
             if size.is_null() {
-                return Err("size is NULL".into());
+                return Err(CallError::Null { what: "size" });
             }
             let sim = live_state::<M>(state)?;
             *size = instance::serial::serialize(inst, sim).len();
@@ -781,7 +826,7 @@ pub unsafe fn serialize_fmu_state<M: Model>(
             let sim = live_state::<M>(state)?;
             let data = instance::serial::serialize(inst, sim);
             if data.len() > size {
-                return Err(format!("the buffer has {size} bytes; the state needs {}", data.len()));
+                return Err(CallError::BufferTooSmall { size, needed: data.len() });
             }
             let out = slice_mut(bytes as *mut u8, data.len(), "serializedState")?;
             out.copy_from_slice(&data);
@@ -801,10 +846,10 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
     unsafe {
         call::<M>(c, "fmi2DeSerializeFMUstate", instance::ANY, |inst| {
             if state.is_null() {
-                return Err("FMUstate is NULL".into());
+                return Err(CallError::Null { what: "FMUstate" });
             }
             let data = slice(bytes as *const u8, size, "serializedState")?;
-            let sim = instance::serial::deserialize(inst, data).map_err(|e| e.to_string())?;
+            let sim = instance::serial::deserialize(inst, data)?;
             if (*state).is_null() {
                 let p = Box::into_raw(Box::new(sim)) as fmi2FMUstate;
                 state_insert(p as usize, inst as *const Instance<M> as usize);
@@ -819,8 +864,8 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
 
 /// # Safety
 /// `c` as returned by `fmi2Instantiate`.
-pub unsafe fn unsupported<M: Model>(c: fmi2Component, function: &'static str, why: &str) -> fmi2Status {
-    unsafe { call::<M>(c, function, instance::ANY, |_| Err(why.to_string())) }
+pub unsafe fn unsupported<M: Model>(c: fmi2Component, function: &'static str, why: &'static str) -> fmi2Status {
+    unsafe { call::<M>(c, function, instance::ANY, |_| Err(CallError::Unsupported { why })) }
 }
 
 /// The model description XML, for the packager (a C-ABI entry point, so it

@@ -12,6 +12,28 @@ pub const CATEGORIES: &[(&str, &str)] = &[
     ("logCalls", "Every FMI call, with its arguments"),
 ];
 
+/// A category fmi2SetDebugLogging was given that is not one of [`CATEGORIES`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown log category '{category}' (known: {})", KnownCategories)]
+pub struct UnknownCategory {
+    pub category: String,
+}
+
+/// The names of [`CATEGORIES`], joined by commas.
+struct KnownCategories;
+
+impl std::fmt::Display for KnownCategories {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        for (k, (name, _)) in CATEGORIES.iter().enumerate() {
+            if k > 0 {
+                f.write_str(", ")?;
+            }
+            f.write_str(name)?;
+        }
+        Ok(())
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Category {
     Events = 0,
@@ -103,15 +125,11 @@ impl Logger {
     }
 
     /// fmi2SetDebugLogging: `categories` empty means all.
-    pub fn set_debug(&mut self, on: bool, categories: &[String]) -> Result<(), String> {
+    pub fn set_debug(&mut self, on: bool, categories: &[String]) -> Result<(), UnknownCategory> {
         let mut enabled = [categories.is_empty(); 5];
         for c in categories {
-            let i = CATEGORIES.iter().position(|(n, _)| n == c).ok_or_else(|| {
-                format!(
-                    "unknown log category '{c}' (known: {})",
-                    CATEGORIES.iter().map(|c| c.0).collect::<Vec<_>>().join(", ")
-                )
-            })?;
+            let i =
+                CATEGORIES.iter().position(|(n, _)| n == c).ok_or_else(|| UnknownCategory { category: c.clone() })?;
             enabled[i] = true;
         }
         self.debug = on;

@@ -643,7 +643,6 @@ fn messages_of_the_runner() {
     r.set_bool("fail_event", true).unwrap();
     r.init(0.0).unwrap();
     cases.push(("on_event", err(r.step(1.0)), "the event at t = 0.248 s is refused, as fail_event asks"));
-    let cases: Vec<_> = cases.into_iter().map(|(w, a, e)| (w, a, e)).collect();
     check(&cases);
 }
 
