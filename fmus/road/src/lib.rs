@@ -8,7 +8,7 @@ pub mod profile;
 use fmu_builder::{
     Declarations, Enum, Enumeration, Int, Method, Model, ModelError, ModelInfo, Real, Replay, Str, Values, Var,
 };
-use profile::{Profile, ProfileKind, RoadParams};
+use profile::{Profile, ProfileError, ProfileKind, RoadParams};
 
 /// The `profile` enumeration: [`ProfileKind`] in its order, with the item
 /// descriptions (the names are [`ProfileKind::name`]).
@@ -54,7 +54,7 @@ pub struct Road {
 }
 
 impl Road {
-    fn params(&self, v: &Values) -> Result<RoadParams, String> {
+    fn params(&self, v: &Values) -> Result<RoadParams, TableError> {
         let kind: ProfileKind = v.item(self.profile_kind);
         let table = if kind == ProfileKind::Table { read_table(&v[self.table_file])? } else { Vec::new() };
         Ok(RoadParams {
@@ -97,21 +97,55 @@ impl Road {
     }
 }
 
-/// Reads a CSV table of `time, y` (a header row, then numbers).
-fn read_table(path: &str) -> Result<Vec<(f64, f64)>, String> {
-    if path.is_empty() {
-        return Err("profile = table needs table_file (a CSV of time [s], y [m])".into());
+/// Why the CSV table of `profile = table` cannot be read: the file, the
+/// line, the column; the CSV reader's and the number parser's errors kept
+/// as the sources.
+#[derive(Debug, thiserror::Error)]
+pub enum TableError {
+    #[error("profile = table needs table_file (a CSV of time [s], y [m])")]
+    NoFile,
+    #[error("table_file '{path}': {source}")]
+    Open { path: String, source: csv::Error },
+    #[error("table_file '{path}', line {line}: {source}")]
+    Record { path: String, line: usize, source: csv::Error },
+    #[error("table_file '{path}', line {line}: no {column} column")]
+    MissingColumn { path: String, line: usize, column: &'static str },
+    #[error("table_file '{path}', line {line}: {column} '{text}' is not a number")]
+    NotANumber { path: String, line: usize, column: &'static str, text: String, source: std::num::ParseFloatError },
+}
+
+impl From<TableError> for ModelError {
+    fn from(e: TableError) -> Self {
+        ModelError::other(e)
     }
-    let mut reader = csv::Reader::from_path(path).map_err(|e| format!("table_file '{path}': {e}"))?;
+}
+
+impl From<ProfileError> for ModelError {
+    fn from(e: ProfileError) -> Self {
+        ModelError::other(e)
+    }
+}
+
+/// Reads a CSV table of `time, y` (a header row, then numbers).
+fn read_table(path: &str) -> Result<Vec<(f64, f64)>, TableError> {
+    if path.is_empty() {
+        return Err(TableError::NoFile);
+    }
+    let mut reader =
+        csv::Reader::from_path(path).map_err(|source| TableError::Open { path: path.to_string(), source })?;
     let mut rows = Vec::new();
     for (i, rec) in reader.records().enumerate() {
         let line = i + 2;
-        let rec = rec.map_err(|e| format!("table_file '{path}', line {line}: {e}"))?;
-        let field = |k: usize, what: &str| -> Result<f64, String> {
-            let s = rec.get(k).ok_or_else(|| format!("table_file '{path}', line {line}: no {what} column"))?;
-            s.trim()
-                .parse::<f64>()
-                .map_err(|_| format!("table_file '{path}', line {line}: {what} '{s}' is not a number"))
+        let rec = rec.map_err(|source| TableError::Record { path: path.to_string(), line, source })?;
+        let field = |k: usize, column: &'static str| -> Result<f64, TableError> {
+            let s = rec.get(k).ok_or_else(|| TableError::MissingColumn { path: path.to_string(), line, column })?;
+            s.trim().parse::<f64>().map_err(|source| TableError::NotANumber {
+                path: path.to_string(),
+                line,
+                column,
+                text: s.to_string(),
+                source,
+            })
         };
         rows.push((field(0, "time")?, field(1, "y")?));
     }

@@ -183,11 +183,9 @@ impl ProfileKind {
         ProfileKind::ALL.get(i).copied()
     }
 
-    /// As [`ProfileKind::from_index`], with an error message naming the parameter.
-    pub fn from_fmi(value: i32) -> Result<ProfileKind, String> {
-        ProfileKind::from_index(value).ok_or_else(|| {
-            format!("profile = {value} must be 1..7 (flat, bump, iso8608, harmonic, chirp, band_random, table)")
-        })
+    /// As [`ProfileKind::from_index`], with an error naming the parameter.
+    pub fn from_fmi(value: i32) -> Result<ProfileKind, ProfileError> {
+        ProfileKind::from_index(value).ok_or(ProfileError::UnknownKind { value })
     }
 
     /// The enumeration item name, as in the model description and docs/interfaces.md.
@@ -202,6 +200,38 @@ impl ProfileKind {
             ProfileKind::Table => "table",
         }
     }
+}
+
+/// Why a profile cannot be built: the parameter, its value and unit, and the
+/// bound it breaks (for the table, the row).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ProfileError {
+    #[error("{name} = {value} {unit} must be finite")]
+    NotFinite { name: &'static str, value: f64, unit: &'static str },
+    #[error("{name} = {value} {unit} must be > 0")]
+    NotPositive { name: &'static str, value: f64, unit: &'static str },
+    #[error("{name} = {value} {unit} must be >= 0")]
+    Negative { name: &'static str, value: f64, unit: &'static str },
+    #[error("profile = {value} must be 1..7 (flat, bump, iso8608, harmonic, chirp, band_random, table)")]
+    UnknownKind { value: i32 },
+    #[error("iso_class = {class} must be 1..8 (A..H)")]
+    IsoClass { class: i32 },
+    /// A band's lower edge not below its upper one (`unit` both's).
+    #[error("{low_name} = {low} {unit} must be < {high_name} = {high} {unit}")]
+    EmptyBand { low_name: &'static str, low: f64, high_name: &'static str, high: f64, unit: &'static str },
+    #[error(
+        "n_max/n_min = {n_max}/{n_min} spans {octaves:.1} octaves; at most {ISO_MAX_OCTAVES} \
+         ({} components of 64 per octave)",
+        ISO_MAX_OCTAVES * ISO_BINS_PER_OCTAVE
+    )]
+    TooManyOctaves { n_min: f64, n_max: f64, octaves: f64 },
+    #[error("table has {rows} rows; it needs at least 2 (time, y)")]
+    TooFewRows { rows: usize },
+    /// `row` counts from 1.
+    #[error("table row {row} (time = {t} s, y = {y} m) is not finite")]
+    RowNotFinite { row: usize, t: f64, y: f64 },
+    #[error("table row {row} time = {t} s must be > the previous row's {previous} s (strictly increasing)")]
+    NotIncreasing { row: usize, t: f64, previous: f64 },
 }
 
 /// Parameters of the road unit (all SI). Only the ones the selected `kind` uses are
@@ -372,29 +402,29 @@ pub struct Profile {
     shape: Shape,
 }
 
-fn finite(name: &str, v: f64, unit: &str) -> Result<f64, String> {
-    if v.is_finite() {
-        Ok(v)
+fn finite(name: &'static str, value: f64, unit: &'static str) -> Result<f64, ProfileError> {
+    if value.is_finite() {
+        Ok(value)
     } else {
-        Err(format!("{name} = {v} {unit} must be finite"))
+        Err(ProfileError::NotFinite { name, value, unit })
     }
 }
 
-fn positive(name: &str, v: f64, unit: &str) -> Result<f64, String> {
-    finite(name, v, unit)?;
-    if v > 0.0 {
-        Ok(v)
+fn positive(name: &'static str, value: f64, unit: &'static str) -> Result<f64, ProfileError> {
+    finite(name, value, unit)?;
+    if value > 0.0 {
+        Ok(value)
     } else {
-        Err(format!("{name} = {v} {unit} must be > 0"))
+        Err(ProfileError::NotPositive { name, value, unit })
     }
 }
 
-fn non_negative(name: &str, v: f64, unit: &str) -> Result<f64, String> {
-    finite(name, v, unit)?;
-    if v >= 0.0 {
-        Ok(v)
+fn non_negative(name: &'static str, value: f64, unit: &'static str) -> Result<f64, ProfileError> {
+    finite(name, value, unit)?;
+    if value >= 0.0 {
+        Ok(value)
     } else {
-        Err(format!("{name} = {v} {unit} must be >= 0"))
+        Err(ProfileError::Negative { name, value, unit })
     }
 }
 
@@ -409,7 +439,7 @@ fn rng_for(seed: i32) -> ChaCha20Rng {
 
 impl Profile {
     /// Builds the profile; `Err` names the offending parameter and what is wrong.
-    pub fn new(p: &RoadParams) -> Result<Profile, String> {
+    pub fn new(p: &RoadParams) -> Result<Profile, ProfileError> {
         let speed = non_negative("speed", p.speed, "m/s")?;
         let shape = match p.kind {
             ProfileKind::Flat => Shape::Flat,
@@ -432,22 +462,19 @@ impl Profile {
         Ok(Profile { kind: p.kind, speed, shape })
     }
 
-    fn build_iso(p: &RoadParams) -> Result<Shape, String> {
+    fn build_iso(p: &RoadParams) -> Result<Shape, ProfileError> {
         if !(1..=8).contains(&p.iso_class) {
-            return Err(format!("iso_class = {} must be 1..8 (A..H)", p.iso_class));
+            return Err(ProfileError::IsoClass { class: p.iso_class });
         }
         let n_min = positive("n_min", p.n_min, "cycle/m")?;
         let n_max = positive("n_max", p.n_max, "cycle/m")?;
         if n_min >= n_max {
-            return Err(format!("n_min = {n_min} cycle/m must be < n_max = {n_max} cycle/m"));
+            let (low_name, high_name, unit) = ("n_min", "n_max", "cycle/m");
+            return Err(ProfileError::EmptyBand { low_name, low: n_min, high_name, high: n_max, unit });
         }
         let octaves = (n_max / n_min).log2();
         if octaves > ISO_MAX_OCTAVES {
-            return Err(format!(
-                "n_max/n_min = {n_max}/{n_min} spans {octaves:.1} octaves; at most {ISO_MAX_OCTAVES} \
-                 ({} components of 64 per octave)",
-                ISO_MAX_OCTAVES * ISO_BINS_PER_OCTAVE
-            ));
+            return Err(ProfileError::TooManyOctaves { n_min, n_max, octaves });
         }
         let n = ((ISO_BINS_PER_OCTAVE * octaves).ceil() as usize).max(32);
         let ratio = (n_max / n_min).powf(1.0 / n as f64);
@@ -477,11 +504,12 @@ impl Profile {
         Ok(Shape::Iso { comps, offset, band: (n_min, n_max), table })
     }
 
-    fn build_band(p: &RoadParams) -> Result<Shape, String> {
+    fn build_band(p: &RoadParams) -> Result<Shape, ProfileError> {
         let f_lo = positive("band_f_low", p.band_f_low, "Hz")?;
         let f_hi = positive("band_f_high", p.band_f_high, "Hz")?;
         if f_lo >= f_hi {
-            return Err(format!("band_f_low = {f_lo} Hz must be < band_f_high = {f_hi} Hz"));
+            let (low_name, high_name, unit) = ("band_f_low", "band_f_high", "Hz");
+            return Err(ProfileError::EmptyBand { low_name, low: f_lo, high_name, high: f_hi, unit });
         }
         let rms = non_negative("band_rms", p.band_rms, "m/s2")?;
         let n = (((f_hi - f_lo) / BAND_DF).ceil() as usize).clamp(64, 2048);
@@ -501,7 +529,7 @@ impl Profile {
         Ok(Shape::BandRandom { comps, table })
     }
 
-    fn build_chirp(p: &RoadParams) -> Result<Shape, String> {
+    fn build_chirp(p: &RoadParams) -> Result<Shape, ProfileError> {
         let amp = non_negative("amplitude", p.amplitude, "m/s2")?;
         let f0 = non_negative("f_start", p.f_start, "Hz")?;
         let f1 = positive("f_stop", p.f_stop, "Hz")?;

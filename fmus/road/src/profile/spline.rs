@@ -1,5 +1,7 @@
 //! The table profile: a cubic spline through (time, y) rows.
 
+use super::ProfileError;
+
 #[derive(Clone, Debug, PartialEq)]
 pub(super) struct Spline {
     pub(super) t: Vec<f64>,
@@ -9,21 +11,17 @@ pub(super) struct Spline {
 
 impl Spline {
     /// Cubic spline through the rows, clamped to zero slope at both ends.
-    pub(super) fn new(rows: &[(f64, f64)]) -> Result<Spline, String> {
+    pub(super) fn new(rows: &[(f64, f64)]) -> Result<Spline, ProfileError> {
         let n = rows.len();
         if n < 2 {
-            return Err(format!("table has {n} rows; it needs at least 2 (time, y)"));
+            return Err(ProfileError::TooFewRows { rows: n });
         }
         for (i, &(t, y)) in rows.iter().enumerate() {
             if !t.is_finite() || !y.is_finite() {
-                return Err(format!("table row {} (time = {t} s, y = {y} m) is not finite", i + 1));
+                return Err(ProfileError::RowNotFinite { row: i + 1, t, y });
             }
             if i > 0 && t <= rows[i - 1].0 {
-                return Err(format!(
-                    "table row {} time = {t} s must be > the previous row's {} s (strictly increasing)",
-                    i + 1,
-                    rows[i - 1].0
-                ));
+                return Err(ProfileError::NotIncreasing { row: i + 1, t, previous: rows[i - 1].0 });
             }
         }
         let t: Vec<f64> = rows.iter().map(|r| r.0).collect();

@@ -43,7 +43,7 @@ fn a_contact_patch_averages_the_profile_over_its_length() {
     assert!(worst < 1e-7, "{worst}");
     assert!(rough > 100.0 * worst, "the patch must matter on class C at 18 cycle/m: {rough}");
     // A negative length is refused, with its name.
-    let e = Profile::new(&RoadParams { contact_length: -0.1, ..point }).unwrap_err();
+    let e = Profile::new(&RoadParams { contact_length: -0.1, ..point }).unwrap_err().to_string();
     assert!(e.contains("contact_length"), "{e}");
 }
 fn params(kind: ProfileKind) -> RoadParams {
@@ -825,7 +825,7 @@ fn errors_name_the_parameter() {
         ),
     ];
     for (p, needle) in cases {
-        let e = Profile::new(&p).expect_err(needle);
+        let e = Profile::new(&p).expect_err(needle).to_string();
         assert!(e.contains(needle), "{e:?} should contain {needle:?}");
     }
     // Unused parameters are not checked: a bump does not care about sweep_time.
