@@ -357,7 +357,8 @@ impl<M: Model> Fmu<M> {
     }
 }
 
-fn base_type(d: &Decl) -> BaseType {
+/// The FMI base type of a declaration (an enumeration is an Integer).
+pub(crate) fn base_type(d: &Decl) -> BaseType {
     match d.kind {
         Kind::Real { .. } => BaseType::Real,
         Kind::Integer { .. } | Kind::Enumeration { .. } => BaseType::Integer,

@@ -65,9 +65,10 @@ impl<M: Model> Runner<M> {
     fn vr(&self, name: &str, ty: BaseType) -> Result<u32, RunnerError> {
         let no_variable = || RunnerError::NoVariable { name: name.to_string(), model: Some(M::info().name) };
         let d = self.inst.stat.decls.by_name(name).ok_or_else(no_variable)?;
-        let vr = d.value_reference;
-        self.inst.decl(ty, vr).map_err(|_| RunnerError::WrongType { name: name.to_string(), ty })?;
-        Ok(vr)
+        if crate::instance::base_type(d) != ty {
+            return Err(RunnerError::WrongType { name: name.to_string(), ty });
+        }
+        Ok(d.value_reference)
     }
 
     /// Sets a Real parameter or input.

@@ -615,6 +615,9 @@ fn messages_of_the_runner() {
     let mut cases = vec![
         ("no variable", err(r.set("nope", 1.0)), "no variable 'nope' in probe"),
         ("wrong type", err(r.set_int("gain", 1)), "'gain' is not a Integer variable"),
+        // Its value reference is an Integer's too (count's or colour's): refused all the same.
+        ("wrong type, value reference taken", err(r.set_int("mass", 1)), "'mass' is not a Integer variable"),
+        ("wrong type of a get", err(r.get_bool("f")), "'f' is not a Boolean variable"),
         ("enum: no variable", err(r.set_enum("nope", "red")), "no variable 'nope'"),
         ("enum: not an enumeration", err(r.set_enum("mass", "red")), "'mass' is not an enumeration"),
         ("enum: not an item", err(r.set_enum("colour", "purple")), "'purple' is not an item of Colour"),
