@@ -788,3 +788,94 @@ fn messages_of_the_calibration() {
     let cases: Vec<_> = cases.iter().map(|(w, a, e)| (*w, a.clone(), e.as_str())).collect();
     check(&cases);
 }
+
+/// Refusals the cases above cannot provoke cheaply (100 000 events, a race
+/// between two threads), built directly: their words are those of the
+/// Strings they replaced.
+#[test]
+fn messages_of_rare_refusals() {
+    use fmu_builder::composite::CompositeError;
+    use fmu_builder::ffi::{CallError, InstantiateError};
+    use fmu_builder::instance::serial::SerialError;
+    use fmu_builder::instance::InstanceError;
+    use model_description::Causality;
+    let not_utf8 = String::from_utf8(vec![0xff]).unwrap_err();
+    let name = || "n".to_string();
+    check(&[
+        (
+            "chattering",
+            InstanceError::Chattering { t: 2.5 }.to_string(),
+            "more than 100000 events in one step at t = 2.5 s: the unit chatters",
+        ),
+        (
+            "composite chattering",
+            CompositeError::Chattering { t_end: 1.0, t: 0.5 }.to_string(),
+            "more than 100000 events before t = 1 s: chattering at t = 0.5",
+        ),
+        (
+            "state not finite",
+            InstanceError::StateNotFinite { t: 1.5 }.to_string(),
+            "a state became NaN or infinite at t = 1.5 s",
+        ),
+        (
+            "range open below",
+            InstanceError::IntegerOutOfRange { name: name(), value: 9, min: None, max: Some(5) }.to_string(),
+            "'n' = 9 is outside its range ..5",
+        ),
+        (
+            "an independent variable",
+            InstanceError::NotSettable { name: name(), causality: Causality::Independent }.to_string(),
+            "'n' is an Independent variable and cannot be set",
+        ),
+        (
+            "a calculated parameter",
+            InstanceError::NotSettable { name: name(), causality: Causality::CalculatedParameter }.to_string(),
+            "'n' is a CalculatedParameter variable and cannot be set",
+        ),
+        (
+            "another number of values",
+            SerialError::ValueCount { what: "Boolean", found: 3, expected: 2 }.to_string(),
+            "the serialized FMU state has another number of Boolean values",
+        ),
+        ("String not UTF-8", SerialError::StringNotUtf8(not_utf8).to_string(), "a serialized String is not UTF-8"),
+        ("state freed meanwhile", CallError::StateFreed.to_string(), "FMUstate was freed meanwhile"),
+        (
+            "no memory callbacks",
+            InstantiateError::NoMemoryCallbacks.to_string(),
+            "the callback functions allocateMemory and freeMemory must not be NULL",
+        ),
+    ]);
+}
+
+/// The errors keep what went wrong underneath as their source, and the
+/// unit's own error as the unit made it.
+#[test]
+fn errors_keep_their_sources() {
+    use fmu_builder::calibration::{calibrated_starts, CalibrationError};
+    use fmu_builder::instance::InstanceError;
+    use fmu_builder::runner::RunnerError;
+    use std::error::Error;
+    let compiled = description();
+    let e = calibrated_starts(&compiled, "file:///nonexistent-fmu-builder-dir", "{0}").unwrap_err();
+    assert!(matches!(e, CalibrationError::Unreadable { .. }), "{e:?}");
+    let io = e.source().and_then(|s| s.downcast_ref::<std::io::Error>()).expect("the io::Error");
+    assert_eq!(io.kind(), std::io::ErrorKind::NotFound);
+
+    let e = fmu_builder::describe::si_base("m/s2x").unwrap_err();
+    assert!(e.source().is_some_and(|s| s.is::<std::num::ParseIntError>()), "{e:?}");
+
+    let mut r: Runner<Probe> = Runner::new();
+    r.set_bool("fail_init", true).unwrap();
+    match r.init(0.0).unwrap_err() {
+        RunnerError::Instance(InstanceError::Model(ModelError::ParameterOutOfRange { name, value, unit, .. })) => {
+            assert_eq!((name.as_str(), value, unit), ("mass", 1.0, "kg"))
+        }
+        e => panic!("{e:?}"),
+    }
+    match r.set("ratio", 1.0).unwrap_err() {
+        RunnerError::Instance(InstanceError::NotBelow { name, value, bound, unit }) => {
+            assert_eq!((name.as_str(), value, bound, unit.as_str()), ("ratio", 1.0, 1.0, "1"))
+        }
+        e => panic!("{e:?}"),
+    }
+}

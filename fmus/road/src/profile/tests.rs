@@ -837,6 +837,24 @@ fn errors_name_the_parameter() {
     }
 }
 
+/// A table_file that cannot be opened reaches the master as the unit's
+/// TableError, the CSV reader's error beneath it, and the framework's
+/// errors around it.
+#[test]
+fn a_missing_table_file_keeps_its_sources() {
+    use crate::{Road, TableError};
+    use fmu_builder::{instance::InstanceError, runner::RunnerError, ModelError, Runner};
+    let mut r: Runner<Road> = Runner::new();
+    r.set_enum("profile", "table").unwrap();
+    r.set_string("table_file", "/nonexistent/table.csv").unwrap();
+    let e = r.init(0.0).unwrap_err();
+    let RunnerError::Instance(InstanceError::Model(ModelError::Other(unit))) = &e else { panic!("{e:?}") };
+    let Some(TableError::Open { path, source }) = unit.downcast_ref::<TableError>() else { panic!("{unit:?}") };
+    assert_eq!(path, "/nonexistent/table.csv");
+    assert!(matches!(source.kind(), csv::ErrorKind::Io(io) if io.kind() == std::io::ErrorKind::NotFound), "{source}");
+    assert_eq!(e.to_string(), format!("table_file '{path}': {source}"));
+}
+
 #[test]
 fn kinds_map_to_fmi_values() {
     // The FMI enumeration (lib.rs) declares the same items in the same order.
