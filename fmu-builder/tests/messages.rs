@@ -508,10 +508,26 @@ fn messages_of_instantiate() {
     check(&cases);
 }
 
-fn scratch_dir(what: &str) -> std::path::PathBuf {
+/// A directory in the system's temporary directory, removed when dropped.
+struct Scratch(std::path::PathBuf);
+
+impl std::ops::Deref for Scratch {
+    type Target = std::path::Path;
+    fn deref(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn scratch_dir(what: &str) -> Scratch {
     let dir = std::env::temp_dir().join(format!("fmu-builder-messages-{}-{what}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    dir
+    Scratch(dir)
 }
 
 fn set_real_start(desc: &mut model_description::ModelDescription, name: &str, value: f64) {
