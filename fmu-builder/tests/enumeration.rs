@@ -3,7 +3,7 @@
 //! declared items, the values and the variants agree, and values outside the
 //! type never reach the unit.
 
-use fmu_builder::{Declarations, Enum, Enumeration, Method, Model, ModelInfo, Real, Runner, Values, Var};
+use fmu_builder::{Declarations, Enum, Enumeration, Method, Model, ModelError, ModelInfo, Real, Runner, Values, Var};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Colour {
@@ -47,7 +47,7 @@ impl Model for Picker {
         let code = d.add(Var::output("code", "1", "10 red, 20 green, 30 blue"));
         Picker { colour, code }
     }
-    fn initialize(&mut self, _v: &mut Values) -> Result<(), String> {
+    fn initialize(&mut self, _v: &mut Values) -> Result<(), ModelError> {
         Ok(())
     }
     fn derivatives(&self, _t: f64, _x: &[f64], _v: &Values, _dx: &mut [f64]) {}
@@ -96,7 +96,7 @@ fn the_unit_sees_the_variant_set_and_nothing_outside_the_type() {
     let mut r: Runner<Picker> = Runner::new();
     r.set_int("colour", 1).unwrap();
     for bad in [0, 4, -1] {
-        let e = r.set_int("colour", bad).unwrap_err();
+        let e = r.set_int("colour", bad).unwrap_err().to_string();
         assert!(e.contains("not an item of Colour"), "{e}");
     }
     r.init(0.0).unwrap();

@@ -3,7 +3,7 @@
 //! (1 - e^(-2 k t)) / (2 k); the same unit with v declared a quadrature (its
 //! own derivative reads it) fails its step with a message naming v.
 
-use fmu_builder::{Declarations, Method, Model, ModelInfo, Runner, State, Values, Var};
+use fmu_builder::{Declarations, Method, Model, ModelError, ModelInfo, Runner, State, Values, Var};
 
 const K: f64 = 3.0;
 
@@ -36,7 +36,7 @@ macro_rules! decay {
                 let e = d.quadrature(Var::output("e", "s", "Integral of v^2").nominal(0.1));
                 $name { v, e }
             }
-            fn initialize(&mut self, _v: &mut Values) -> Result<(), String> {
+            fn initialize(&mut self, _v: &mut Values) -> Result<(), ModelError> {
                 Ok(())
             }
             fn initial_state(&self, _v: &Values, x: &mut [f64]) {
@@ -74,6 +74,6 @@ fn a_declared_quadrature_matches_its_closed_form() {
 fn a_wrong_quadrature_declaration_fails_the_step_and_names_the_state() {
     let mut r: Runner<DecayWronglyDeclared> = Runner::new();
     r.init(0.0).expect("init");
-    let err = r.step(0.1).expect_err("v' reads v, so v is no quadrature");
+    let err = r.step(0.1).expect_err("v' reads v, so v is no quadrature").to_string();
     assert!(err.starts_with("v: ") && err.contains("quadrature"), "{err}");
 }

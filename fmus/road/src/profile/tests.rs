@@ -43,7 +43,7 @@ fn a_contact_patch_averages_the_profile_over_its_length() {
     assert!(worst < 1e-7, "{worst}");
     assert!(rough > 100.0 * worst, "the patch must matter on class C at 18 cycle/m: {rough}");
     // A negative length is refused, with its name.
-    let e = Profile::new(&RoadParams { contact_length: -0.1, ..point }).unwrap_err();
+    let e = Profile::new(&RoadParams { contact_length: -0.1, ..point }).unwrap_err().to_string();
     assert!(e.contains("contact_length"), "{e}");
 }
 fn params(kind: ProfileKind) -> RoadParams {
@@ -825,7 +825,7 @@ fn errors_name_the_parameter() {
         ),
     ];
     for (p, needle) in cases {
-        let e = Profile::new(&p).expect_err(needle);
+        let e = Profile::new(&p).expect_err(needle).to_string();
         assert!(e.contains(needle), "{e:?} should contain {needle:?}");
     }
     // Unused parameters are not checked: a bump does not care about sweep_time.
@@ -835,6 +835,24 @@ fn errors_name_the_parameter() {
         let r = Profile::new(&params(kind));
         assert_eq!(r.is_ok(), kind != ProfileKind::Table, "{kind:?}: {r:?}");
     }
+}
+
+/// A table_file that cannot be opened reaches the master as the unit's
+/// TableError, the CSV reader's error beneath it, and the framework's
+/// errors around it.
+#[test]
+fn a_missing_table_file_keeps_its_sources() {
+    use crate::{Road, TableError};
+    use fmu_builder::{instance::InstanceError, runner::RunnerError, ModelError, Runner};
+    let mut r: Runner<Road> = Runner::new();
+    r.set_enum("profile", "table").unwrap();
+    r.set_string("table_file", "/nonexistent/table.csv").unwrap();
+    let e = r.init(0.0).unwrap_err();
+    let RunnerError::Instance(InstanceError::Model(ModelError::Other(unit))) = &e else { panic!("{e:?}") };
+    let Some(TableError::Open { path, source }) = unit.downcast_ref::<TableError>() else { panic!("{unit:?}") };
+    assert_eq!(path, "/nonexistent/table.csv");
+    assert!(matches!(source.kind(), csv::ErrorKind::Io(io) if io.kind() == std::io::ErrorKind::NotFound), "{source}");
+    assert_eq!(e.to_string(), format!("table_file '{path}': {source}"));
 }
 
 #[test]
