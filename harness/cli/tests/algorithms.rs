@@ -5,6 +5,7 @@
 
 mod common;
 
+use harness_host::fmu::{FmiError, StepResult};
 use harness_master::{Master, RunResult};
 use harness_system::scenario::{Overrides, Scenario};
 use std::path::{Path, PathBuf};
@@ -102,6 +103,115 @@ fn algebraic_loop_of_two_gains_is_solved_at_every_point() {
             "{algorithm}: loop {name}: {} solves, {} sweeps in all, at most {}; largest error {worst:e}",
             r.loop_solves, r.loop_iterations, r.loop_max_iterations
         );
+    }
+}
+
+/// y = k u + c + r t in Rust, as gain.c computes it: a slave the master
+/// couples without FMI (the `Slave` trait), to hold the master's loop
+/// solving against the closed form with no FMU code involved.
+#[derive(Clone)]
+struct RustGain {
+    name: String,
+    /// u, y (unused: y is computed), k, c, r by value reference; then t.
+    v: [f64; 5],
+    t: f64,
+}
+
+impl RustGain {
+    fn y(&self) -> f64 {
+        self.v[2] * self.v[0] + self.v[3] + self.v[4] * self.t
+    }
+}
+
+impl harness_master::Slave for RustGain {
+    type State = RustGain;
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn setup_experiment(&mut self, _: Option<f64>, start: f64, _: Option<f64>) -> Result<(), FmiError> {
+        self.t = start;
+        Ok(())
+    }
+    fn enter_initialization_mode(&mut self) -> Result<(), FmiError> {
+        Ok(())
+    }
+    fn exit_initialization_mode(&mut self) -> Result<(), FmiError> {
+        Ok(())
+    }
+    fn get_real(&mut self, vr: &[u32], out: &mut [f64]) -> Result<(), FmiError> {
+        for (o, &r) in out.iter_mut().zip(vr) {
+            *o = if r == 1 { self.y() } else { self.v[r as usize] };
+        }
+        Ok(())
+    }
+    fn set_real(&mut self, vr: &[u32], values: &[f64]) -> Result<(), FmiError> {
+        for (&r, &x) in vr.iter().zip(values) {
+            assert_ne!(r, 1, "the master sets the output y");
+            self.v[r as usize] = x;
+        }
+        Ok(())
+    }
+    fn get_integer(&mut self, _: &[u32], _: &mut [i32]) -> Result<(), FmiError> {
+        unreachable!("the gain has no Integer")
+    }
+    fn set_integer(&mut self, _: &[u32], _: &[i32]) -> Result<(), FmiError> {
+        unreachable!("the gain has no Integer")
+    }
+    fn get_boolean(&mut self, _: &[u32], _: &mut [bool]) -> Result<(), FmiError> {
+        unreachable!("the gain has no Boolean")
+    }
+    fn set_boolean(&mut self, _: &[u32], _: &[bool]) -> Result<(), FmiError> {
+        unreachable!("the gain has no Boolean")
+    }
+    fn set_string(&mut self, _: &[u32], _: &[&str]) -> Result<(), FmiError> {
+        unreachable!("the gain has no String")
+    }
+    fn set_real_input_derivatives(&mut self, _: &[u32], _: &[i32], _: &[f64]) -> Result<(), FmiError> {
+        unreachable!("canInterpolateInputs is false")
+    }
+    fn do_step(&mut self, t: f64, h: f64, _: bool) -> Result<StepResult, FmiError> {
+        assert!((t - self.t).abs() < 1e-12, "stepped from {t}, the slave is at {}", self.t);
+        self.t = t + h;
+        Ok(StepResult::Ok)
+    }
+    fn get_state(&mut self) -> Result<RustGain, FmiError> {
+        Ok(self.clone())
+    }
+    fn update_state(&mut self, state: &mut RustGain) -> Result<(), FmiError> {
+        *state = self.clone();
+        Ok(())
+    }
+    fn set_state(&mut self, state: &RustGain) -> Result<(), FmiError> {
+        *self = state.clone();
+        Ok(())
+    }
+    fn terminate(&mut self) -> Result<(), FmiError> {
+        Ok(())
+    }
+}
+
+/// The same loop, the gains Rust slaves instead of the C FMU's instances:
+/// the master solves it to the closed form, and gives what it gives with
+/// the FMUs.
+#[test]
+fn the_master_couples_slaves_that_are_not_fmus() {
+    let dir = tempfile::tempdir().unwrap();
+    for algorithm in ["jacobi", "gauss-seidel"] {
+        let s = gain_loop(dir.path(), algorithm, "gain.fmu", K2);
+        let slaves = ["g1", "g2"].map(|n| RustGain { name: n.into(), v: [0.0, 0.0, 1.0, 0.0, 0.0], t: 0.0 }).to_vec();
+        let r = Master::with_slaves(&s, slaves).unwrap().run(|_| {}).unwrap();
+        let (y1, y2) = (r.column("g1.y").unwrap(), r.column("g2.y").unwrap());
+        assert_eq!(r.times.len(), 11, "{algorithm}");
+        for (k, &t) in r.times.iter().enumerate() {
+            let e1 = loop_y1(t);
+            let e2 = K2 * e1 + C2 + R2 * t;
+            assert!((y1[k] - e1).abs() < 1e-9 && (y2[k] - e2).abs() < 1e-9, "{algorithm} t = {t}: {} {}", y1[k], y2[k]);
+        }
+        let with_fmus = run(&s).unwrap();
+        assert_eq!(r.loop_solves, with_fmus.loop_solves, "{algorithm}");
+        for (a, b) in r.rows.iter().flatten().zip(with_fmus.rows.iter().flatten()) {
+            assert!((a - b).abs() <= 1e-12 * b.abs().max(1.0), "{algorithm}: {a} (Rust slaves) vs {b} (FMUs)");
+        }
     }
 }
 

@@ -6,8 +6,8 @@
 //! Needs the packaged units ($FMU_DIST, or dist/: `make dist`); without them the tests fail.
 
 mod common;
-use harness_studies::diagnose::{self, error, DiagnoseError, Options, Report, Verdict};
 use harness_master::Master;
+use harness_studies::diagnose::{self, error, DiagnoseError, Options, Report, Verdict};
 use harness_system::scenario::{Overrides, Scenario};
 use std::path::{Path, PathBuf};
 

@@ -132,8 +132,6 @@ pub fn check_entries<R: std::io::Read + std::io::Seek>(
     Ok(())
 }
 
-
-
 /// Opens an FMU file as a ZIP archive.
 pub fn open_archive(path: &Path) -> Result<zip::ZipArchive<std::fs::File>, LoadError> {
     let file = match std::fs::File::open(path) {
@@ -188,7 +186,6 @@ pub fn read_description<R: std::io::Read + std::io::Seek>(
         .map_err(|e| LoadError::Description { path: path.to_path_buf(), message: e.to_string() })
 }
 
-
 /// Extracts every entry of the archive under `dir`, refusing entries that
 /// would land outside it (absolute paths, `..`).
 pub fn extract(path: &Path, archive: &mut zip::ZipArchive<std::fs::File>, dir: &Path) -> Result<(), LoadError> {
@@ -224,4 +221,3 @@ pub fn extract(path: &Path, archive: &mut zip::ZipArchive<std::fs::File>, dir: &
     }
     Ok(())
 }
-

@@ -50,7 +50,8 @@ pub(crate) struct CouplingGraph {
 
 impl CouplingGraph {
     pub(crate) fn of(s: &Scenario) -> CouplingGraph {
-        let dependencies: Vec<HashMap<u32, Vec<u32>>> = s.instances.iter().map(|i| direct_dependencies(&i.fmu)).collect();
+        let dependencies: Vec<HashMap<u32, Vec<u32>>> =
+            s.instances.iter().map(|i| direct_dependencies(&i.fmu)).collect();
         let loops = loops_of_graph(s, &dependencies);
         let gauss_seidel = gauss_seidel_order(s, &dependencies);
         CouplingGraph { dependencies, loops, gauss_seidel }
@@ -251,4 +252,3 @@ fn gauss_seidel_order(s: &Scenario, deps: &[HashMap<u32, Vec<u32>>]) -> Vec<usiz
     }
     order
 }
-

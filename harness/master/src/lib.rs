@@ -65,22 +65,23 @@
 //! Scenarios without loops take none of these paths: no extra FMI call and
 //! no allocation per step.
 
-use crate::energy::BondPort;
 use crate::energy::product_integral;
-use crate::graph::CouplingGraph;
+use crate::energy::BondPort;
 use crate::graph::loops_of;
+use crate::graph::CouplingGraph;
+use crate::loops::solve_loop;
 use crate::loops::AlgebraicLoop;
 use crate::loops::Propagate;
 use crate::loops::Watched;
-use crate::loops::solve_loop;
 use crate::node::Node;
 use crate::values::FmiValue;
 use crate::values::Signals;
 use harness_host::fmu::FmiError;
+use harness_host::fmu::Instance;
 use harness_host::fmu::StepResult;
-use harness_system::scenario::{Algorithm, Port};
 use harness_system::scenario::Scenario;
 use harness_system::scenario::StartValue;
+use harness_system::scenario::{Algorithm, Port};
 use model_description::BaseType;
 use model_description::Causality;
 use std::collections::HashMap;
@@ -92,17 +93,25 @@ mod loops;
 mod node;
 mod observer;
 mod result;
+mod slave;
 mod values;
 
 pub use graph::{algebraic_loops, find_algebraic_loop};
 pub use loops::LOOP_MAX_ITERATIONS;
-pub use result::RunResult;
 pub use observer::Observer;
+pub use result::RunResult;
+pub use slave::Slave;
 
 #[derive(Debug, thiserror::Error)]
 pub enum MasterError {
+    /// An FMU's call failed.
     #[error(transparent)]
     Fmi(#[from] FmiError),
+    /// The observer could not take a row (results.csv could not be written).
+    #[error("writing the results at t = {t} s: {source}")]
+    Results { t: f64, source: std::io::Error },
+    /// What the master itself found: a coupling it cannot run, a step it
+    /// cannot take, a limit reached. The message says what and where.
     #[error("{0}")]
     Coupling(String),
 }
@@ -138,9 +147,9 @@ impl Coupling {
 }
 
 /// The coupled system of a scenario, instantiated and ready to run.
-pub struct Master<'s> {
+pub struct Master<'s, S: Slave = Instance> {
     scenario: &'s Scenario,
-    nodes: Vec<Node>,
+    nodes: Vec<Node<S>>,
     gs_order: Vec<usize>,
     feedthrough_order: Vec<usize>,
     sig: Signals,
@@ -169,7 +178,7 @@ pub struct Master<'s> {
 
 /// Reads one variable of one instance and sets it as another's (a parameter
 /// connection); returns the value copied.
-fn copy_value<T: FmiValue>(nodes: &mut [Node], from: &Port, to: &Port) -> Result<T, FmiError> {
+fn copy_value<T: FmiValue, S: Slave>(nodes: &mut [Node<S>], from: &Port, to: &Port) -> Result<T, FmiError> {
     let mut v = [T::default()];
     T::get(&mut nodes[from.instance].inst, &[from.vr], &mut v)?;
     T::set(&mut nodes[to.instance].inst, &[to.vr], &v)?;
@@ -184,6 +193,33 @@ impl<'s> Master<'s> {
     /// Instantiates every FMU, sets start values and parameter connections,
     /// initializes, and fills the signal table at the start time.
     pub fn new(scenario: &'s Scenario) -> Result<Self, MasterError> {
+        Master::build(scenario, |spec| spec.fmu.instantiate(&spec.name, false))
+    }
+}
+
+impl<'s, S: Slave> Master<'s, S> {
+    /// Like [`Master::new`] with the given slaves, one per scenario
+    /// instance and in its order, instead of instances of the FMUs: what
+    /// the scenario declares of each (capabilities, variables, direct
+    /// dependencies) is taken as the slave's.
+    pub fn with_slaves(scenario: &'s Scenario, slaves: Vec<S>) -> Result<Self, MasterError> {
+        if slaves.len() != scenario.instances.len() {
+            return Err(MasterError::Coupling(format!(
+                "{}: {} slaves for {} instances",
+                scenario.path.display(),
+                slaves.len(),
+                scenario.instances.len()
+            )));
+        }
+        let mut slaves = slaves.into_iter();
+        Master::build(scenario, |_| Ok(slaves.next().expect("one slave per instance")))
+    }
+
+    /// Builds the master, each instance's slave made by `make`.
+    fn build(
+        scenario: &'s Scenario,
+        mut make: impl FnMut(&harness_system::scenario::Instance) -> Result<S, FmiError>,
+    ) -> Result<Self, MasterError> {
         let graph = CouplingGraph::of(scenario);
         for (cycle, members) in &graph.loops {
             let stateless = members.iter().find(|&&i| {
@@ -216,7 +252,7 @@ impl<'s> Master<'s> {
         let mut nodes = Vec::new();
         for (i, spec) in scenario.instances.iter().enumerate() {
             let cs = spec.fmu.description.co_simulation.clone().unwrap_or_default();
-            let inst = spec.fmu.instantiate(&spec.name, false)?;
+            let inst = make(spec)?;
             let mut node = Node::new(&spec.name, inst, &cs);
             for c in scenario.connections.iter().filter(|c| c.to.instance == i) {
                 node.inputs.push(c.to.ty, c.to.vr, slot[&(c.from.instance, c.from.ty, c.from.vr)]);
@@ -239,7 +275,7 @@ impl<'s> Master<'s> {
         }
         // Observed ports: recorded, bonds, ledgers.
         let mut obs_index: HashMap<(usize, BaseType, u32), usize> = HashMap::new();
-        let mut observe = |p: &Port, nodes: &mut Vec<Node>| -> usize {
+        let mut observe = |p: &Port, nodes: &mut Vec<Node<S>>| -> usize {
             let key = (p.instance, p.ty, p.vr);
             if let Some(&k) = obs_index.get(&key) {
                 return k;
@@ -399,9 +435,9 @@ impl<'s> Master<'s> {
         for c in &s.parameter_connections {
             let nodes = &mut self.nodes;
             let value = match c.from.ty {
-                BaseType::Real => StartValue::Real(copy_value::<f64>(nodes, &c.from, &c.to)?),
-                BaseType::Integer => StartValue::Integer(copy_value::<i32>(nodes, &c.from, &c.to)?),
-                BaseType::Boolean => StartValue::Boolean(copy_value::<bool>(nodes, &c.from, &c.to)?),
+                BaseType::Real => StartValue::Real(copy_value::<f64, S>(nodes, &c.from, &c.to)?),
+                BaseType::Integer => StartValue::Integer(copy_value::<i32, S>(nodes, &c.from, &c.to)?),
+                BaseType::Boolean => StartValue::Boolean(copy_value::<bool, S>(nodes, &c.from, &c.to)?),
                 BaseType::String => {
                     return Err(MasterError::Coupling(format!(
                         "{}: String parameter connections are not supported",
@@ -704,10 +740,10 @@ impl<'s> Master<'s> {
         let mut bond_defect_abs = vec![0.0; s.bonds.len()];
         self.observe()?;
         let mut row = Vec::new();
-        let mut record_row = |m: &Master, observer: &mut dyn Observer, t: f64| -> Result<(), MasterError> {
+        let mut record_row = |m: &Master<S>, observer: &mut dyn Observer, t: f64| -> Result<(), MasterError> {
             row.clear();
             row.extend(m.record_slots.iter().map(|&k| m.obs[k]));
-            observer.row(t, &row).map_err(|e| MasterError::Coupling(format!("writing the results at t = {t} s: {e}")))
+            observer.row(t, &row).map_err(|source| MasterError::Results { t, source })
         };
         record_row(self, observer, e.start)?;
         let mut t = e.start;

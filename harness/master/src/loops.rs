@@ -1,10 +1,11 @@
 //! Algebraic loops: the fixed-point iteration that solves them at a
 //! communication point.
 
-use crate::MasterError;
 use crate::node::Node;
+use crate::slave::Slave;
 use crate::values::FmiValue;
 use crate::values::Signals;
+use crate::MasterError;
 
 /// Sweeps of a loop's fixed-point iteration at most.
 pub const LOOP_MAX_ITERATIONS: u32 = 100;
@@ -64,8 +65,8 @@ pub(crate) enum Propagate {
 
 /// Solves loop `lp` by fixed-point sweeps over its members; `use_state`: save
 /// and restore the members' states around the sweeps. Returns the sweeps.
-pub(crate) fn solve_loop(
-    nodes: &mut [Node],
+pub(crate) fn solve_loop<S: Slave>(
+    nodes: &mut [Node<S>],
     sig: &mut Signals,
     lp: &mut AlgebraicLoop,
     t: f64,
@@ -136,4 +137,3 @@ pub(crate) fn solve_loop(
     }
     Ok(sweeps)
 }
-

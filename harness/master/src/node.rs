@@ -1,10 +1,10 @@
 //! One instance in the master: its inputs, outputs and observed values in
 //! batches, input extrapolation and interpolation, and its saved states.
 
+use crate::slave::Slave;
 use crate::values::Batches;
 use crate::values::Signals;
 use harness_host::fmu::FmiError;
-use harness_host::fmu::FmuState;
 use harness_host::fmu::Instance;
 
 pub(crate) static ORDERS_ONE: [i32; 64] = [1; 64];
@@ -27,9 +27,9 @@ pub(crate) struct RealInputs {
 }
 
 /// One instance in the master, with its batched get/set lists.
-pub(crate) struct Node {
+pub(crate) struct Node<S: Slave = Instance> {
     pub(crate) name: String,
-    pub(crate) inst: Instance,
+    pub(crate) inst: S,
     pub(crate) can_state: bool,
     pub(crate) can_interpolate: bool,
     /// Inputs, each with the signal slot it comes from.
@@ -45,17 +45,17 @@ pub(crate) struct Node {
     pub(crate) slopes_applied: bool,
     /// State saved for a rollback (see [`Master::run_observed`]), with the inputs
     /// of the step before it (what the next step extrapolates from).
-    pub(crate) saved: Option<FmuState>,
+    pub(crate) saved: Option<S::State>,
     pub(crate) saved_prev_inputs: Vec<f64>,
     /// The algebraic loop this instance is in, if any.
     pub(crate) in_loop: Option<usize>,
     /// State saved around a loop's fixed-point sweeps (apart from `saved`,
     /// which holds the state at the start of the step for rollback).
-    pub(crate) loop_saved: Option<FmuState>,
+    pub(crate) loop_saved: Option<S::State>,
 }
 
-impl Node {
-    pub(crate) fn new(name: &str, inst: Instance, cs: &model_description::CoSimulation) -> Self {
+impl<S: Slave> Node<S> {
+    pub(crate) fn new(name: &str, inst: S, cs: &model_description::CoSimulation) -> Self {
         Node {
             name: name.to_string(),
             inst,
@@ -190,4 +190,3 @@ impl Node {
         self.inst.set_state(s)
     }
 }
-

@@ -1,6 +1,5 @@
 //! What a run produced.
 
-
 /// What a run produced.
 #[derive(Debug, Clone, Default)]
 pub struct RunResult {
@@ -41,4 +40,3 @@ impl RunResult {
         Some(self.rows.iter().map(|r| r[i]).collect())
     }
 }
-

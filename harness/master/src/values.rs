@@ -1,25 +1,25 @@
 //! The values the master exchanges: one batched get and set per FMI kind,
 //! and the signal table the outputs are published to.
 
+use crate::slave::Slave;
 use harness_host::fmu::FmiError;
-use harness_host::fmu::Instance;
 use model_description::BaseType;
 
 /// The FMI value kinds the master exchanges between instances and observes:
 /// Real, Integer and Boolean (String variables are never connected). One
 /// batched get and set per kind, and the kind's value as an observed number.
 pub(crate) trait FmiValue: Copy + Default + PartialEq {
-    fn get(inst: &mut Instance, vr: &[u32], out: &mut [Self]) -> Result<(), FmiError>;
-    fn set(inst: &mut Instance, vr: &[u32], values: &[Self]) -> Result<(), FmiError>;
+    fn get<S: Slave>(inst: &mut S, vr: &[u32], out: &mut [Self]) -> Result<(), FmiError>;
+    fn set<S: Slave>(inst: &mut S, vr: &[u32], values: &[Self]) -> Result<(), FmiError>;
     /// The value as it is recorded (Boolean: 0 or 1).
     fn observed(self) -> f64;
 }
 
 impl FmiValue for f64 {
-    fn get(inst: &mut Instance, vr: &[u32], out: &mut [f64]) -> Result<(), FmiError> {
+    fn get<S: Slave>(inst: &mut S, vr: &[u32], out: &mut [f64]) -> Result<(), FmiError> {
         inst.get_real(vr, out)
     }
-    fn set(inst: &mut Instance, vr: &[u32], values: &[f64]) -> Result<(), FmiError> {
+    fn set<S: Slave>(inst: &mut S, vr: &[u32], values: &[f64]) -> Result<(), FmiError> {
         inst.set_real(vr, values)
     }
     fn observed(self) -> f64 {
@@ -28,10 +28,10 @@ impl FmiValue for f64 {
 }
 
 impl FmiValue for i32 {
-    fn get(inst: &mut Instance, vr: &[u32], out: &mut [i32]) -> Result<(), FmiError> {
+    fn get<S: Slave>(inst: &mut S, vr: &[u32], out: &mut [i32]) -> Result<(), FmiError> {
         inst.get_integer(vr, out)
     }
-    fn set(inst: &mut Instance, vr: &[u32], values: &[i32]) -> Result<(), FmiError> {
+    fn set<S: Slave>(inst: &mut S, vr: &[u32], values: &[i32]) -> Result<(), FmiError> {
         inst.set_integer(vr, values)
     }
     fn observed(self) -> f64 {
@@ -40,10 +40,10 @@ impl FmiValue for i32 {
 }
 
 impl FmiValue for bool {
-    fn get(inst: &mut Instance, vr: &[u32], out: &mut [bool]) -> Result<(), FmiError> {
+    fn get<S: Slave>(inst: &mut S, vr: &[u32], out: &mut [bool]) -> Result<(), FmiError> {
         inst.get_boolean(vr, out)
     }
-    fn set(inst: &mut Instance, vr: &[u32], values: &[bool]) -> Result<(), FmiError> {
+    fn set<S: Slave>(inst: &mut S, vr: &[u32], values: &[bool]) -> Result<(), FmiError> {
         inst.set_boolean(vr, values)
     }
     fn observed(self) -> f64 {
@@ -69,7 +69,7 @@ impl<T: FmiValue> Batch<T> {
     }
 
     /// Sets the variables to the values in their slots of `table` (inputs).
-    pub(crate) fn set_from(&mut self, inst: &mut Instance, table: &[T]) -> Result<(), FmiError> {
+    pub(crate) fn set_from<S: Slave>(&mut self, inst: &mut S, table: &[T]) -> Result<(), FmiError> {
         if self.vr.is_empty() {
             return Ok(());
         }
@@ -80,7 +80,7 @@ impl<T: FmiValue> Batch<T> {
     }
 
     /// Gets the variables into the buffer (no call when the batch is empty).
-    pub(crate) fn get(&mut self, inst: &mut Instance) -> Result<bool, FmiError> {
+    pub(crate) fn get<S: Slave>(&mut self, inst: &mut S) -> Result<bool, FmiError> {
         if self.vr.is_empty() {
             return Ok(false);
         }
@@ -89,7 +89,7 @@ impl<T: FmiValue> Batch<T> {
     }
 
     /// Gets the variables and writes each into its slot of `table` (outputs).
-    pub(crate) fn get_into(&mut self, inst: &mut Instance, table: &mut [T]) -> Result<(), FmiError> {
+    pub(crate) fn get_into<S: Slave>(&mut self, inst: &mut S, table: &mut [T]) -> Result<(), FmiError> {
         if self.get(inst)? {
             for (&v, &d) in self.buf.iter().zip(&self.slot) {
                 table[d] = v;
@@ -99,7 +99,7 @@ impl<T: FmiValue> Batch<T> {
     }
 
     /// Gets the variables and writes each, as a number, into its slot of `obs`.
-    pub(crate) fn observe_into(&mut self, inst: &mut Instance, obs: &mut [f64]) -> Result<(), FmiError> {
+    pub(crate) fn observe_into<S: Slave>(&mut self, inst: &mut S, obs: &mut [f64]) -> Result<(), FmiError> {
         if self.get(inst)? {
             for (&v, &d) in self.buf.iter().zip(&self.slot) {
                 obs[d] = v.observed();
@@ -129,19 +129,19 @@ impl Batches {
         }
     }
 
-    pub(crate) fn set_from(&mut self, inst: &mut Instance, sig: &Signals) -> Result<(), FmiError> {
+    pub(crate) fn set_from<S: Slave>(&mut self, inst: &mut S, sig: &Signals) -> Result<(), FmiError> {
         self.real.set_from(inst, &sig.reals)?;
         self.int.set_from(inst, &sig.ints)?;
         self.bool.set_from(inst, &sig.bools)
     }
 
-    pub(crate) fn get_into(&mut self, inst: &mut Instance, sig: &mut Signals) -> Result<(), FmiError> {
+    pub(crate) fn get_into<S: Slave>(&mut self, inst: &mut S, sig: &mut Signals) -> Result<(), FmiError> {
         self.real.get_into(inst, &mut sig.reals)?;
         self.int.get_into(inst, &mut sig.ints)?;
         self.bool.get_into(inst, &mut sig.bools)
     }
 
-    pub(crate) fn observe_into(&mut self, inst: &mut Instance, obs: &mut [f64]) -> Result<(), FmiError> {
+    pub(crate) fn observe_into<S: Slave>(&mut self, inst: &mut S, obs: &mut [f64]) -> Result<(), FmiError> {
         self.real.observe_into(inst, obs)?;
         self.int.observe_into(inst, obs)?;
         self.bool.observe_into(inst, obs)
@@ -170,7 +170,6 @@ impl Clone for Signals {
     }
 }
 
-
 impl Signals {
     /// A new slot of kind `ty`, initially zero or false; none for String.
     pub(crate) fn add_slot(&mut self, ty: BaseType) -> Option<usize> {
@@ -186,4 +185,3 @@ impl Signals {
         }
     }
 }
-

@@ -3,9 +3,9 @@
 //! to a co-simulation is the coupling error; its speed is the limit a master
 //! is measured against. Only this project's units have an in-process model.
 
+use fmu_builder::composite::{Composed, Composite, Link, Unit};
 use harness_master::RunResult;
 use harness_system::scenario::{Port, Scenario, StartValue};
-use fmu_builder::composite::{Composed, Composite, Link, Unit};
 use model_description::BaseType;
 use std::time::Instant;
 

@@ -14,10 +14,10 @@
 //! values, since the tools do not run a calculated parameter into another
 //! unit's parameter.
 
-use harness_host::archive::{check_entries, copy_bounded, MAX_DESCRIPTION_BYTES};
 use crate::scenario::{
     err, resolve_file, ExperimentFile, InstanceFile, Overrides, Scenario, ScenarioError, ScenarioFile, StartValue,
 };
+use harness_host::archive::{check_entries, copy_bounded, MAX_DESCRIPTION_BYTES};
 use model_description::{Causality, VariableKind};
 use quick_xml::events::{BytesDecl, BytesStart, Event};
 use serde::{Deserialize, Serialize};

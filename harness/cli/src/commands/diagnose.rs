@@ -42,8 +42,13 @@ fn threads(text: &str) -> Result<usize, String> {
 }
 
 pub fn main(a: Args) -> Result<(), Failure> {
-    let options =
-        diagnose::Options { uncertain: a.uncertain, threads: a.threads, skip: a.skip, max_delay: a.max_delay, ..Default::default() };
+    let options = diagnose::Options {
+        uncertain: a.uncertain,
+        threads: a.threads,
+        skip: a.skip,
+        max_delay: a.max_delay,
+        ..Default::default()
+    };
     match diagnose::diagnose(&a.scenario, &a.measured, &a.out, &options) {
         Ok(r) => {
             print!("{}", diagnose::report::markdown(&r));

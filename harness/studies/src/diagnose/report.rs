@@ -603,7 +603,8 @@ pub fn spectra_figure(t: &Traces) -> Figure {
             .collect();
         noisy.sort_by(f64::total_cmp);
         let floor = noisy.get(noisy.len() / 20).map(|y| y / 3.0);
-        let range = harness_results::plot::y_extent(&shown, true).map(|(lo, hi)| (floor.unwrap_or(lo).min(hi / 10.0), hi));
+        let range =
+            harness_results::plot::y_extent(&shown, true).map(|(lo, hi)| (floor.unwrap_or(lo).min(hi / 10.0), hi));
         for (what, lines) in
             [("amplitude spectrum", signals), ("amplitude spectrum of the residual (measured - model)", residuals)]
         {

@@ -1,0 +1,96 @@
+//! What the master couples: a co-simulation slave. An FMU instance
+//! (harness_host's `Instance`) is the one the harness runs; a test may give
+//! the master slaves of its own ([`crate::Master::with_slaves`]).
+
+use harness_host::fmu::{FmiError, FmuState, Instance, StepResult};
+
+/// The FMI 2.0 Co-Simulation calls the master makes, with FMI's meaning.
+pub trait Slave: Send {
+    /// A saved state (fmi2FMUstate).
+    type State: Send;
+
+    fn name(&self) -> &str;
+    fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> Result<(), FmiError>;
+    fn enter_initialization_mode(&mut self) -> Result<(), FmiError>;
+    fn exit_initialization_mode(&mut self) -> Result<(), FmiError>;
+    fn get_real(&mut self, vr: &[u32], out: &mut [f64]) -> Result<(), FmiError>;
+    fn set_real(&mut self, vr: &[u32], values: &[f64]) -> Result<(), FmiError>;
+    fn get_integer(&mut self, vr: &[u32], out: &mut [i32]) -> Result<(), FmiError>;
+    fn set_integer(&mut self, vr: &[u32], values: &[i32]) -> Result<(), FmiError>;
+    fn get_boolean(&mut self, vr: &[u32], out: &mut [bool]) -> Result<(), FmiError>;
+    fn set_boolean(&mut self, vr: &[u32], values: &[bool]) -> Result<(), FmiError>;
+    fn set_string(&mut self, vr: &[u32], values: &[&str]) -> Result<(), FmiError>;
+    /// fmi2SetRealInputDerivatives (called only where canInterpolateInputs).
+    fn set_real_input_derivatives(&mut self, vr: &[u32], order: &[i32], values: &[f64]) -> Result<(), FmiError>;
+    fn do_step(&mut self, t: f64, h: f64, no_set_prior: bool) -> Result<StepResult, FmiError>;
+    /// A new saved state (called only where canGetAndSetFMUstate).
+    fn get_state(&mut self) -> Result<Self::State, FmiError>;
+    /// Saves the current state into `state` (fmi2GetFMUstate on an existing one).
+    fn update_state(&mut self, state: &mut Self::State) -> Result<(), FmiError>;
+    fn set_state(&mut self, state: &Self::State) -> Result<(), FmiError>;
+    fn terminate(&mut self) -> Result<(), FmiError>;
+}
+
+impl Slave for Instance {
+    type State = FmuState;
+
+    fn name(&self) -> &str {
+        Instance::name(self)
+    }
+    fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> Result<(), FmiError> {
+        Instance::setup_experiment(self, tolerance, start, stop)
+    }
+    fn enter_initialization_mode(&mut self) -> Result<(), FmiError> {
+        Instance::enter_initialization_mode(self)
+    }
+    fn exit_initialization_mode(&mut self) -> Result<(), FmiError> {
+        Instance::exit_initialization_mode(self)
+    }
+    #[inline]
+    fn get_real(&mut self, vr: &[u32], out: &mut [f64]) -> Result<(), FmiError> {
+        Instance::get_real(self, vr, out)
+    }
+    #[inline]
+    fn set_real(&mut self, vr: &[u32], values: &[f64]) -> Result<(), FmiError> {
+        Instance::set_real(self, vr, values)
+    }
+    #[inline]
+    fn get_integer(&mut self, vr: &[u32], out: &mut [i32]) -> Result<(), FmiError> {
+        Instance::get_integer(self, vr, out)
+    }
+    #[inline]
+    fn set_integer(&mut self, vr: &[u32], values: &[i32]) -> Result<(), FmiError> {
+        Instance::set_integer(self, vr, values)
+    }
+    #[inline]
+    fn get_boolean(&mut self, vr: &[u32], out: &mut [bool]) -> Result<(), FmiError> {
+        Instance::get_boolean(self, vr, out)
+    }
+    #[inline]
+    fn set_boolean(&mut self, vr: &[u32], values: &[bool]) -> Result<(), FmiError> {
+        Instance::set_boolean(self, vr, values)
+    }
+    fn set_string(&mut self, vr: &[u32], values: &[&str]) -> Result<(), FmiError> {
+        Instance::set_string(self, vr, values)
+    }
+    #[inline]
+    fn set_real_input_derivatives(&mut self, vr: &[u32], order: &[i32], values: &[f64]) -> Result<(), FmiError> {
+        Instance::set_real_input_derivatives(self, vr, order, values)
+    }
+    #[inline]
+    fn do_step(&mut self, t: f64, h: f64, no_set_prior: bool) -> Result<StepResult, FmiError> {
+        Instance::do_step(self, t, h, no_set_prior)
+    }
+    fn get_state(&mut self) -> Result<FmuState, FmiError> {
+        Instance::get_state(self)
+    }
+    fn update_state(&mut self, state: &mut FmuState) -> Result<(), FmiError> {
+        Instance::update_state(self, state)
+    }
+    fn set_state(&mut self, state: &FmuState) -> Result<(), FmiError> {
+        Instance::set_state(self, state)
+    }
+    fn terminate(&mut self) -> Result<(), FmiError> {
+        Instance::terminate(self)
+    }
+}
