@@ -67,12 +67,9 @@
 
 use crate::energy::product_integral;
 use crate::energy::BondPort;
-use crate::graph::loops_of;
-use crate::graph::CouplingGraph;
 use crate::loops::solve_loop;
 use crate::loops::AlgebraicLoop;
 use crate::loops::Propagate;
-use crate::loops::Watched;
 use crate::node::Node;
 use crate::values::FmiValue;
 use crate::values::Signals;
@@ -83,16 +80,15 @@ use harness_system::scenario::Scenario;
 use harness_system::scenario::StartValue;
 use harness_system::scenario::{Algorithm, Port};
 use model_description::BaseType;
-use model_description::Causality;
-use std::collections::HashMap;
-use std::time::Instant;
 
+mod build;
 mod energy;
 mod graph;
 mod loops;
 mod node;
 mod observer;
 mod result;
+mod run;
 mod slave;
 mod values;
 
@@ -187,7 +183,12 @@ fn copy_value<T: FmiValue, S: Slave>(nodes: &mut [Node<S>], from: &Port, to: &Po
 
 /// An instance's ledger: its name, and the observed slots of what is
 /// injected, stored and dissipated.
-type LedgerSlots = (String, Vec<usize>, Vec<usize>, Vec<usize>);
+struct LedgerSlots {
+    name: String,
+    injected: Vec<usize>,
+    stored: Vec<usize>,
+    dissipated: Vec<usize>,
+}
 
 impl<'s> Master<'s> {
     /// Instantiates every FMU, sets start values and parameter connections,
@@ -213,204 +214,6 @@ impl<'s, S: Slave> Master<'s, S> {
         }
         let mut slaves = slaves.into_iter();
         Master::build(scenario, |_| Ok(slaves.next().expect("one slave per instance")))
-    }
-
-    /// Builds the master, each instance's slave made by `make`.
-    fn build(
-        scenario: &'s Scenario,
-        mut make: impl FnMut(&harness_system::scenario::Instance) -> Result<S, FmiError>,
-    ) -> Result<Self, MasterError> {
-        let graph = CouplingGraph::of(scenario);
-        for (cycle, members) in &graph.loops {
-            let stateless = members.iter().find(|&&i| {
-                let cs = scenario.instances[i].fmu.description.co_simulation.as_ref();
-                !cs.and_then(|c| c.can_get_and_set_fmu_state).unwrap_or(false)
-            });
-            if let Some(&i) = stateless {
-                let inst = &scenario.instances[i];
-                return Err(MasterError::Coupling(format!(
-                    "{}: algebraic loop: {cycle}. The master solves a loop by fixed-point iteration only when every FMU in it can get and set its state, \
-                     and {} ({}) cannot (canGetAndSetFMUstate is not \"true\"). Break the loop (an output in it that does not need to depend directly on its input) \
-                     or couple those units in one FMU",
-                    scenario.path.display(),
-                    inst.name,
-                    inst.fmu_path.display()
-                )));
-            }
-        }
-        let deps = &graph.dependencies;
-        // Signal slots: one per distinct connected output.
-        let mut slot: HashMap<(usize, BaseType, u32), usize> = HashMap::new();
-        let mut sig = Signals::default();
-        for c in &scenario.connections {
-            if let std::collections::hash_map::Entry::Vacant(e) = slot.entry((c.from.instance, c.from.ty, c.from.vr)) {
-                e.insert(sig.add_slot(c.from.ty).ok_or_else(|| {
-                    MasterError::Coupling(format!("{}: String connections are not supported", c.text))
-                })?);
-            }
-        }
-        let mut nodes = Vec::new();
-        for (i, spec) in scenario.instances.iter().enumerate() {
-            let cs = spec.fmu.description.co_simulation.clone().unwrap_or_default();
-            let inst = make(spec)?;
-            let mut node = Node::new(&spec.name, inst, &cs);
-            for c in scenario.connections.iter().filter(|c| c.to.instance == i) {
-                node.inputs.push(c.to.ty, c.to.vr, slot[&(c.from.instance, c.from.ty, c.from.vr)]);
-                if deps[i].values().any(|d| d.contains(&c.to.vr)) {
-                    node.feedthrough = true;
-                }
-            }
-            let mut published: Vec<(BaseType, u32)> = Vec::new();
-            for c in scenario.connections.iter().filter(|c| c.from.instance == i) {
-                if published.contains(&(c.from.ty, c.from.vr)) {
-                    continue;
-                }
-                published.push((c.from.ty, c.from.vr));
-                node.outputs.push(c.from.ty, c.from.vr, slot[&(i, c.from.ty, c.from.vr)]);
-            }
-            let n_real = node.inputs.real.vr.len();
-            node.real_in.prev = vec![0.0; n_real];
-            node.real_in.slope = vec![0.0; n_real];
-            nodes.push(node);
-        }
-        // Observed ports: recorded, bonds, ledgers.
-        let mut obs_index: HashMap<(usize, BaseType, u32), usize> = HashMap::new();
-        let mut observe = |p: &Port, nodes: &mut Vec<Node<S>>| -> usize {
-            let key = (p.instance, p.ty, p.vr);
-            if let Some(&k) = obs_index.get(&key) {
-                return k;
-            }
-            let k = obs_index.len();
-            obs_index.insert(key, k);
-            nodes[p.instance].observed.push(p.ty, p.vr, k);
-            k
-        };
-        let record_slots: Vec<usize> = scenario.record.iter().map(|p| observe(p, &mut nodes)).collect();
-        let bond_ports: Vec<[BondPort; 4]> = scenario
-            .bonds
-            .iter()
-            .map(|b| {
-                [&b.a.effort, &b.a.flow, &b.b.effort, &b.b.flow].map(|p| {
-                    let obs = observe(p, &mut nodes);
-                    let input = (p.causality == Causality::Input)
-                        .then(|| {
-                            nodes[p.instance].inputs.real.vr.iter().position(|&vr| vr == p.vr).map(|k| (p.instance, k))
-                        })
-                        .flatten();
-                    BondPort { obs, input, held: 0.0, slope: 0.0 }
-                })
-            })
-            .collect();
-        let mut ledger_slots = Vec::new();
-        for inst in &scenario.instances {
-            if let Some(l) = &inst.ledger {
-                let mut f = |ps: &[Port]| ps.iter().map(|p| observe(p, &mut nodes)).collect::<Vec<_>>();
-                let (a, b, c) = (f(&l.injected), f(&l.stored), f(&l.dissipated));
-                ledger_slots.push((inst.name.clone(), a, b, c));
-            }
-        }
-        let n_obs = obs_index.len();
-        let gs_order = graph.gauss_seidel.clone();
-        let position: Vec<usize> = (0..nodes.len())
-            .map(|i| gs_order.iter().position(|&j| j == i).expect("every instance is ordered"))
-            .collect();
-        // Algebraic loops: members in Gauss-Seidel order, the signals they publish.
-        let mut loops: Vec<AlgebraicLoop> = Vec::new();
-        for (l, (name, members)) in graph.loops.iter().cloned().enumerate() {
-            let mut members = members;
-            members.sort_by_key(|&i| position[i]);
-            let mut lp = AlgebraicLoop {
-                name,
-                last_gs: members.iter().map(|&i| position[i]).max().expect("a loop has members"),
-                members,
-                reals: Watched::default(),
-                real_names: vec![],
-                ints: Watched::default(),
-                bools: Watched::default(),
-            };
-            for &i in &lp.members {
-                nodes[i].in_loop = Some(l);
-                let outputs = &nodes[i].outputs;
-                lp.reals.extend(&outputs.real.slot);
-                for &k in &outputs.real.slot {
-                    let c = scenario.connections.iter().find(|c| {
-                        c.from.instance == i
-                            && c.from.ty == BaseType::Real
-                            && slot[&(i, BaseType::Real, c.from.vr)] == k
-                    });
-                    lp.real_names.push(c.map_or_else(|| "?".to_string(), |c| c.from.name.clone()));
-                }
-                lp.ints.extend(&outputs.int.slot);
-                lp.bools.extend(&outputs.bool.slot);
-            }
-            loops.push(lp);
-        }
-        for (i, node) in nodes.iter_mut().enumerate() {
-            // A loop-mate does not publish when it steps (see the module
-            // doc): its output is not interpolated but extrapolated.
-            let in_loop = node.in_loop;
-            node.real_in.src_before = scenario
-                .connections
-                .iter()
-                .filter(|c| c.to.instance == i && c.to.ty == BaseType::Real)
-                .map(|c| {
-                    position[c.from.instance] < position[i]
-                        && (in_loop.is_none() || in_loop != loops_of(&loops, c.from.instance))
-                })
-                .collect();
-            let continuous = |p: &Port| {
-                let var = p.name.split_once('.').map_or(p.name.as_str(), |(_, v)| v);
-                scenario.instances[p.instance]
-                    .fmu
-                    .variable(var)
-                    .is_some_and(|v| v.variability() == model_description::Variability::Continuous)
-            };
-            node.real_in.continuous = scenario
-                .connections
-                .iter()
-                .filter(|c| c.to.instance == i && c.to.ty == BaseType::Real)
-                .map(|c| continuous(&c.from) && continuous(&c.to))
-                .collect();
-        }
-        // Feedthrough propagation order: topological over connections (acyclic
-        // at the variable level, checked above; at the instance level a
-        // component may still be cyclic: its feedthrough members come in
-        // Gauss-Seidel order, which is as good as any).
-        let feedthrough_order: Vec<usize> = gs_order.iter().copied().filter(|&i| nodes[i].feedthrough).collect();
-        // With loops: each loop solved where its first member comes.
-        let mut propagation = Vec::new();
-        for &i in &feedthrough_order {
-            match nodes[i].in_loop {
-                None => propagation.push(Propagate::One(i)),
-                Some(l) => {
-                    if !propagation.iter().any(|p| matches!(p, Propagate::Loop(m) if *m == l)) {
-                        propagation.push(Propagate::Loop(l));
-                    }
-                }
-            }
-        }
-        let mut m = Master {
-            loops,
-            propagation,
-            loop_solves: 0,
-            loop_iterations: 0,
-            loop_max_iterations: 0,
-            discarded_by: None,
-            parameter_values: Vec::new(),
-            scenario,
-            nodes,
-            gs_order,
-            feedthrough_order,
-            sig,
-            sig_start: Signals::default(),
-            obs: vec![0.0; n_obs],
-            obs_prev: vec![0.0; n_obs],
-            record_slots,
-            bond_ports,
-            ledger_slots,
-        };
-        m.initialize()?;
-        Ok(m)
     }
 
     fn initialize(&mut self) -> Result<(), MasterError> {
@@ -676,226 +479,5 @@ impl<'s, S: Slave> Master<'s, S> {
             n.save()?;
         }
         Ok(())
-    }
-
-    /// Back to the last checkpoint (every FMU's state, the signal table and
-    /// the observed values saved there), then the steps taken since, again:
-    /// restored to the same states and given the same inputs, the FMUs
-    /// repeat them. The run is then where it was before the step that failed.
-    fn roll_back(&mut self, checkpoint: &Checkpoint, coupling: Coupling) -> Result<(), MasterError> {
-        for n in &mut self.nodes {
-            n.restore()?;
-        }
-        self.sig.clone_from(&checkpoint.sig);
-        self.obs.clone_from(&checkpoint.obs);
-        for &(t, h, h_prev) in &checkpoint.since {
-            self.obs_prev.clone_from(&self.obs);
-            self.apply_inputs(t)?;
-            if self.step(t, h, h_prev, coupling)? == StepResult::Discard {
-                let who = self.discarded_by.map_or("an instance".to_string(), |i| self.nodes[i].name.clone());
-                return Err(MasterError::Coupling(format!(
-                    "{who} returned fmi2Discard for the step from t = {t} s of {h} s when it was repeated from the state \
-                     saved before it, though it had accepted that step: the FMU does not repeat a step from a restored state"
-                )));
-            }
-            self.observe()?;
-        }
-        Ok(())
-    }
-
-    /// Runs to the stop time, the recorded rows kept in the result's
-    /// `times` and `rows`. `progress` is called with the fraction done.
-    pub fn run(&mut self, progress: impl FnMut(f64)) -> Result<RunResult, MasterError> {
-        let mut kept = observer::Kept { times: Vec::new(), rows: Vec::new(), progress };
-        let mut result = self.run_observed(&mut kept)?;
-        result.times = kept.times;
-        result.rows = kept.rows;
-        Ok(result)
-    }
-
-    /// Runs to the stop time, each recorded row (time, values in the order
-    /// of `columns`) handed to `observer` as it comes; the result's
-    /// `times`/`rows` stay empty: results go to disk during the run.
-    pub fn run_observed(&mut self, observer: &mut dyn Observer) -> Result<RunResult, MasterError> {
-        let started = Instant::now();
-        let s = self.scenario;
-        let e = &s.experiment;
-        let adaptive = e.algorithm == Algorithm::Adaptive;
-        let coupling = Coupling::of(e.algorithm);
-        let rollback = self.all_can_state();
-        if adaptive && s.bonds.is_empty() {
-            return Err(MasterError::Coupling(format!(
-                "{}: the adaptive algorithm needs power bonds ([[bonds]]) to measure the energy defect",
-                s.path.display()
-            )));
-        }
-        let h_min = e.min_step.unwrap_or(e.step * 1e-3);
-        let h_max = e.max_step.unwrap_or(e.step * 100.0);
-        let mut result = RunResult {
-            columns: s.record.iter().map(|p| p.name.clone()).collect(),
-            order: self.gs_order.iter().map(|&i| self.nodes[i].name.clone()).collect(),
-            ..Default::default()
-        };
-        let mut bond_energy = vec![(0.0, 0.0, 0.0); s.bonds.len()];
-        let mut bond_defect_abs = vec![0.0; s.bonds.len()];
-        self.observe()?;
-        let mut row = Vec::new();
-        let mut record_row = |m: &Master<S>, observer: &mut dyn Observer, t: f64| -> Result<(), MasterError> {
-            row.clear();
-            row.extend(m.record_slots.iter().map(|&k| m.obs[k]));
-            observer.row(t, &row).map_err(|source| MasterError::Results { t, source })
-        };
-        record_row(self, observer, e.start)?;
-        let mut t = e.start;
-        let mut h = e.step;
-        let mut h_prev = 0.0;
-        // Rollback (a discarded or, adaptive, a rejected step): the states
-        // are saved at a checkpoint, before every step when adaptive (where
-        // rejections are common), else every CHECKPOINT_STEPS steps, and the
-        // steps since are repeated after the restore (`roll_back`). Saving
-        // every FMU's state before each fixed step cost a tenth of the loop.
-        let checkpoint_every = if adaptive { 1 } else { CHECKPOINT_STEPS };
-        let mut checkpoint =
-            Checkpoint { sig: self.sig.clone(), obs: self.obs.clone(), since: Vec::with_capacity(checkpoint_every) };
-        let mut checkpointed = false;
-        // The bonds' energies over the current step (reused: no allocation per step).
-        let mut energies = Vec::with_capacity(s.bonds.len());
-        let eps = 1e-12 * e.stop.abs().max(1.0);
-        // Fixed steps land on the grid start + k step exactly (no accumulated
-        // rounding, no sliver step at the end); after a discarded step the
-        // grid intervals are crossed in the halved sub-steps from then on.
-        let mut grid_k: u64 = 0;
-        let mut retry_limit = f64::INFINITY;
-        // The next multiple of --output-interval to record at.
-        let mut out_k: u64 = 1;
-        let max_steps = e.max_steps();
-        while t < e.stop - eps {
-            if result.steps + result.rejected + result.retried >= max_steps {
-                return Err(MasterError::Coupling(format!(
-                    "{}: stopped at t = {t} s after {max_steps} steps, the limit (raise it with --max-steps N or experiment.max_steps)",
-                    s.path.display()
-                )));
-            }
-            let t_grid = (e.start + (grid_k + 1) as f64 * e.step).min(e.stop);
-            let h_try = if adaptive { h.min(e.stop - t) } else { (t_grid - t).min(retry_limit) };
-            if rollback && (!checkpointed || checkpoint.since.len() >= checkpoint_every) {
-                self.save_all()?;
-                checkpoint.sig.clone_from(&self.sig);
-                checkpoint.obs.clone_from(&self.obs);
-                checkpoint.since.clear();
-                checkpointed = true;
-            }
-            self.obs_prev.clone_from(&self.obs);
-            self.apply_inputs(t)?;
-            match self.step(t, h_try, h_prev, coupling)? {
-                StepResult::Discard => {
-                    if !rollback {
-                        let who = self.discarded_by.map_or("an instance".to_string(), |i| self.nodes[i].name.clone());
-                        let stateless: Vec<&str> =
-                            self.nodes.iter().filter(|n| !n.can_state).map(|n| n.name.as_str()).collect();
-                        return Err(MasterError::Coupling(format!(
-                            "{who} returned fmi2Discard for the step from t = {t} s of {h_try} s, and the step cannot be retried with a smaller one: \
-                             {} cannot restore {} state (canGetAndSetFMUstate is not \"true\"). Use a smaller experiment.step",
-                            stateless.join(", "),
-                            if stateless.len() == 1 { "its" } else { "their" }
-                        )));
-                    }
-                    if h_try / 2.0 < h_min {
-                        return Err(MasterError::Coupling(format!(
-                            "fmi2Discard at t = {t} s even with a step of {h_try} s (minimum {h_min} s)"
-                        )));
-                    }
-                    self.roll_back(&checkpoint, coupling)?;
-                    result.retried += 1;
-                    h = h_try / 2.0;
-                    retry_limit = h_try / 2.0;
-                    continue;
-                }
-                StepResult::Ok => {}
-            }
-            self.observe()?;
-            self.bond_energies(h_try, &mut energies);
-            if adaptive {
-                // The step's defect relative to the energy the bond carried
-                // over it, but no less than the bond's mean power so far
-                // times the step: where the power passes through zero the
-                // defect is small in absolute terms, and a purely relative
-                // measure would spend steps there for nothing.
-                let elapsed = t - e.start;
-                let mut err: f64 = 0.0;
-                for (k, &(ea, eb)) in energies.iter().enumerate() {
-                    let mean_power = if elapsed > 0.0 { bond_energy[k].2 / elapsed } else { 0.0 };
-                    let scale = (0.5 * (ea.abs() + eb.abs())).max(h_try * mean_power);
-                    if scale > 0.0 {
-                        err = err.max((ea + eb).abs() / (e.energy_tolerance * scale));
-                    }
-                }
-                if err > 1.0 && h_try > h_min && rollback {
-                    self.roll_back(&checkpoint, coupling)?;
-                    result.rejected += 1;
-                    h = (h_try * (0.9 / err.sqrt()).max(0.2)).max(h_min);
-                    continue;
-                }
-                let factor = if err > 0.0 { (0.9 / err.sqrt()).clamp(0.2, 2.0) } else { 2.0 };
-                h = (h_try * factor).clamp(h_min, h_max);
-            }
-            for (k, &(ea, eb)) in energies.iter().enumerate() {
-                bond_defect_abs[k] += (ea + eb).abs();
-                bond_energy[k].0 += ea;
-                bond_energy[k].1 += eb;
-                bond_energy[k].2 += 0.5 * (ea.abs() + eb.abs());
-            }
-            let t_step = t;
-            if !adaptive && t + h_try >= t_grid - eps {
-                // The reduced step after a discard is kept: the FMU refused
-                // the longer one, and asking again each interval costs steps.
-                t = t_grid;
-                grid_k += 1;
-            } else {
-                t += h_try;
-            }
-            if rollback {
-                checkpoint.since.push((t_step, h_try, h_prev));
-            }
-            h_prev = h_try;
-            result.steps += 1;
-            // --output-interval: a row at each multiple of it (the first
-            // communication point at or after it) and at the stop.
-            let due = match e.output_interval {
-                None => true,
-                Some(dt) => {
-                    let tol = 1e-9 * dt;
-                    let due = t >= e.start + out_k as f64 * dt - tol || t >= e.stop - eps;
-                    while e.start + out_k as f64 * dt <= t + tol {
-                        out_k += 1;
-                    }
-                    due
-                }
-            };
-            if due {
-                record_row(self, observer, t)?;
-            }
-            observer.progress((t - e.start) / (e.stop - e.start));
-        }
-        for n in &mut self.nodes {
-            n.inst.terminate()?;
-        }
-        result.bond_energy =
-            s.bonds.iter().zip(bond_energy).map(|(b, (a, bb, c))| (b.name.clone(), a, bb, c)).collect();
-        result.ledger = self
-            .ledger_slots
-            .iter()
-            .map(|(name, inj, sto, dis)| {
-                let sum = |v: &[usize]| v.iter().map(|&k| self.obs[k]).sum::<f64>();
-                (name.clone(), sum(inj), sum(sto), sum(dis))
-            })
-            .collect();
-        result.bond_defect_abs = bond_defect_abs;
-        result.loops = self.loops.iter().map(|l| l.name.clone()).collect();
-        result.loop_solves = self.loop_solves;
-        result.loop_iterations = self.loop_iterations;
-        result.loop_max_iterations = self.loop_max_iterations;
-        result.wall_seconds = started.elapsed().as_secs_f64();
-        Ok(result)
     }
 }
