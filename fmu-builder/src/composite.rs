@@ -9,7 +9,7 @@
 //! handed to the unit that owns the indicator.
 
 use crate::declare::Kind;
-use crate::instance::{Instance, InstanceError, MAX_EVENTS_PER_STEP};
+use crate::instance::{InstanceError, UnitInstance, MAX_EVENTS_PER_STEP};
 use crate::logger::Logger;
 use crate::model::{Model, ModelError};
 use crate::solver::{Advance, Integrator, Method, OdeSystem, SolverError, Tolerances};
@@ -64,17 +64,9 @@ pub enum CompositeError {
     Event(#[from] ModelError),
 }
 
-/// The message, for callers whose errors are still Strings (the harness's
-/// in-process reference).
-impl From<CompositeError> for String {
-    fn from(e: CompositeError) -> String {
-        e.to_string()
-    }
-}
-
 /// A unit of type `M` for composition.
 pub struct Composed<M: Model> {
-    inst: Instance<M>,
+    inst: UnitInstance<M>,
 }
 
 impl<M: Model> Default for Composed<M> {
@@ -85,8 +77,8 @@ impl<M: Model> Default for Composed<M> {
 
 impl<M: Model> Composed<M> {
     pub fn new() -> Self {
-        let stat = crate::runner::shared::<M>();
-        Composed { inst: Instance::new(stat, Logger::new(None, std::ptr::null_mut(), M::info().name, false)) }
+        let definition = crate::runner::shared::<M>();
+        Composed { inst: UnitInstance::new(definition, Logger::new(None, std::ptr::null_mut(), M::info().name, false)) }
     }
 }
 
@@ -95,7 +87,7 @@ impl<M: Model> Unit for Composed<M> {
         M::info().name
     }
     fn variable(&self, name: &str) -> Option<(BaseType, u32)> {
-        let d = self.inst.stat.decls.by_name(name)?;
+        let d = self.inst.definition.decls.by_name(name)?;
         let t = match d.kind {
             Kind::Real { .. } => BaseType::Real,
             Kind::Integer { .. } | Kind::Enumeration { .. } => BaseType::Integer,
@@ -125,7 +117,7 @@ impl<M: Model> Unit for Composed<M> {
         M::info().method
     }
     fn tolerances(&self) -> Tolerances {
-        let fw = self.inst.stat.framework;
+        let fw = self.inst.definition.framework;
         Tolerances {
             rel: fw.rel_tol.map_or(M::info().rel_tol, |h| self.inst.sim.values[h]),
             abs: fw.abs_tol.map_or(M::info().abs_tol, |h| self.inst.sim.values[h]),
@@ -136,7 +128,7 @@ impl<M: Model> Unit for Composed<M> {
         self.inst.sim.x.len()
     }
     fn n_events(&self) -> usize {
-        self.inst.stat.decls.n_event_indicators
+        self.inst.definition.decls.n_event_indicators
     }
     fn states(&self) -> &[f64] {
         &self.inst.sim.x
@@ -160,7 +152,7 @@ impl<M: Model> Unit for Composed<M> {
         self.inst.sim.values.bools[vr as usize]
     }
     fn outputs(&mut self, t: f64, x: &[f64]) {
-        let decls = &self.inst.stat.decls;
+        let decls = &self.inst.definition.decls;
         let sim = &mut self.inst.sim;
         // State variables are values too (a state may be a connected output).
         for (i, &(var_pos, _)) in decls.states.iter().enumerate() {
@@ -186,13 +178,13 @@ impl<M: Model> Unit for Composed<M> {
     fn set_states(&mut self, t: f64, x: &[f64]) {
         self.inst.sim.t = t;
         self.inst.sim.x.copy_from_slice(x);
-        for (i, &(var_pos, _)) in self.inst.stat.decls.states.iter().enumerate() {
-            let vr = self.inst.stat.decls.variables[var_pos].value_reference as usize;
+        for (i, &(var_pos, _)) in self.inst.definition.decls.states.iter().enumerate() {
+            let vr = self.inst.definition.decls.variables[var_pos].value_reference as usize;
             self.inst.sim.values.reals[vr] = x[i];
         }
     }
     fn feedthrough(&self, output_vr: u32, input_vr: u32) -> bool {
-        let decls = &self.inst.stat.decls;
+        let decls = &self.inst.definition.decls;
         decls.variables.iter().any(|d| {
             d.causality == model_description::Causality::Output
                 && matches!(d.kind, Kind::Real { .. } | Kind::Integer { .. } | Kind::Boolean { .. } | Kind::Enumeration { .. })

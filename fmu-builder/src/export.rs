@@ -31,7 +31,7 @@ macro_rules! export_fmu {
             use $crate::ffi;
             use $crate::fmi_sys::fmi2::*;
             type M = $model;
-            static FMU: $crate::instance::Fmu<M> = $crate::instance::Fmu::new();
+            static FMU: $crate::instance::DefinitionCell<M> = $crate::instance::DefinitionCell::new();
 
             // The library's destructor (ELF .fini_array: run by dlclose and
             // at exit): frees what the library allocated for all instances.

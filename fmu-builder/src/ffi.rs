@@ -8,7 +8,7 @@
 
 use crate::calibration::CalibrationError;
 use crate::instance::serial::SerialError;
-use crate::instance::{self, Allowed, Fmu, Instance, InstanceError, Phase};
+use crate::instance::{self, Allowed, DefinitionCell, InstanceError, Phase, UnitInstance};
 use crate::logger::{Category, Logger, UnknownCategory};
 use crate::model::Model;
 use fmi_sys::fmi2::*;
@@ -162,8 +162,8 @@ fn states_of(owner: usize) -> Vec<usize> {
 
 /// The state behind `state`, if it is a live state of this library.
 /// # Safety
-/// Live states are `Box<Sim<M>>` leaked by `get_fmu_state`/`deserialize_fmu_state`.
-unsafe fn live_state<'a, M: Model>(state: fmi2FMUstate) -> Result<&'a mut instance::Sim<M>, CallError> {
+/// Live states are `Box<SimState<M>>` leaked by `get_fmu_state`/`deserialize_fmu_state`.
+unsafe fn live_state<'a, M: Model>(state: fmi2FMUstate) -> Result<&'a mut instance::SimState<M>, CallError> {
     if state.is_null() {
         return Err(CallError::Null { what: "FMUstate" });
     }
@@ -171,11 +171,11 @@ unsafe fn live_state<'a, M: Model>(state: fmi2FMUstate) -> Result<&'a mut instan
         return Err(CallError::StateNotLive { state: state as usize });
     }
     // SAFETY: as documented.
-    Ok(unsafe { &mut *(state as *mut instance::Sim<M>) })
+    Ok(unsafe { &mut *(state as *mut instance::SimState<M>) })
 }
 
 /// Frees the registries of live instances and states (the library is being
-/// unloaded: `export_fmu!`'s destructor calls it with [`Fmu::release`]).
+/// unloaded: `export_fmu!`'s destructor calls it with [`DefinitionCell::release`]).
 pub fn release_globals() {
     let mut guard = LIVE.lock().unwrap_or_else(|e| e.into_inner());
     guard.take();
@@ -188,7 +188,7 @@ pub fn release_globals() {
 /// shared description and tables and the registries.
 /// # Safety
 /// Only from the library's destructor.
-pub unsafe fn unload<M: Model>(fmu: &'static Fmu<M>) {
+pub unsafe fn unload<M: Model>(fmu: &'static DefinitionCell<M>) {
     let _ = catch_unwind(AssertUnwindSafe(|| {
         // SAFETY: as the caller promises.
         unsafe { fmu.release() };
@@ -213,13 +213,13 @@ pub unsafe fn call<M: Model>(
     c: fmi2Component,
     function: &'static str,
     allowed: Allowed,
-    body: impl FnOnce(&mut Instance<M>) -> Result<fmi2Status, CallError>,
+    body: impl FnOnce(&mut UnitInstance<M>) -> Result<fmi2Status, CallError>,
 ) -> fmi2Status {
     if c.is_null() || !is_live(c as usize) {
         return ERROR;
     }
-    // SAFETY: live pointers are Box<Instance<M>> leaked by `instantiate`.
-    let inst = unsafe { &mut *(c as *mut Instance<M>) };
+    // SAFETY: live pointers are Box<UnitInstance<M>> leaked by `instantiate`.
+    let inst = unsafe { &mut *(c as *mut UnitInstance<M>) };
     if inst.phase() == Phase::Fatal {
         inst.log(
             Category::Fatal,
@@ -290,7 +290,7 @@ pub fn version() -> *const c_char {
 /// Arguments as in the FMI 2.0 standard.
 #[allow(clippy::too_many_arguments)]
 pub unsafe fn instantiate<M: Model>(
-    fmu: &'static Fmu<M>,
+    fmu: &'static DefinitionCell<M>,
     instance_name: fmi2String,
     fmu_type: fmi2Type,
     guid: fmi2String,
@@ -322,7 +322,7 @@ pub unsafe fn instantiate<M: Model>(
         if fmu_type != fmi2Type_fmi2CoSimulation {
             return fail(InstantiateError::NotCoSimulation { model: M::info().name, fmu_type });
         }
-        let stat = fmu.get();
+        let definition = fmu.get();
         let given = match string_arg(guid, "fmuGUID") {
             Ok(g) => g,
             Err(e) => return fail(e.into()),
@@ -333,15 +333,15 @@ pub unsafe fn instantiate<M: Model>(
             Err(e) => return fail(e.into()),
         };
         // Another GUID: a calibrated re-packaging of this unit, or a mistake.
-        let calibrated = if given != stat.description.guid {
-            match crate::calibration::calibrated_starts(&stat.description, &location, &given) {
+        let calibrated = if given != definition.description.guid {
+            match crate::calibration::calibrated_starts(&definition.description, &location, &given) {
                 Ok(starts) => starts,
                 Err(e) => return fail(InstantiateError::Calibration(e)),
             }
         } else {
             Vec::new()
         };
-        let mut inst = Box::new(Instance::<M>::new(stat, logger));
+        let mut inst = Box::new(UnitInstance::<M>::new(definition, logger));
         if let Err(e) = inst.set_calibration(calibrated) {
             let e = InstantiateError::CalibratedStart(e);
             inst.log(Category::Error, &format!("fmi2Instantiate: {e}"));
@@ -362,10 +362,10 @@ pub unsafe fn free_instance<M: Model>(c: fmi2Component) {
     }
     let _ = catch_unwind(AssertUnwindSafe(|| {
         // SAFETY: it was live, so it is our leaked box; removed from LIVE first.
-        drop(unsafe { Box::from_raw(c as *mut Instance<M>) });
+        drop(unsafe { Box::from_raw(c as *mut UnitInstance<M>) });
         for p in states_of(c as usize) {
             // SAFETY: a live state of this library, removed from STATES first.
-            drop(unsafe { Box::from_raw(p as *mut instance::Sim<M>) });
+            drop(unsafe { Box::from_raw(p as *mut instance::SimState<M>) });
         }
     }));
 }
@@ -753,7 +753,7 @@ pub unsafe fn get_fmu_state<M: Model>(c: fmi2Component, state: *mut fmi2FMUstate
             }
             if (*state).is_null() {
                 let p = Box::into_raw(Box::new(inst.sim.clone())) as fmi2FMUstate;
-                state_insert(p as usize, inst as *const Instance<M> as usize);
+                state_insert(p as usize, inst as *const UnitInstance<M> as usize);
                 *state = p;
             } else {
                 // Reuse the master's earlier state: no allocation in a loop of saves.
@@ -787,7 +787,7 @@ pub unsafe fn free_fmu_state<M: Model>(c: fmi2Component, state: *mut fmi2FMUstat
             if !state_remove(*state as usize) {
                 return Err(CallError::StateFreed);
             }
-            drop(Box::from_raw(*state as *mut instance::Sim<M>));
+            drop(Box::from_raw(*state as *mut instance::SimState<M>));
             *state = std::ptr::null_mut();
             Ok(OK)
         })
@@ -852,7 +852,7 @@ pub unsafe fn deserialize_fmu_state<M: Model>(
             let sim = instance::serial::deserialize(inst, data)?;
             if (*state).is_null() {
                 let p = Box::into_raw(Box::new(sim)) as fmi2FMUstate;
-                state_insert(p as usize, inst as *const Instance<M> as usize);
+                state_insert(p as usize, inst as *const UnitInstance<M> as usize);
                 *state = p;
             } else {
                 *live_state::<M>(*state)? = sim;
@@ -870,12 +870,12 @@ pub unsafe fn unsupported<M: Model>(c: fmi2Component, function: &'static str, wh
 
 /// The model description XML, for the packager (a C-ABI entry point, so it
 /// is read through `dlopen` without a Rust ABI).
-pub fn model_description_xml<M: Model>(fmu: &'static Fmu<M>) -> *const c_char {
+pub fn model_description_xml<M: Model>(fmu: &'static DefinitionCell<M>) -> *const c_char {
     catch_unwind(AssertUnwindSafe(|| fmu.get().xml.as_ptr())).unwrap_or(std::ptr::null())
 }
 
 /// The unit's documentation (Markdown), for the packager.
-pub fn documentation<M: Model>(fmu: &'static Fmu<M>) -> *const c_char {
+pub fn documentation<M: Model>(fmu: &'static DefinitionCell<M>) -> *const c_char {
     catch_unwind(AssertUnwindSafe(|| fmu.get().documentation.as_ptr())).unwrap_or(std::ptr::null())
 }
 

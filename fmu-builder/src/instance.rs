@@ -139,14 +139,6 @@ pub enum InstanceError {
     OutputDerivativeUnavailable { name: String },
 }
 
-/// The message, for callers whose errors are still Strings (the harness's
-/// in-process reference).
-impl From<InstanceError> for String {
-    fn from(e: InstanceError) -> String {
-        e.to_string()
-    }
-}
-
 /// The article before a causality's name in a message.
 fn article(c: Causality) -> &'static str {
     if matches!(c, Causality::Output | Causality::Input | Causality::Independent) {
@@ -169,7 +161,7 @@ impl std::fmt::Display for OrNothing {
 }
 
 /// What every instance of one FMU shares, read-only: built once per process.
-pub struct Static<M: Model> {
+pub struct Definition<M: Model> {
     pub prototype: M,
     pub decls: Declarations,
     pub framework: FrameworkVars,
@@ -257,26 +249,26 @@ fn settable(d: &Decl, before_init: bool) -> bool {
 }
 
 /// The per-FMU holder, a `static` in the unit's library (see `export_fmu!`).
-/// Built on first use; [`Fmu::release`] frees it when the library is
+/// Built on first use; [`DefinitionCell::release`] frees it when the library is
 /// unloaded (a `OnceLock` would keep it for ever: 36 KB lost per
 /// `dlopen`/`dlclose` of a unit, which masters such as fmpy do per run).
-pub struct Fmu<M: Model> {
-    ptr: AtomicPtr<Static<M>>,
+pub struct DefinitionCell<M: Model> {
+    ptr: AtomicPtr<Definition<M>>,
     init: Mutex<()>,
 }
 
-impl<M: Model> Default for Fmu<M> {
+impl<M: Model> Default for DefinitionCell<M> {
     fn default() -> Self {
         Self::new()
     }
 }
 
-impl<M: Model> Fmu<M> {
+impl<M: Model> DefinitionCell<M> {
     pub const fn new() -> Self {
-        Fmu { ptr: AtomicPtr::new(std::ptr::null_mut()), init: Mutex::new(()) }
+        DefinitionCell { ptr: AtomicPtr::new(std::ptr::null_mut()), init: Mutex::new(()) }
     }
 
-    pub fn get(&'static self) -> &'static Static<M> {
+    pub fn get(&'static self) -> &'static Definition<M> {
         let p = self.ptr.load(Ordering::Acquire);
         if !p.is_null() {
             // SAFETY: a leaked Box, freed only by `release` at unload.
@@ -307,7 +299,7 @@ impl<M: Model> Fmu<M> {
         }
     }
 
-    fn build() -> Static<M> {
+    fn build() -> Definition<M> {
         let (prototype, decls, framework) = describe::declarations::<M>();
         let description = describe::model_description::<M>();
         let xml = model_description::to_xml(&description).expect("a generated description always serializes");
@@ -340,7 +332,7 @@ impl<M: Model> Fmu<M> {
         for d in decls.variables.iter().filter(|d| matches!(d.kind, Kind::Real { .. })) {
             real_ranges[d.value_reference as usize] = RealRange::of(d);
         }
-        Static {
+        Definition {
             prototype,
             documentation: CString::new(M::info().documentation).unwrap_or_default(),
             decls,
@@ -383,7 +375,7 @@ crate::clone_reusing!(Inputs { value, slope, t_set });
 /// derived from the parameters, not changed during a simulation) is shared
 /// by the states through an `Arc`; the rest is copied, into the vectors of
 /// the target when it is an earlier state (`clone_from`).
-pub struct Sim<M: Model> {
+pub struct SimState<M: Model> {
     pub model: Arc<M>,
     pub values: Values,
     pub x: Vec<f64>,
@@ -405,10 +397,10 @@ pub struct Sim<M: Model> {
     pub(crate) dx: Vec<f64>,
 }
 
-pub struct Instance<M: Model> {
-    pub stat: &'static Static<M>,
+pub struct UnitInstance<M: Model> {
+    pub definition: &'static Definition<M>,
     pub logger: Logger,
-    pub sim: Sim<M>,
+    pub sim: SimState<M>,
     pub stop_time: Option<f64>,
     pub tolerance: Option<f64>,
     /// Strings handed out by the last fmi2GetString, kept alive until the next call.
@@ -483,31 +475,31 @@ impl<M: Model> Probe for ModelProbe<'_, M> {
 /// The exact stepper for the model at the values in `sim`: `Ok(None)` when
 /// the model does not claim to be linear there, `Err` (for the log) when it
 /// claims it and the probes disprove it.
-fn linear_step<M: Model>(stat: &Static<M>, sim: &Sim<M>) -> Result<Option<LinearStep>, NotLinear> {
+fn linear_step<M: Model>(definition: &Definition<M>, sim: &SimState<M>) -> Result<Option<LinearStep>, NotLinear> {
     if !sim.model.linear(&sim.values) {
         return Ok(None);
     }
     // The Reals the unit computes (outputs, locals) are NaN in the probes'
     // copy: rates that read one come out NaN, and the claim is refused.
     let mut values = sim.values.clone();
-    for d in &stat.decls.variables {
+    for d in &definition.decls.variables {
         if matches!(d.kind, Kind::Real { .. }) && matches!(d.causality, Causality::Output | Causality::Local) {
             values.reals[d.value_reference as usize] = f64::NAN;
         }
     }
-    let mut probe = ModelProbe { model: &*sim.model, values, real_inputs: &stat.real_inputs };
-    let (n, m, n_z) = (stat.decls.n_states(), stat.real_inputs.len(), stat.decls.n_event_indicators);
+    let mut probe = ModelProbe { model: &*sim.model, values, real_inputs: &definition.real_inputs };
+    let (n, m, n_z) = (definition.decls.n_states(), definition.real_inputs.len(), definition.decls.n_event_indicators);
     LinearSystem::probe(&mut probe, sim.t, n, m, n_z).map(|s| Some(LinearStep::new(s)))
 }
 
 /// The stepper, or none with the reason logged as a warning (the states by name).
 fn logged<M: Model>(
     linear: Result<Option<LinearStep>, NotLinear>,
-    stat: &Static<M>,
+    definition: &Definition<M>,
     logger: &Logger,
 ) -> Option<LinearStep> {
     linear.unwrap_or_else(|e| {
-        let e = e.describe(|state| format!("'{}'", stat.decls.variables[stat.decls.states[state].0].name));
+        let e = e.describe(|state| format!("'{}'", definition.decls.variables[definition.decls.states[state].0].name));
         logger.log(Category::Warning, &format!("declared linear, but {e}: stepping with the integrator"));
         None
     })
@@ -544,10 +536,10 @@ fn check_real_value(d: &Decl, value: f64) -> Result<(), InstanceError> {
 /// refused as chattering.
 pub(crate) const MAX_EVENTS_PER_STEP: usize = 100_000;
 
-impl<M: Model> Clone for Sim<M> {
+impl<M: Model> Clone for SimState<M> {
     fn clone(&self) -> Self {
-        let Sim { model, values, x, t, inputs, integrator, linear, phase, dirty, derivatives_stale, dx } = self;
-        Sim {
+        let SimState { model, values, x, t, inputs, integrator, linear, phase, dirty, derivatives_stale, dx } = self;
+        SimState {
             model: model.clone(),
             values: values.clone(),
             x: x.clone(),
@@ -563,7 +555,7 @@ impl<M: Model> Clone for Sim<M> {
     }
 
     fn clone_from(&mut self, s: &Self) {
-        let Sim { model, values, x, t, inputs, integrator, linear, phase, dirty, derivatives_stale, dx } = self;
+        let SimState { model, values, x, t, inputs, integrator, linear, phase, dirty, derivatives_stale, dx } = self;
         model.clone_from(&s.model);
         values.clone_from(&s.values);
         x.clone_from(&s.x);
@@ -578,27 +570,27 @@ impl<M: Model> Clone for Sim<M> {
     }
 }
 
-impl<M: Model> Sim<M> {
+impl<M: Model> SimState<M> {
     /// The `der(x)` values at the current (t, x), from the inputs and outputs
     /// `compute_outputs` left in the values: what it used to compute with
     /// every output.
-    fn refresh_derivatives(&mut self, stat: &Static<M>) {
-        apply_inputs(&self.inputs, &stat.real_inputs, &mut self.values, self.t);
+    fn refresh_derivatives(&mut self, definition: &Definition<M>) {
+        apply_inputs(&self.inputs, &definition.real_inputs, &mut self.values, self.t);
         self.model.derivatives(self.t, &self.x, &self.values, &mut self.dx);
-        for (&(_, der_vr), dx) in stat.state_vrs.iter().zip(&self.dx) {
+        for (&(_, der_vr), dx) in definition.state_vrs.iter().zip(&self.dx) {
             self.values.reals[der_vr] = *dx;
         }
         self.derivatives_stale = false;
     }
 
-    pub fn new(stat: &'static Static<M>) -> Self {
-        let n = stat.decls.n_states();
-        let n_in = stat.real_inputs.len();
-        let values = Values::from_declarations(&stat.decls);
-        Sim {
-            model: Arc::new(stat.prototype.clone()),
+    pub fn new(definition: &'static Definition<M>) -> Self {
+        let n = definition.decls.n_states();
+        let n_in = definition.real_inputs.len();
+        let values = Values::from_declarations(&definition.decls);
+        SimState {
+            model: Arc::new(definition.prototype.clone()),
             inputs: Inputs {
-                value: stat.real_inputs.iter().map(|r| values[*r]).collect(),
+                value: definition.real_inputs.iter().map(|r| values[*r]).collect(),
                 slope: vec![0.0; n_in],
                 t_set: vec![0.0; n_in],
             },
@@ -615,12 +607,12 @@ impl<M: Model> Sim<M> {
     }
 }
 
-impl<M: Model> Instance<M> {
-    pub fn new(stat: &'static Static<M>, logger: Logger) -> Self {
-        Instance {
-            stat,
+impl<M: Model> UnitInstance<M> {
+    pub fn new(definition: &'static Definition<M>, logger: Logger) -> Self {
+        UnitInstance {
+            definition,
             logger,
-            sim: Sim::new(stat),
+            sim: SimState::new(definition),
             stop_time: None,
             tolerance: None,
             string_buffer: Vec::new(),
@@ -648,9 +640,9 @@ impl<M: Model> Instance<M> {
 
     /// The declaration for a value reference of a base type.
     pub fn decl(&self, ty: BaseType, vr: u32) -> Result<&'static Decl, InstanceError> {
-        let table = &self.stat.by_vr[ty as usize];
+        let table = &self.definition.by_vr[ty as usize];
         match table.get(vr as usize) {
-            Some(&i) if i != usize::MAX => Ok(&self.stat.decls.variables[i]),
+            Some(&i) if i != usize::MAX => Ok(&self.definition.decls.variables[i]),
             _ => Err(InstanceError::NoVariable { ty, vr }),
         }
     }
@@ -675,7 +667,7 @@ impl<M: Model> Instance<M> {
         // Validate everything first, so that a refused call changes nothing.
         let before_init = self.before_init();
         for (&vr, &value) in vrs.iter().zip(vals) {
-            let admitted = self.stat.real_ranges.get(vr as usize).is_some_and(|r| r.admits(value, before_init));
+            let admitted = self.definition.real_ranges.get(vr as usize).is_some_and(|r| r.admits(value, before_init));
             if !admitted {
                 self.check_real(vr, value)?;
             }
@@ -683,7 +675,7 @@ impl<M: Model> Instance<M> {
         let mut input_changed = false;
         for (&vr, &value) in vrs.iter().zip(vals) {
             self.sim.values.reals[vr as usize] = value;
-            if let Some(slot) = self.stat.input_slot[vr as usize] {
+            if let Some(slot) = self.definition.input_slot[vr as usize] {
                 self.sim.inputs.value[slot] = value;
                 self.sim.inputs.slope[slot] = 0.0;
                 self.sim.inputs.t_set[slot] = self.sim.t;
@@ -740,7 +732,7 @@ impl<M: Model> Instance<M> {
                     }
                 }
                 Kind::Enumeration { type_name, .. } => {
-                    let et = self.stat.decls.enum_types.iter().find(|e| &e.name == type_name).expect("declared");
+                    let et = self.definition.decls.enum_types.iter().find(|e| &e.name == type_name).expect("declared");
                     if value < 1 || value as usize > et.items.len() {
                         return Err(InstanceError::NotAnItem {
                             name: d.name.clone(),
@@ -816,7 +808,7 @@ impl<M: Model> Instance<M> {
     /// parameters, initial states, outputs.
     fn initialize(&mut self) -> Result<(), InstanceError> {
         let sim = &mut self.sim;
-        let mut model = self.stat.prototype.clone();
+        let mut model = self.definition.prototype.clone();
         model.initialize(&mut sim.values)?;
         sim.model = Arc::new(model);
         sim.x.iter_mut().for_each(|x| *x = 0.0);
@@ -829,9 +821,9 @@ impl<M: Model> Instance<M> {
     /// derivatives when they are read (`refresh_derivatives`).
     fn compute_outputs(&mut self) {
         let sim = &mut self.sim;
-        apply_inputs(&sim.inputs, &self.stat.real_inputs, &mut sim.values, sim.t);
+        apply_inputs(&sim.inputs, &self.definition.real_inputs, &mut sim.values, sim.t);
         sim.model.outputs(sim.t, &sim.x, &mut sim.values);
-        for (&(x_vr, _), x) in self.stat.state_vrs.iter().zip(&sim.x) {
+        for (&(x_vr, _), x) in self.definition.state_vrs.iter().zip(&sim.x) {
             sim.values.reals[x_vr] = *x;
         }
         sim.derivatives_stale = !sim.x.is_empty();
@@ -842,9 +834,9 @@ impl<M: Model> Instance<M> {
     pub fn refresh_reals(&mut self, vrs: &[u32]) -> Result<(), InstanceError> {
         self.refresh()?;
         if self.sim.derivatives_stale
-            && vrs.iter().any(|&r| self.stat.is_derivative.get(r as usize).copied().unwrap_or(false))
+            && vrs.iter().any(|&r| self.definition.is_derivative.get(r as usize).copied().unwrap_or(false))
         {
-            self.sim.refresh_derivatives(self.stat);
+            self.sim.refresh_derivatives(self.definition);
         }
         Ok(())
     }
@@ -894,7 +886,7 @@ impl<M: Model> Instance<M> {
 
     fn tolerances(&self) -> Tolerances {
         let info = M::info();
-        let fw = self.stat.framework;
+        let fw = self.definition.framework;
         let rel = match (self.tolerance, fw.rel_tol) {
             (Some(t), _) => t,
             (None, Some(h)) => self.sim.values[h],
@@ -909,7 +901,7 @@ impl<M: Model> Instance<M> {
     /// its integrator.
     fn rebuild_linear(&mut self) {
         let had_stepper = self.sim.linear.is_some();
-        self.sim.linear = logged(linear_step(self.stat, &self.sim), self.stat, &self.logger);
+        self.sim.linear = logged(linear_step(self.definition, &self.sim), self.definition, &self.logger);
         if let (true, None, Some(i)) = (had_stepper, &self.sim.linear, self.sim.integrator.as_mut()) {
             // It has not followed the states or the inputs while the stepper
             // took the steps, and `integrate` no longer restarts it.
@@ -918,10 +910,11 @@ impl<M: Model> Instance<M> {
     }
 
     fn new_integrator(&self) -> Option<Integrator> {
-        let n = self.stat.decls.n_states();
-        let ne = self.stat.decls.n_event_indicators;
+        let n = self.definition.decls.n_states();
+        let ne = self.definition.decls.n_event_indicators;
         (n > 0 || ne > 0).then(|| {
-            Integrator::new(M::info().method, n, ne, self.tolerances()).with_quadratures(&self.stat.decls.quadratures)
+            Integrator::new(M::info().method, n, ne, self.tolerances())
+                .with_quadratures(&self.definition.decls.quadratures)
         })
     }
 
@@ -945,7 +938,7 @@ impl<M: Model> Instance<M> {
     /// Integrates from the current time to `t_end`, handling events. `h` is
     /// the master's step: the exact stepper keys its matrices on it.
     fn integrate(&mut self, t_end: f64, h: f64) -> Result<(), InstanceError> {
-        let stat = self.stat;
+        let definition = self.definition;
         let sim = &mut self.sim;
         let mut events = 0usize;
         while sim.t < t_end {
@@ -971,11 +964,11 @@ impl<M: Model> Instance<M> {
                         model: &*sim.model,
                         values: &mut sim.values,
                         inputs: &sim.inputs,
-                        real_inputs: &stat.real_inputs,
+                        real_inputs: &definition.real_inputs,
                     };
                     integrator.advance(&mut ode, &mut sim.t, &mut sim.x, target).map_err(|e| match e {
                         SolverError::NotAQuadrature { state, .. } => {
-                            let name = stat.decls.variables[stat.decls.states[state].0].name.clone();
+                            let name = definition.decls.variables[definition.decls.states[state].0].name.clone();
                             InstanceError::NotAQuadrature { name, source: e }
                         }
                         e => InstanceError::Solver(e),
@@ -1010,13 +1003,13 @@ impl<M: Model> Instance<M> {
                 if events > MAX_EVENTS_PER_STEP {
                     return Err(InstanceError::Chattering { t: sim.t });
                 }
-                apply_inputs(&sim.inputs, &stat.real_inputs, &mut sim.values, sim.t);
+                apply_inputs(&sim.inputs, &definition.real_inputs, &mut sim.values, sim.t);
                 sim.model.on_event(sim.t, &mut sim.x, &mut sim.values)?;
                 if let Some(i) = sim.integrator.as_mut() {
                     i.restart();
                 }
                 // The discrete values may have changed the rates.
-                sim.linear = logged(linear_step(stat, sim), stat, &self.logger);
+                sim.linear = logged(linear_step(definition, sim), definition, &self.logger);
             }
         }
         sim.t = t_end;
@@ -1030,14 +1023,14 @@ impl<M: Model> Instance<M> {
 
     pub fn set_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], vals: &[f64]) -> Result<(), InstanceError> {
         for ((&vr, &order), &value) in vrs.iter().zip(orders).zip(vals) {
-            let is_input = self.stat.input_slot.get(vr as usize).is_some_and(Option::is_some);
+            let is_input = self.definition.input_slot.get(vr as usize).is_some_and(Option::is_some);
             if !(is_input && order == 1 && value.is_finite()) {
                 return Err(self.input_derivative_refusal(vr, order, value));
             }
         }
         for (&vr, &value) in vrs.iter().zip(vals) {
-            let slot = self.stat.input_slot[vr as usize].expect("checked");
-            let r = self.stat.real_inputs[slot];
+            let slot = self.definition.input_slot[vr as usize].expect("checked");
+            let r = self.definition.real_inputs[slot];
             self.sim.inputs.value[slot] = self.sim.values[r];
             self.sim.inputs.t_set[slot] = self.sim.t;
             self.sim.inputs.slope[slot] = value;
@@ -1056,7 +1049,7 @@ impl<M: Model> Instance<M> {
             Err(e) => return e,
         };
         let name = d.name.clone();
-        if self.stat.input_slot.get(vr as usize).copied().flatten().is_none() {
+        if self.definition.input_slot.get(vr as usize).copied().flatten().is_none() {
             InstanceError::NotAnInput { name }
         } else if order != 1 {
             InstanceError::InputDerivativeOrder { name, order }
@@ -1091,7 +1084,7 @@ impl<M: Model> Instance<M> {
     }
 
     pub fn reset(&mut self) {
-        self.sim = Sim::new(self.stat);
+        self.sim = SimState::new(self.definition);
         self.stop_time = None;
         self.tolerance = None;
         let calibration = std::mem::take(&mut self.calibration);
@@ -1110,7 +1103,7 @@ impl<M: Model> Instance<M> {
             }
         }
         // Inputs' start values are part of the new defaults too.
-        for (slot, r) in self.stat.real_inputs.iter().enumerate() {
+        for (slot, r) in self.definition.real_inputs.iter().enumerate() {
             self.sim.inputs.value[slot] = self.sim.values[*r];
         }
         self.calibration = starts;
@@ -1118,7 +1111,7 @@ impl<M: Model> Instance<M> {
     }
 
     /// Restores a saved simulation (from get/set FMU state or deserialization).
-    pub fn restore(&mut self, sim: &Sim<M>) {
+    pub fn restore(&mut self, sim: &SimState<M>) {
         self.sim.clone_from(sim);
     }
 
@@ -1195,13 +1188,13 @@ pub mod serial {
         }
     }
 
-    pub fn serialize<M: Model>(inst: &Instance<M>, sim: &Sim<M>) -> Vec<u8> {
+    pub fn serialize<M: Model>(inst: &UnitInstance<M>, sim: &SimState<M>) -> Vec<u8> {
         // The der(x) values as they are when read: a deserialized state
         // starts with them up to date.
         let fresh;
         let sim = if sim.derivatives_stale {
             let mut s = sim.clone();
-            s.refresh_derivatives(inst.stat);
+            s.refresh_derivatives(inst.definition);
             fresh = s;
             &fresh
         } else {
@@ -1209,7 +1202,7 @@ pub mod serial {
         };
         let mut out = Vec::new();
         out.extend_from_slice(MAGIC);
-        let guid = inst.stat.description.guid.as_bytes();
+        let guid = inst.definition.description.guid.as_bytes();
         out.extend_from_slice(&(guid.len() as u64).to_le_bytes());
         out.extend_from_slice(guid);
         out.push(phase_code(sim.phase));
@@ -1273,7 +1266,7 @@ pub mod serial {
         }
     }
 
-    pub fn deserialize<M: Model>(inst: &Instance<M>, bytes: &[u8]) -> Result<Sim<M>, SerialError> {
+    pub fn deserialize<M: Model>(inst: &UnitInstance<M>, bytes: &[u8]) -> Result<SimState<M>, SerialError> {
         if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
             return Err(SerialError::NotAState);
         }
@@ -1288,13 +1281,13 @@ pub mod serial {
         r.take(MAGIC.len())?;
         let n = r.u64()?;
         let guid = r.take(n)?;
-        if guid != inst.stat.description.guid.as_bytes() {
+        if guid != inst.definition.description.guid.as_bytes() {
             return Err(SerialError::OtherFmu {
                 guid: String::from_utf8_lossy(guid).into_owned(),
-                expected: inst.stat.description.guid.clone(),
+                expected: inst.definition.description.guid.clone(),
             });
         }
-        let mut sim = Sim::new(inst.stat);
+        let mut sim = SimState::new(inst.definition);
         let code = r.u8()?;
         sim.phase = phase_of(code).ok_or(SerialError::UnknownPhase { code })?;
         sim.dirty = r.u8()? != 0;
@@ -1338,13 +1331,13 @@ pub mod serial {
             // values at the start of a simulation): it works on a copy, so
             // the saved values, discrete state included, are kept as saved.
             let mut scratch = sim.values.clone();
-            let mut model = inst.stat.prototype.clone();
+            let mut model = inst.definition.prototype.clone();
             model.initialize(&mut scratch)?;
             sim.model = Arc::new(model);
             // An integrator like the one that was saved: same tolerances, same
             // next step size; event signs are re-evaluated on the next step.
-            let mut tmp = Instance {
-                stat: inst.stat,
+            let mut tmp = UnitInstance {
+                definition: inst.definition,
                 logger: Logger::new(None, std::ptr::null_mut(), "", false),
                 sim,
                 stop_time: None,

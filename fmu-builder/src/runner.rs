@@ -2,7 +2,7 @@
 //! the C boundary: for the units' Rust tests, and as the building block of
 //! the harness's in-process reference.
 
-use crate::instance::{Fmu, Instance, InstanceError, Phase, Static};
+use crate::instance::{Definition, DefinitionCell, InstanceError, Phase, UnitInstance};
 use crate::logger::Logger;
 use crate::model::Model;
 use model_description::BaseType;
@@ -16,15 +16,15 @@ use std::sync::{Mutex, OnceLock};
 /// (a [`Runner`], a [`crate::composite::Composed`]) refers to this one, so an
 /// instance leaves nothing behind when it is dropped: before, each one leaked
 /// its own copy.
-pub fn shared<M: Model>() -> &'static Static<M> {
+pub fn shared<M: Model>() -> &'static Definition<M> {
     type Registry = Mutex<HashMap<TypeId, &'static (dyn Any + Send + Sync)>>;
     static FMUS: OnceLock<Registry> = OnceLock::new();
     let fmu: &'static (dyn Any + Send + Sync) = {
         // A poisoned lock still holds a consistent map (insertion is one step).
         let mut map = FMUS.get_or_init(Default::default).lock().unwrap_or_else(|e| e.into_inner());
-        *map.entry(TypeId::of::<M>()).or_insert_with(|| Box::leak(Box::new(Fmu::<M>::new())))
+        *map.entry(TypeId::of::<M>()).or_insert_with(|| Box::leak(Box::new(DefinitionCell::<M>::new())))
     };
-    fmu.downcast_ref::<Fmu<M>>().expect("registered under its own TypeId").get()
+    fmu.downcast_ref::<DefinitionCell<M>>().expect("registered under its own TypeId").get()
 }
 
 /// Why a [`Runner`] call failed: a variable it cannot find by name, or the
@@ -47,7 +47,7 @@ pub enum RunnerError {
 }
 
 pub struct Runner<M: Model> {
-    inst: Instance<M>,
+    inst: UnitInstance<M>,
 }
 
 impl<M: Model> Default for Runner<M> {
@@ -59,12 +59,12 @@ impl<M: Model> Default for Runner<M> {
 impl<M: Model> Runner<M> {
     /// A fresh instance with the declared start values.
     pub fn new() -> Self {
-        Runner { inst: Instance::new(shared::<M>(), Logger::new(None, std::ptr::null_mut(), "runner", false)) }
+        Runner { inst: UnitInstance::new(shared::<M>(), Logger::new(None, std::ptr::null_mut(), "runner", false)) }
     }
 
     fn vr(&self, name: &str, ty: BaseType) -> Result<u32, RunnerError> {
         let no_variable = || RunnerError::NoVariable { name: name.to_string(), model: Some(M::info().name) };
-        let d = self.inst.stat.decls.by_name(name).ok_or_else(no_variable)?;
+        let d = self.inst.definition.decls.by_name(name).ok_or_else(no_variable)?;
         if crate::instance::base_type(d) != ty {
             return Err(RunnerError::WrongType { name: name.to_string(), ty });
         }
@@ -95,11 +95,11 @@ impl<M: Model> Runner<M> {
     /// Sets an enumeration by item name.
     pub fn set_enum(&mut self, name: &str, item: &str) -> Result<(), RunnerError> {
         let no_variable = || RunnerError::NoVariable { name: name.to_string(), model: None };
-        let d = self.inst.stat.decls.by_name(name).ok_or_else(no_variable)?;
+        let d = self.inst.definition.decls.by_name(name).ok_or_else(no_variable)?;
         let crate::declare::Kind::Enumeration { type_name, .. } = &d.kind else {
             return Err(RunnerError::NotAnEnumeration { name: name.to_string() });
         };
-        let et = self.inst.stat.decls.enum_types.iter().find(|e| &e.name == type_name).expect("declared");
+        let et = self.inst.definition.decls.enum_types.iter().find(|e| &e.name == type_name).expect("declared");
         let not_an_item = || RunnerError::NotAnItem { item: item.to_string(), type_name: type_name.clone() };
         let value = et.value_of(item).ok_or_else(not_an_item)?;
         Ok(self.inst.set_integers(&[d.value_reference], &[value])?)
@@ -158,7 +158,7 @@ impl<M: Model> Runner<M> {
     }
 
     /// The instance, for what the helpers above do not cover.
-    pub fn instance(&mut self) -> &mut Instance<M> {
+    pub fn instance(&mut self) -> &mut UnitInstance<M> {
         &mut self.inst
     }
 }

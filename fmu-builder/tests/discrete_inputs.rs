@@ -78,9 +78,12 @@ fn in_process_instances_share_one_static_per_model() {
     let mut b: Runner<SwitchedDopri> = Runner::new();
     let mut c: Runner<SwitchedTrBdf2> = Runner::new();
     let shared = fmu_builder::runner::shared::<SwitchedDopri>();
-    assert!(std::ptr::eq(a.instance().stat, b.instance().stat));
-    assert!(std::ptr::eq(a.instance().stat, shared));
-    assert!(!std::ptr::eq(a.instance().stat as *const _ as *const u8, c.instance().stat as *const _ as *const u8));
+    assert!(std::ptr::eq(a.instance().definition, b.instance().definition));
+    assert!(std::ptr::eq(a.instance().definition, shared));
+    assert!(!std::ptr::eq(
+        a.instance().definition as *const _ as *const u8,
+        c.instance().definition as *const _ as *const u8
+    ));
     for _ in 0..1000 {
         drop(Runner::<SwitchedDopri>::new());
     }

@@ -72,8 +72,8 @@ fn the_rust_enum_and_the_declared_items_agree() {
     assert_eq!(Colour::from_fmi(i32::MIN), None);
     // The model description lists the items in the same order.
     let r: Runner<Picker> = Runner::new();
-    let stat = fmu_builder::runner::shared::<Picker>();
-    let et = stat.decls.enum_types.iter().find(|e| e.name == "Colour").expect("declared");
+    let definition = fmu_builder::runner::shared::<Picker>();
+    let et = definition.decls.enum_types.iter().find(|e| e.name == "Colour").expect("declared");
     let names: Vec<&str> = et.items.iter().map(|(n, _)| n.as_str()).collect();
     assert_eq!(names, ["red", "green", "blue"]);
     drop(r);

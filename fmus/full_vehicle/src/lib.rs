@@ -241,12 +241,12 @@ impl Model for FullVehicle {
         let f_static_front = d.add(Var::calculated(
             "f_static_front",
             "N",
-            "Static body load through each front strut, m_b g b / (2 (a + b)) (CG on the centreline)",
+            "Definition body load through each front strut, m_b g b / (2 (a + b)) (CG on the centreline)",
         ));
         let f_static_rear = d.add(Var::calculated(
             "f_static_rear",
             "N",
-            "Static body load through each rear strut, m_b g a / (2 (a + b))",
+            "Definition body load through each rear strut, m_b g a / (2 (a + b))",
         ));
 
         let mut corners = Vec::with_capacity(4);

@@ -210,7 +210,7 @@ impl PiezoBeam {
         (v[self.n_modes].clamp(1, MAX_MODES as i32)) as usize
     }
 
-    /// Static tip stiffness of the modes integrated, 1 / sum phi_r(L)^2/omega_r^2.
+    /// Definition tip stiffness of the modes integrated, 1 / sum phi_r(L)^2/omega_r^2.
     fn tip_stiffness(beam: &Beam, n: usize) -> f64 {
         1.0 / beam.modes[..n].iter().map(|md| (md.phi_tip / md.omega).powi(2)).sum::<f64>()
     }
@@ -464,7 +464,7 @@ impl Model for PiezoBeam {
             "1",
             "Forcing factor of mode 1 referred to the tip, phi_1(L)*sigma_1: mode 1 is the lumped model (m_modal_1, f_sc, theta_1, c_p) driven by forcing_1*a_base (lumped: 1)",
         ));
-        let k_tip = d.add(Var::calculated("k_tip", "N/m", "Static tip stiffness of the modes integrated, 1/sum phi_r(L)^2/omega_r^2 (one mode: m_modal_1*(2 pi f_sc)^2)"));
+        let k_tip = d.add(Var::calculated("k_tip", "N/m", "Definition tip stiffness of the modes integrated, 1/sum phi_r(L)^2/omega_r^2 (one mode: m_modal_1*(2 pi f_sc)^2)"));
         let lambda_1 =
             d.add(Var::calculated("lambda_1", "1", "First root of the characteristic equation (lumped: 0, none)"));
         let f_mode = [

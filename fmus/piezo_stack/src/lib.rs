@@ -168,7 +168,7 @@ impl Model for PiezoStack {
             "f_static",
             "N",
             0.0,
-            "Static preload through the stack, + in compression (series: added to f_total; produces no charge)",
+            "Definition preload through the stack, + in compression (series: added to f_total; produces no charge)",
         ));
         let c_p = d.add(Var::calculated("c_p", "F", "Electrode capacitance for power_electronics.c_p: free n eps33T A/t (series), clamped (1-k33^2) times that (parallel)"));
         let k_stack = d.add(Var::calculated("k_stack", "N/m", "Short-circuit axial stiffness A/(s33E n t)"));

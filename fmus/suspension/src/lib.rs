@@ -231,7 +231,7 @@ impl Model for Suspension {
         d.signature("bump_stop", &[Signature::Asymmetry]);
         d.signature("asymmetric_damping", &[Signature::Asymmetry]);
         d.signature("tire_liftoff", &[Signature::Asymmetry]);
-        let f_static = d.add(Var::calculated("f_static", "N", "Static tire load (m_s + m_u + m_attached) * g"));
+        let f_static = d.add(Var::calculated("f_static", "N", "Definition tire load (m_s + m_u + m_attached) * g"));
         let m_wheel = d.add(Var::calculated("m_wheel", "kg", "Moving unsprung mass m_u + m_attached"));
 
         let y_road = d.add(Var::input("y_road", "m", 0.0, "Road height under the tire about its start value"));

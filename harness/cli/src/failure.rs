@@ -26,9 +26,19 @@ impl Failure {
         }
     }
 
-    pub fn error(&self) -> &anyhow::Error {
-        match self {
-            Failure::BadInput(e) | Failure::Failed(e) => e,
+    /// The error and its causes, each cause that the text so far does not
+    /// already say joined with ": " (the libraries' errors name their source
+    /// in their own message and also keep it as `source()`).
+    pub fn message(&self) -> String {
+        let (Failure::BadInput(e) | Failure::Failed(e)) = self;
+        let mut text = e.to_string();
+        for cause in e.chain().skip(1) {
+            let cause = cause.to_string();
+            if !text.contains(&cause) {
+                text.push_str(": ");
+                text.push_str(&cause);
+            }
         }
+        text
     }
 }

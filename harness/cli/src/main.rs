@@ -64,7 +64,7 @@ fn main() {
         Command::Probe(a) => validate::probe(a),
     };
     if let Err(failure) = result {
-        eprintln!("harness: {:#}", failure.error());
+        eprintln!("harness: {}", failure.message());
         std::process::exit(failure.code());
     }
 }

@@ -3,11 +3,39 @@
 //! to a co-simulation is the coupling error; its speed is the limit a master
 //! is measured against. Only this project's units have an in-process model.
 
-use fmu_builder::composite::{Composed, Composite, Link, Unit};
+use fmu_builder::composite::{Composed, Composite, CompositeError, Link, Unit};
+use fmu_builder::instance::InstanceError;
 use harness_master::RunResult;
 use harness_system::scenario::{Port, Scenario, StartValue};
 use model_description::BaseType;
+use std::path::PathBuf;
 use std::time::Instant;
+
+/// Why the reference cannot run a scenario.
+#[derive(Debug, thiserror::Error)]
+pub enum ReferenceError {
+    #[error(
+        "{scenario}: instance {instance} ({model}) is not a unit of this project: the reference composes this project's units only"
+    )]
+    NotOurUnit { scenario: PathBuf, instance: String, model: String },
+    #[error("{scenario}: the in-process model of {instance} has no variable '{variable}'")]
+    NoVariable { scenario: PathBuf, instance: String, variable: String },
+    #[error("{connection}: String parameter connections are not supported")]
+    StringParameterConnection { connection: String },
+    #[error("{scenario}: the parameter connections form a cycle")]
+    ParameterCycle { scenario: PathBuf },
+    #[error("the units' direct feedthrough forms an algebraic loop")]
+    AlgebraicLoop,
+    /// A unit refused a value or its initialization.
+    #[error("{instance}: {source}")]
+    Unit { instance: String, source: InstanceError },
+    /// A start value the unit refused (the message names the variable).
+    #[error(transparent)]
+    Start(#[from] InstanceError),
+    /// The composed ODE could not advance.
+    #[error(transparent)]
+    Advance(#[from] CompositeError),
+}
 
 /// A unit of this project by its model identifier.
 fn unit(model_identifier: &str) -> Option<Box<dyn Unit>> {
@@ -29,30 +57,25 @@ fn var_name(p: &Port) -> &str {
     p.name.split_once('.').map_or(p.name.as_str(), |(_, v)| v)
 }
 
-fn lookup(units: &[Box<dyn Unit>], s: &Scenario, p: &Port) -> Result<u32, String> {
+fn lookup(units: &[Box<dyn Unit>], s: &Scenario, p: &Port) -> Result<u32, ReferenceError> {
     let name = var_name(p);
-    units[p.instance].variable(name).map(|(_, vr)| vr).ok_or_else(|| {
-        format!(
-            "{}: the in-process model of {} has no variable '{name}'",
-            s.path.display(),
-            s.instances[p.instance].name
-        )
+    units[p.instance].variable(name).map(|(_, vr)| vr).ok_or_else(|| ReferenceError::NoVariable {
+        scenario: s.path.clone(),
+        instance: s.instances[p.instance].name.clone(),
+        variable: name.to_string(),
     })
 }
 
 /// Runs the scenario as one ODE on the scenario's communication grid.
-pub fn run(s: &Scenario) -> Result<RunResult, String> {
+pub fn run(s: &Scenario) -> Result<RunResult, ReferenceError> {
     let started = Instant::now();
     let mut units = Vec::new();
     for inst in &s.instances {
         let id = inst.fmu.model_identifier();
-        units.push(unit(id).ok_or_else(|| {
-            format!(
-                "{}: instance {} ({}) is not a unit of this project: the reference composes this project's units only",
-                s.path.display(),
-                inst.name,
-                id
-            )
+        units.push(unit(id).ok_or_else(|| ReferenceError::NotOurUnit {
+            scenario: s.path.clone(),
+            instance: inst.name.clone(),
+            model: id.to_string(),
         })?);
     }
     for (i, inst) in s.instances.iter().enumerate() {
@@ -96,16 +119,18 @@ pub fn run(s: &Scenario) -> Result<RunResult, String> {
                         units[i].set_boolean(tvr, v)?;
                     }
                     BaseType::String => {
-                        return Err(format!("{}: String parameter connections are not supported", c.text))
+                        return Err(ReferenceError::StringParameterConnection { connection: c.text.clone() })
                     }
                 }
             }
-            units[i].initialize(s.experiment.start).map_err(|e| format!("{}: {e}", s.instances[i].name))?;
+            units[i]
+                .initialize(s.experiment.start)
+                .map_err(|source| ReferenceError::Unit { instance: s.instances[i].name.clone(), source })?;
             initialized[i] = true;
         }
     }
     if initialized.iter().any(|x| !x) {
-        return Err(format!("{}: the parameter connections form a cycle", s.path.display()));
+        return Err(ReferenceError::ParameterCycle { scenario: s.path.clone() });
     }
     let mut links = Vec::new();
     for c in &s.connections {
@@ -128,7 +153,7 @@ pub fn run(s: &Scenario) -> Result<RunResult, String> {
         .record
         .iter()
         .map(|p| Ok((p.instance, p.ty, lookup(&composite.units, s, p)?)))
-        .collect::<Result<_, String>>()?;
+        .collect::<Result<_, ReferenceError>>()?;
     let sample = |c: &Composite| -> Vec<f64> {
         record
             .iter()
@@ -158,7 +183,7 @@ pub fn run(s: &Scenario) -> Result<RunResult, String> {
 }
 
 /// Kahn's topological order over the links into feedthrough outputs.
-fn evaluation_order(units: &[Box<dyn Unit>], links: &[Link]) -> Result<Vec<usize>, String> {
+fn evaluation_order(units: &[Box<dyn Unit>], links: &[Link]) -> Result<Vec<usize>, ReferenceError> {
     let n = units.len();
     let mut indegree = vec![0usize; n];
     let mut edges = vec![Vec::new(); n];
@@ -183,7 +208,7 @@ fn evaluation_order(units: &[Box<dyn Unit>], links: &[Link]) -> Result<Vec<usize
         }
     }
     if order.len() != n {
-        return Err("the units' direct feedthrough forms an algebraic loop".into());
+        return Err(ReferenceError::AlgebraicLoop);
     }
     Ok(order)
 }

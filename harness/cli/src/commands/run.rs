@@ -196,7 +196,7 @@ pub fn run(
         s.record.iter().map(|p| results::Column::of(&s, p, &csv_name(&p.name))).collect();
     let names: Vec<String> = columns.iter().map(|c| c.name.clone()).collect();
     let r = if reference {
-        let r = harness_reference::run(&s).map_err(|e| Failure::Failed(anyhow::anyhow!(e)))?;
+        let r = harness_reference::run(&s).map_err(|e| Failure::Failed(e.into()))?;
         let mut named = r.clone();
         // The reference records the scenario's list, in its order (reference.rs).
         named.columns = names;
