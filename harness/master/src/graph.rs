@@ -165,63 +165,20 @@ fn loops_of_graph(s: &Scenario, deps: &[HashMap<u32, Vec<u32>>]) -> Vec<(String,
     found
 }
 
-/// Tarjan's strongly connected components of a graph given by adjacency lists.
+/// The strongly connected components of a graph given by adjacency lists
+/// (petgraph's Tarjan), in reverse topological order. The edges go into the
+/// graph so that each node's neighbours are visited in the lists' order
+/// (petgraph walks them from the last added), which fixes the order of the
+/// components that no edge orders.
 pub(crate) fn strongly_connected(adj: &[Vec<usize>]) -> Vec<Vec<usize>> {
-    struct T<'a> {
-        adj: &'a [Vec<usize>],
-        index: Vec<Option<usize>>,
-        low: Vec<usize>,
-        on: Vec<bool>,
-        stack: Vec<usize>,
-        next: usize,
-        sccs: Vec<Vec<usize>>,
-    }
-    fn strong(t: &mut T, v: usize) {
-        t.index[v] = Some(t.next);
-        t.low[v] = t.next;
-        t.next += 1;
-        t.stack.push(v);
-        t.on[v] = true;
-        for k in 0..t.adj[v].len() {
-            let w = t.adj[v][k];
-            match t.index[w] {
-                None => {
-                    strong(t, w);
-                    t.low[v] = t.low[v].min(t.low[w]);
-                }
-                Some(iw) if t.on[w] => t.low[v] = t.low[v].min(iw),
-                Some(_) => {}
-            }
-        }
-        if Some(t.low[v]) == t.index[v] {
-            let mut comp = Vec::new();
-            loop {
-                let w = t.stack.pop().unwrap();
-                t.on[w] = false;
-                comp.push(w);
-                if w == v {
-                    break;
-                }
-            }
-            t.sccs.push(comp);
+    let mut graph = petgraph::graph::DiGraph::<(), ()>::with_capacity(adj.len(), adj.iter().map(Vec::len).sum());
+    let nodes: Vec<_> = (0..adj.len()).map(|_| graph.add_node(())).collect();
+    for (v, targets) in adj.iter().enumerate() {
+        for &w in targets.iter().rev() {
+            graph.add_edge(nodes[v], nodes[w], ());
         }
     }
-    let n = adj.len();
-    let mut t = T {
-        adj,
-        index: vec![None; n],
-        low: vec![0; n],
-        on: vec![false; n],
-        stack: Vec::new(),
-        next: 0,
-        sccs: Vec::new(),
-    };
-    for v in 0..n {
-        if t.index[v].is_none() {
-            strong(&mut t, v);
-        }
-    }
-    t.sccs
+    petgraph::algo::tarjan_scc(&graph).into_iter().map(|c| c.into_iter().map(|n| n.index()).collect()).collect()
 }
 
 /// Gauss-Seidel order: instances in topological order of the connections;
