@@ -93,8 +93,12 @@ PICTOGRAMS = {
 }
 
 
+def plain(ax):
+    pass
+
+
 def icon(unit: str, path: Path):
-    colour, draw = PICTOGRAMS[unit]
+    colour, draw = PICTOGRAMS.get(unit, ("#4a5568", plain))
     fig = plt.figure(figsize=(1, 1), dpi=SIZE)
     ax = fig.add_axes([0, 0, 1, 1])
     ax.set_xlim(0, 1)
@@ -109,9 +113,8 @@ def icon(unit: str, path: Path):
 
 def main():
     units = sorted(p.parent.name for p in (ROOT / "fmus").glob("*/Cargo.toml"))
-    missing = set(units) - set(PICTOGRAMS)
-    if missing:
-        raise SystemExit(f"make_icons: no pictogram for {', '.join(sorted(missing))}: add one to PICTOGRAMS")
+    for unit in sorted(set(units) - set(PICTOGRAMS)):
+        print(f"make_icons: no pictogram for {unit} in PICTOGRAMS: its icon is the name on a plain tile")
     for unit in units:
         out = ROOT / "fmus" / unit / "model.png"
         icon(unit, out)

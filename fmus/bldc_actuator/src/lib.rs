@@ -640,5 +640,9 @@ impl Model for Bldc {
     }
 }
 
+/// The unit's model under the name every unit crate gives it: what the
+/// harness's in-process reference composes (harness/reference/build.rs).
+pub type UnitModel = Bldc;
+
 #[cfg(feature = "fmi-export")]
 fmu_builder::export_fmu!(Bldc);

@@ -233,5 +233,9 @@ impl Model for Controller {
     }
 }
 
+/// The unit's model under the name every unit crate gives it: what the
+/// harness's in-process reference composes (harness/reference/build.rs).
+pub type UnitModel = Controller;
+
 #[cfg(feature = "fmi-export")]
 fmu_builder::export_fmu!(Controller);

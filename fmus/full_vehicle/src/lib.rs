@@ -571,5 +571,9 @@ impl Model for FullVehicle {
     }
 }
 
+/// The unit's model under the name every unit crate gives it: what the
+/// harness's in-process reference composes (harness/reference/build.rs).
+pub type UnitModel = FullVehicle;
+
 #[cfg(feature = "fmi-export")]
 fmu_builder::export_fmu!(FullVehicle);

@@ -853,5 +853,9 @@ impl Model for PiezoBeam {
     }
 }
 
+/// The unit's model under the name every unit crate gives it: what the
+/// harness's in-process reference composes (harness/reference/build.rs).
+pub type UnitModel = PiezoBeam;
+
 #[cfg(feature = "fmi-export")]
 fmu_builder::export_fmu!(PiezoBeam);

@@ -389,5 +389,9 @@ impl Model for PiezoStack {
     }
 }
 
+/// The unit's model under the name every unit crate gives it: what the
+/// harness's in-process reference composes (harness/reference/build.rs).
+pub type UnitModel = PiezoStack;
+
 #[cfg(feature = "fmi-export")]
 fmu_builder::export_fmu!(PiezoStack);

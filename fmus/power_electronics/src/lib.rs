@@ -709,5 +709,9 @@ impl Model for PowerElectronics {
     }
 }
 
+/// The unit's model under the name every unit crate gives it: what the
+/// harness's in-process reference composes (harness/reference/build.rs).
+pub type UnitModel = PowerElectronics;
+
 #[cfg(feature = "fmi-export")]
 fmu_builder::export_fmu!(PowerElectronics);

@@ -299,5 +299,9 @@ impl Model for Road {
     }
 }
 
+/// The unit's model under the name every unit crate gives it: what the
+/// harness's in-process reference composes (harness/reference/build.rs).
+pub type UnitModel = Road;
+
 #[cfg(feature = "fmi-export")]
 fmu_builder::export_fmu!(Road);

@@ -332,5 +332,9 @@ impl Model for Seat {
     }
 }
 
+/// The unit's model under the name every unit crate gives it: what the
+/// harness's in-process reference composes (harness/reference/build.rs).
+pub type UnitModel = Seat;
+
 #[cfg(feature = "fmi-export")]
 fmu_builder::export_fmu!(Seat);

@@ -482,5 +482,9 @@ impl Model for Suspension {
     }
 }
 
+/// The unit's model under the name every unit crate gives it: what the
+/// harness's in-process reference composes (harness/reference/build.rs).
+pub type UnitModel = Suspension;
+
 #[cfg(feature = "fmi-export")]
 fmu_builder::export_fmu!(Suspension);

@@ -37,21 +37,10 @@ pub enum ReferenceError {
     Advance(#[from] CompositeError),
 }
 
-/// A unit of this project by its model identifier.
-fn unit(model_identifier: &str) -> Option<Box<dyn Unit>> {
-    Some(match model_identifier {
-        "road" => Box::new(Composed::<road::Road>::new()),
-        "suspension" => Box::new(Composed::<suspension::Suspension>::new()),
-        "piezo_beam" => Box::new(Composed::<piezo_beam::PiezoBeam>::new()),
-        "piezo_stack" => Box::new(Composed::<piezo_stack::PiezoStack>::new()),
-        "power_electronics" => Box::new(Composed::<power_electronics::PowerElectronics>::new()),
-        "seat" => Box::new(Composed::<seat::Seat>::new()),
-        "bldc_actuator" => Box::new(Composed::<bldc_actuator::Bldc>::new()),
-        "controller" => Box::new(Composed::<controller::Controller>::new()),
-        "full_vehicle" => Box::new(Composed::<full_vehicle::FullVehicle>::new()),
-        _ => return None,
-    })
-}
+// `fn unit(model_identifier) -> Option<Box<dyn Unit>>`: a unit of this
+// project by its model identifier, one arm per unit crate this crate
+// depends on (build.rs writes it from Cargo.toml).
+include!(concat!(env!("OUT_DIR"), "/units.rs"));
 
 fn var_name(p: &Port) -> &str {
     p.name.split_once('.').map_or(p.name.as_str(), |(_, v)| v)
