@@ -6,6 +6,8 @@
 //! (`CoSimulation`, `ModelStructure/Outputs`, `Unit "m"`, `SimpleType "T"`, ...).
 //! [`Severity::Error`] marks what makes the description invalid according to
 //! the standard or its schema; [`Severity::Warning`] what is allowed but odd.
+//! [`Severity::Info`] is never a violation: it is the level of the findings
+//! that report a check passed (`harness validate`), which share this type.
 
 use std::collections::{BTreeMap, BTreeSet, HashMap, HashSet};
 use std::fmt::Display;
@@ -15,8 +17,11 @@ use crate::{
     SimpleTypeKind, Unknown, Unknowns, Variability, VariableKind,
 };
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+/// How bad a finding is, from a passed check up to a broken rule.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
 pub enum Severity {
+    /// A check passed (never given by [`check`]).
+    Info,
     Warning,
     Error,
 }
@@ -33,6 +38,7 @@ pub struct Violation {
 impl std::fmt::Display for Violation {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let level = match self.severity {
+            Severity::Info => "info",
             Severity::Warning => "warning",
             Severity::Error => "error",
         };
