@@ -84,16 +84,35 @@ pub fn check_sizes<R: std::io::Read + std::io::Seek>(
     Ok(())
 }
 
+/// Why an entry could not be copied out of an archive.
+#[derive(Debug, thiserror::Error)]
+pub enum CopyError {
+    #[error(transparent)]
+    Io(#[from] std::io::Error),
+    /// A header that understates the size.
+    #[error("is larger than its declared uncompressed size ({declared} bytes)")]
+    Larger { declared: u64 },
+}
+
+/// Why an entry could not be read whole.
+#[derive(Debug, thiserror::Error)]
+enum ReadEntryError {
+    #[error("it has {size} bytes; the limit is {max} bytes")]
+    TooLarge { size: u64, max: u64 },
+    #[error(transparent)]
+    Copy(#[from] CopyError),
+}
+
 /// Copies an entry into `out`, at most its declared size: more is refused
 /// (a header that understates the size).
 pub fn copy_bounded(
     entry: &mut zip::read::ZipFile<'_, impl std::io::Read>,
     out: &mut impl std::io::Write,
-) -> Result<u64, String> {
+) -> Result<u64, CopyError> {
     let declared = entry.size();
-    let n = std::io::copy(&mut entry.take(declared.saturating_add(1)), out).map_err(|e| e.to_string())?;
+    let n = std::io::copy(&mut entry.take(declared.saturating_add(1)), out)?;
     if n > declared {
-        return Err(format!("is larger than its declared uncompressed size ({declared} bytes)"));
+        return Err(CopyError::Larger { declared });
     }
     Ok(n)
 }
@@ -103,13 +122,13 @@ fn read_entry<R: std::io::Read + std::io::Seek>(
     archive: &mut zip::ZipArchive<R>,
     name: &str,
     max: u64,
-) -> Option<Result<Vec<u8>, String>> {
+) -> Option<Result<Vec<u8>, ReadEntryError>> {
     let mut file = archive.by_name(name).ok()?;
     if file.size() > max {
-        return Some(Err(format!("it has {} bytes; the limit is {max} bytes", file.size())));
+        return Some(Err(ReadEntryError::TooLarge { size: file.size(), max }));
     }
     let mut bytes = Vec::new();
-    Some(copy_bounded(&mut file, &mut bytes).map(|_| bytes))
+    Some(copy_bounded(&mut file, &mut bytes).map(|_| bytes).map_err(ReadEntryError::from))
 }
 
 /// The sizes and the entry paths of an archive, before anything is read.
@@ -131,8 +150,6 @@ pub fn check_entries<R: std::io::Read + std::io::Seek>(
     }
     Ok(())
 }
-
-
 
 /// Opens an FMU file as a ZIP archive.
 pub fn open_archive(path: &Path) -> Result<zip::ZipArchive<std::fs::File>, LoadError> {
@@ -164,7 +181,7 @@ pub fn read_description<R: std::io::Read + std::io::Seek>(
             return Err(LoadError::Extract {
                 path: path.to_path_buf(),
                 entry: "modelDescription.xml".into(),
-                reason: e,
+                reason: e.to_string(),
             })
         }
         None => {
@@ -187,7 +204,6 @@ pub fn read_description<R: std::io::Read + std::io::Seek>(
     model_description::from_str(&text)
         .map_err(|e| LoadError::Description { path: path.to_path_buf(), message: e.to_string() })
 }
-
 
 /// Extracts every entry of the archive under `dir`, refusing entries that
 /// would land outside it (absolute paths, `..`).
@@ -220,7 +236,7 @@ pub fn extract(path: &Path, archive: &mut zip::ZipArchive<std::fs::File>, dir: &
             std::fs::create_dir_all(parent).map_err(|e| fail(e.to_string()))?;
         }
         let mut out = std::fs::File::create(&target).map_err(|e| fail(e.to_string()))?;
-        copy_bounded(&mut entry, &mut out).map_err(fail)?;
+        copy_bounded(&mut entry, &mut out).map_err(|e| fail(e.to_string()))?;
     }
     Ok(())
 }

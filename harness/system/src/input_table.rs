@@ -20,6 +20,7 @@
 //! takes the row of 0.3.
 
 use crate::scenario::{Port, Scenario};
+use crate::var_name::VarName;
 use model_description::{BaseType, Causality, Variability};
 use std::path::{Path, PathBuf};
 
@@ -65,61 +66,126 @@ impl InputTable {
     /// Reads `path` and binds its columns to the inputs of `s`. `prefix` is
     /// prepended to the column names (`inst.` for a single FMU, whose
     /// columns name its variables directly).
-    pub fn read(path: &Path, s: &Scenario, prefix: &str) -> Result<InputTable, String> {
-        let file = path.display().to_string();
+    pub fn read(path: &Path, s: &Scenario, prefix: &str) -> Result<InputTable, InputTableError> {
+        let file = path.to_path_buf();
         let mut reader = csv::ReaderBuilder::new()
             .trim(csv::Trim::All)
             .from_path(path)
-            .map_err(|e| format!("{file}: cannot read: {e}"))?;
-        let header = reader.headers().map_err(|e| format!("{file}: line 1: {e}"))?.clone();
+            .map_err(|source| InputTableError::Open { file: file.clone(), source })?;
+        let header =
+            reader.headers().map_err(|source| InputTableError::Csv { file: file.clone(), line: 1, source })?.clone();
         if header.len() < 2 {
-            return Err(format!(
-                "{file}: line 1: the header names {} column(s); expected time and at least one input",
-                header.len()
-            ));
+            return Err(InputTableError::Header { file, columns: header.len() });
         }
-        let mut columns = Vec::new();
-        for name in header.iter().skip(1) {
-            let full = format!("{prefix}{name}");
-            let port = bind(s, &full).map_err(|m| format!("{file}: line 1, column '{name}': {m}"))?;
-            if columns.iter().any(|c: &Column| c.port.name == port.name) {
-                return Err(format!("{file}: line 1, column '{name}': given twice"));
-            }
-            let v = s.instances[port.instance].fmu.variable(port.name.split_once('.').map_or("", |(_, v)| v));
-            let continuous = port.ty == BaseType::Real && v.is_some_and(|v| v.variability() == Variability::Continuous);
-            columns.push(Column { port, values: Vec::new(), continuous });
-        }
+        let mut columns = bind_columns(s, &header, prefix).map_err(|(column, problem)| InputTableError::Column {
+            file: file.clone(),
+            line: 1,
+            column,
+            problem,
+        })?;
         let mut times: Vec<f64> = Vec::new();
         for (k, record) in reader.records().enumerate() {
             let line = k + 2;
-            let record = record.map_err(|e| format!("{file}: line {line}: {e}"))?;
+            let record = record.map_err(|source| InputTableError::Csv { file: file.clone(), line, source })?;
+            let at = |column: &str, problem| InputTableError::Column {
+                file: file.clone(),
+                line,
+                column: column.to_string(),
+                problem,
+            };
             if record.len() != header.len() {
-                return Err(format!("{file}: line {line}: {} fields, the header has {}", record.len(), header.len()));
+                return Err(InputTableError::Fields { file, line, fields: record.len(), header: header.len() });
             }
-            let t: f64 = record[0].parse().ok().filter(|t: &f64| t.is_finite()).ok_or_else(|| {
-                format!("{file}: line {line}, column '{}': '{}' is not a time", &header[0], &record[0])
-            })?;
-            if let Some(&prev) = times.last() {
-                if t < prev {
-                    return Err(format!(
-                        "{file}: line {line}: time {t} s is before the previous row's {prev} s (times must not decrease)"
-                    ));
+            let t: f64 = record[0]
+                .parse()
+                .ok()
+                .filter(|t: &f64| t.is_finite())
+                .ok_or_else(|| at(&header[0], ColumnProblem::NotATime(record[0].to_string())))?;
+            if let Some(&previous) = times.last() {
+                if t < previous {
+                    return Err(InputTableError::Decreasing { file, line, t, previous });
                 }
             }
             times.push(t);
             for (c, text) in columns.iter_mut().zip(record.iter().skip(1)) {
                 let value = parse_value(text, c.port.ty).ok_or_else(|| {
                     let name = c.port.name.strip_prefix(prefix).unwrap_or(&c.port.name);
-                    format!("{file}: line {line}, column '{name}': '{text}' is not {}", kind(c.port.ty))
+                    at(name, ColumnProblem::NotAValue { text: text.to_string(), ty: c.port.ty })
                 })?;
                 c.values.push(value);
             }
         }
         if times.is_empty() {
-            return Err(format!("{file}: no rows after the header"));
+            return Err(InputTableError::NoRows { file });
         }
         Ok(InputTable { path: path.to_path_buf(), times, columns })
     }
+}
+
+/// The header's columns but the first, each bound to an input; Err with
+/// the column's name and what is wrong.
+fn bind_columns(s: &Scenario, header: &csv::StringRecord, prefix: &str) -> Result<Vec<Column>, (String, ColumnProblem)> {
+    let mut columns: Vec<Column> = Vec::new();
+    for name in header.iter().skip(1) {
+        let full = format!("{prefix}{name}");
+        let port = bind(s, &full).map_err(|e| (name.to_string(), ColumnProblem::Bind(e)))?;
+        if columns.iter().any(|c| c.port.name == port.name) {
+            return Err((name.to_string(), ColumnProblem::Twice));
+        }
+        let v = s.instances[port.instance].fmu.variable(port.variable());
+        let continuous = port.ty == BaseType::Real && v.is_some_and(|v| v.variability() == Variability::Continuous);
+        columns.push(Column { port, values: Vec::new(), continuous });
+    }
+    Ok(columns)
+}
+
+/// Why an input table is refused: the file, the line (and column), what.
+#[derive(Debug, thiserror::Error)]
+pub enum InputTableError {
+    #[error("{file}: cannot read: {source}")]
+    Open { file: PathBuf, source: csv::Error },
+    #[error("{file}: line {line}: {source}")]
+    Csv { file: PathBuf, line: usize, source: csv::Error },
+    #[error("{file}: line 1: the header names {columns} column(s); expected time and at least one input")]
+    Header { file: PathBuf, columns: usize },
+    #[error("{file}: line {line}, column '{column}': {problem}")]
+    Column { file: PathBuf, line: usize, column: String, problem: ColumnProblem },
+    #[error("{file}: line {line}: {fields} fields, the header has {header}")]
+    Fields { file: PathBuf, line: usize, fields: usize, header: usize },
+    #[error("{file}: line {line}: time {t} s is before the previous row's {previous} s (times must not decrease)")]
+    Decreasing { file: PathBuf, line: usize, t: f64, previous: f64 },
+    #[error("{file}: no rows after the header")]
+    NoRows { file: PathBuf },
+}
+
+/// What is wrong in a column.
+#[derive(Debug, thiserror::Error)]
+pub enum ColumnProblem {
+    #[error(transparent)]
+    Bind(#[from] BindError),
+    #[error("given twice")]
+    Twice,
+    #[error("'{0}' is not a time")]
+    NotATime(String),
+    #[error("'{text}' is not {}", kind(*.ty))]
+    NotAValue { text: String, ty: BaseType },
+}
+
+/// Why a column names no input the table can feed.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum BindError {
+    #[error("not of the form instance.variable")]
+    NotVarName,
+    #[error("no instance '{instance}' (instances: {known})")]
+    NoInstance { instance: String, known: String },
+    #[error("{instance} has no variable '{variable}' (its inputs: {inputs})")]
+    NoVariable { instance: String, variable: String, inputs: String },
+    #[error("'{variable}' is not an input of {instance} (its inputs: {inputs})")]
+    NotAnInput { instance: String, variable: String, inputs: String },
+    #[error("'{0}' is a String input; the table holds numbers")]
+    StringInput(String),
+    #[error("{name} is fed by the connection {connection}; an input comes from one place")]
+    Connected { name: String, connection: String },
 }
 
 fn kind(ty: BaseType) -> &'static str {
@@ -145,11 +211,11 @@ fn parse_value(text: &str, ty: BaseType) -> Option<f64> {
 }
 
 /// The input port `name` (`inst.var`) of `s`, which no connection feeds.
-fn bind(s: &Scenario, name: &str) -> Result<Port, String> {
-    let (inst, var) = name.split_once('.').ok_or("not of the form instance.variable")?;
+fn bind(s: &Scenario, name: &str) -> Result<Port, BindError> {
+    let VarName { instance: inst, variable: var } = VarName::parse(name).ok_or(BindError::NotVarName)?;
     let i = s.instances.iter().position(|x| x.name == inst).ok_or_else(|| {
         let known: Vec<&str> = s.instances.iter().map(|x| x.name.as_str()).collect();
-        format!("no instance '{inst}' (instances: {})", known.join(", "))
+        BindError::NoInstance { instance: inst.clone(), known: known.join(", ") }
     })?;
     let fmu = &s.instances[i].fmu;
     let inputs: Vec<&str> = fmu
@@ -160,18 +226,19 @@ fn bind(s: &Scenario, name: &str) -> Result<Port, String> {
         .filter(|v| v.causality == Causality::Input)
         .map(|v| v.name.as_str())
         .collect();
-    let v = fmu
-        .variable(var)
-        .ok_or_else(|| format!("{inst} has no variable '{var}' (its inputs: {})", inputs.join(", ")))?;
+    let inputs = inputs.join(", ");
+    let Some(v) = fmu.variable(&var) else {
+        return Err(BindError::NoVariable { instance: inst, variable: var, inputs });
+    };
     if v.causality != Causality::Input {
-        return Err(format!("'{var}' is not an input of {inst} (its inputs: {})", inputs.join(", ")));
+        return Err(BindError::NotAnInput { instance: inst, variable: var, inputs });
     }
     let ty = v.kind.base_type();
     if ty == BaseType::String {
-        return Err(format!("'{var}' is a String input; the table holds numbers"));
+        return Err(BindError::StringInput(var));
     }
     if let Some(c) = s.connections.iter().find(|c| c.to.name == name) {
-        return Err(format!("{name} is fed by the connection {}; an input comes from one place", c.text));
+        return Err(BindError::Connected { name: name.to_string(), connection: c.text.clone() });
     }
     Ok(Port { instance: i, name: name.to_string(), vr: v.value_reference, ty, causality: v.causality })
 }

@@ -85,7 +85,7 @@ pub fn with_start_values(src: &Path, dst: &Path, values: &[(String, StartValue)]
             zip.write_all(xml.as_bytes()).map_err(write)?;
         } else {
             archive::copy_bounded(&mut entry, &mut zip)
-                .map_err(|reason| RepackError::Entry { path: src.to_path_buf(), entry: name.clone(), reason })?;
+                .map_err(|e| RepackError::Entry { path: src.to_path_buf(), entry: name.clone(), reason: e.to_string() })?;
         }
     }
     zip.start_file(calibration.as_str(), opts(0o644)).map_err(zip_err)?;

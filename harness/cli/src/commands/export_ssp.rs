@@ -31,8 +31,10 @@ fn export_ssp(scenario: &Path, out: &Path) -> Result<(), Failure> {
     let master = Master::new(&s).map_err(|e| {
         Failure::Failed(anyhow::anyhow!("initializing the scenario to resolve its parameter connections: {e}"))
     })?;
+    // The error's text names its source already: as a message, so that the
+    // chain main prints ({:#}) does not repeat it.
     let e = harness_system::ssp::export(&s, master.parameter_values(), out)
-        .map_err(|e| Failure::Failed(anyhow::anyhow!(e)))?;
+        .map_err(|e| Failure::Failed(anyhow::Error::msg(e.to_string())))?;
     println!(
         "{}: {} components, {} connections, {} parameter values, FMUs {}",
         out.display(),

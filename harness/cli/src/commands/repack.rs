@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 pub struct Args {
     /// One of this project's FMUs (.fmu).
     pub fmu: PathBuf,
-    /// var=value (enumerations by item name)
+    /// var=value (enumeration and mode-switch items by name or by number)
     #[arg(long = "set", value_name = "VAR=VALUE", required = true)]
     pub set: Vec<String>,
     /// The FMU to write.
@@ -28,7 +28,7 @@ fn repack(fmu: &Path, set: &[String], out: &Path) -> Result<(), Failure> {
     let starts: Vec<(String, harness_system::scenario::StartValue)> = s.instances[0]
         .starts
         .iter()
-        .map(|(p, v)| (p.name.split_once('.').map_or(p.name.clone(), |(_, n)| n.to_string()), v.clone()))
+        .map(|(p, v)| (p.variable().to_string(), v.clone()))
         .collect();
     harness_system::repack::with_start_values(fmu, out, &starts).map_err(|e| bad(anyhow::anyhow!(e)))?;
     println!("wrote {}", out.display());

@@ -12,8 +12,8 @@ pub struct Args {
     /// The FMU (.fmu).
     pub fmu: PathBuf,
     /// Set a start value before the probe's initialization: var=value
-    /// (enumerations by number). The FMU state round trips then run with
-    /// the unit's options and effects on.
+    /// (enumeration and mode-switch items by name or by number). The FMU
+    /// state round trips then run with the unit's options and effects on.
     #[arg(long = "set", value_name = "VAR=VALUE")]
     pub set: Vec<String>,
 }
