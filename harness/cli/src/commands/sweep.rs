@@ -87,8 +87,10 @@ impl From<SweepArgs> for Options {
 }
 
 pub fn main(a: SweepArgs) -> Result<(), Failure> {
+    // The errors' texts name their sources already: as messages, so that the
+    // chain main prints ({:#}) does not repeat them.
     sweep::main(&a.into()).map_err(|e| match e {
-        sweep::Error::BadInput(e) => bad(anyhow::anyhow!(e)),
-        sweep::Error::Failed(e) => Failure::Failed(anyhow::anyhow!(e)),
+        sweep::Error::BadInput(e) => bad(anyhow::Error::msg(e.to_string())),
+        sweep::Error::Failed(e) => Failure::Failed(anyhow::Error::msg(e.to_string())),
     })
 }

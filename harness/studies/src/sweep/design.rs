@@ -3,6 +3,8 @@
 //! discrete axes. Random numbers are ChaCha20 from the seed (rand_chacha,
 //! pinned), drawn in a fixed order, so a seed gives the same design anywhere.
 
+use harness_system::assignment::{Assignment, AssignmentError};
+use harness_system::var_name::VarName;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha20Rng;
 
@@ -50,42 +52,88 @@ impl Kind {
     pub const NAMES: [&str; 3] = ["grid", "lhs", "mc"];
 }
 
+/// A name that is none of [`Kind::NAMES`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("'{0}' is not a design (one of {names})", names = Kind::NAMES.join(", "))]
+pub struct UnknownDesign(pub String);
+
 impl std::str::FromStr for Kind {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Kind, String> {
+    type Err = UnknownDesign;
+    fn from_str(s: &str) -> Result<Kind, UnknownDesign> {
         match s {
             "grid" => Ok(Kind::Grid),
             "lhs" => Ok(Kind::Lhs),
             "mc" => Ok(Kind::Mc),
-            _ => Err(format!("'{s}' is not a design (one of {})", Kind::NAMES.join(", "))),
+            _ => Err(UnknownDesign(s.to_string())),
         }
     }
 }
 
-fn split_name<'a>(flag: &str, text: &'a str, what: &str) -> Result<(&'a str, &'a str), String> {
-    let (lhs, rhs) = text.split_once('=').ok_or_else(|| format!("{flag} {text}: expected {what}"))?;
-    let name = lhs.trim();
-    match name.split_once('.') {
-        Some((i, v)) if !i.is_empty() && !v.is_empty() => Ok((name, rhs.trim())),
-        _ => Err(format!("{flag} {text}: '{name}' is not of the form inst.var ({what})")),
+/// An axis of the command line that does not read.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DesignError {
+    /// No `=`.
+    #[error(transparent)]
+    Assignment(#[from] AssignmentError),
+    #[error("{flag} {text}: {problem}")]
+    Bad { flag: &'static str, text: String, problem: Problem },
+}
+
+/// What is wrong with an axis.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Problem {
+    #[error("expected {0}")]
+    Expected(&'static str),
+    #[error("'{name}' is not of the form inst.var ({usage})")]
+    NotVarName { name: String, usage: &'static str },
+    #[error("{what} '{part}' is not a finite number")]
+    NotFinite { what: &'static str, part: String },
+    #[error("'{0}' is neither a number of points (at least 1) nor log/lin")]
+    Points(String),
+    #[error("the bounds {lo}..{hi} are not increasing")]
+    NotIncreasing { lo: f64, hi: f64 },
+    #[error("a range needs at least 2 points (or lo == hi with :1)")]
+    TooFewPoints,
+    #[error("a log range needs lo > 0 (got {0})")]
+    LogNotPositive(f64),
+    #[error("'{0}' is not an increasing range of whole numbers")]
+    WholeRange(String),
+    #[error("an empty level")]
+    EmptyLevel,
+    #[error("'{0}' is not of the form inst.var")]
+    SeedName(String),
+    #[error("'{0}' is not a number of seeds (1 or more)")]
+    Seeds(String),
+}
+
+fn bad(flag: &'static str, text: &str, problem: Problem) -> DesignError {
+    DesignError::Bad { flag, text: text.to_string(), problem }
+}
+
+/// `inst.var=value`: the name (checked, as written) and the value's text.
+fn split_name(flag: &'static str, text: &str, usage: &'static str) -> Result<(String, String), DesignError> {
+    let a = Assignment::parse(flag, usage, text)?;
+    match VarName::parse(&a.target) {
+        Some(_) => Ok((a.target, a.value)),
+        None => Err(bad(flag, text, Problem::NotVarName { name: a.target, usage })),
     }
 }
 
-fn number(flag: &str, text: &str, what: &str, part: &str) -> Result<f64, String> {
+fn number(flag: &'static str, text: &str, what: &'static str, part: &str) -> Result<f64, DesignError> {
     match part.trim().parse::<f64>() {
         Ok(x) if x.is_finite() => Ok(x),
-        _ => Err(format!("{flag} {text}: {what} '{part}' is not a finite number")),
+        _ => Err(bad(flag, text, Problem::NotFinite { what, part: part.to_string() })),
     }
 }
 
 /// Parses `inst.param=lo..hi[:n][:log|:lin]`.
-pub fn parse_range(text: &str) -> Result<Range, String> {
+pub fn parse_range(text: &str) -> Result<Range, DesignError> {
     let flag = "--vary";
     let usage = "inst.param=lo..hi[:n][:log]";
     let (name, rhs) = split_name(flag, text, usage)?;
     let mut parts = rhs.split(':');
     let bounds = parts.next().unwrap_or_default();
-    let (lo, hi) = bounds.split_once("..").ok_or_else(|| format!("{flag} {text}: expected {usage}"))?;
+    let (lo, hi) = bounds.split_once("..").ok_or_else(|| bad(flag, text, Problem::Expected(usage)))?;
     let (lo, hi) = (number(flag, text, "lower bound", lo)?, number(flag, text, "upper bound", hi)?);
     let mut n = None;
     let mut scale = Scale::Linear;
@@ -95,26 +143,24 @@ pub fn parse_range(text: &str) -> Result<Range, String> {
             "lin" | "linear" => scale = Scale::Linear,
             q => match q.parse::<usize>() {
                 Ok(k) if k >= 1 => n = Some(k),
-                _ => {
-                    return Err(format!("{flag} {text}: '{q}' is neither a number of points (at least 1) nor log/lin"))
-                }
+                _ => return Err(bad(flag, text, Problem::Points(q.to_string()))),
             },
         }
     }
     if !(lo < hi || (lo == hi && n == Some(1))) {
-        return Err(format!("{flag} {text}: the bounds {lo}..{hi} are not increasing"));
+        return Err(bad(flag, text, Problem::NotIncreasing { lo, hi }));
     }
     if n.is_some_and(|k| k < 2) && lo != hi {
-        return Err(format!("{flag} {text}: a range needs at least 2 points (or lo == hi with :1)"));
+        return Err(bad(flag, text, Problem::TooFewPoints));
     }
     if scale == Scale::Log && !(lo > 0.0) {
-        return Err(format!("{flag} {text}: a log range needs lo > 0 (got {lo})"));
+        return Err(bad(flag, text, Problem::LogNotPositive(lo)));
     }
-    Ok(Range { name: name.to_string(), lo, hi, n, scale })
+    Ok(Range { name, lo, hi, n, scale })
 }
 
 /// Parses `inst.var=a,b,c` or `inst.var=a..b` (whole numbers a to b inclusive).
-pub fn parse_levels(text: &str) -> Result<Levels, String> {
+pub fn parse_levels(text: &str) -> Result<Levels, DesignError> {
     let flag = "--levels";
     let usage = "inst.var=a,b,c or inst.var=a..b (whole numbers)";
     let (name, rhs) = split_name(flag, text, usage)?;
@@ -122,47 +168,48 @@ pub fn parse_levels(text: &str) -> Result<Levels, String> {
         Some((a, b)) if !rhs.contains(',') => {
             let (a, b) = match (a.trim().parse::<i64>(), b.trim().parse::<i64>()) {
                 (Ok(a), Ok(b)) if a <= b && b - a < 1_000_000 => (a, b),
-                _ => return Err(format!("{flag} {text}: '{rhs}' is not an increasing range of whole numbers")),
+                _ => return Err(bad(flag, text, Problem::WholeRange(rhs.clone()))),
             };
             (a..=b).map(|k| k.to_string()).collect()
         }
         _ => rhs.split(',').map(|s| s.trim().to_string()).collect(),
     };
     if values.iter().any(|v| v.is_empty()) {
-        return Err(format!("{flag} {text}: an empty level"));
+        return Err(bad(flag, text, Problem::EmptyLevel));
     }
-    Ok(Levels { name: name.to_string(), values, swap: false })
+    Ok(Levels { name, values, swap: false })
 }
 
 /// `--seeds N` (road.seed = 1..N) or `--seeds inst.var=N`.
-pub fn parse_seeds(text: &str) -> Result<Levels, String> {
-    let (name, count) = match text.split_once('=') {
-        Some((name, count)) => (name.trim().to_string(), count.trim()),
-        None => ("road.seed".to_string(), text.trim()),
+pub fn parse_seeds(text: &str) -> Result<Levels, DesignError> {
+    let flag = "--seeds";
+    let (name, count) = match Assignment::parse(flag, "N|inst.var=N", text) {
+        Ok(a) => (a.target, a.value),
+        Err(_) => ("road.seed".to_string(), text.trim().to_string()),
     };
-    if !name.contains('.') {
-        return Err(format!("--seeds {text}: '{name}' is not of the form inst.var"));
+    if VarName::parse(&name).is_none() {
+        return Err(bad(flag, text, Problem::SeedName(name)));
     }
     match count.parse::<i64>() {
         Ok(n) if (1..=1_000_000).contains(&n) => {
             Ok(Levels { name, values: (1..=n).map(|k| k.to_string()).collect(), swap: false })
         }
-        _ => Err(format!("--seeds {text}: '{count}' is not a number of seeds (1 or more)")),
+        _ => Err(bad(flag, text, Problem::Seeds(count))),
     }
 }
 
 /// `--swap inst=FILE.fmu`, several: one axis per instance, its files in order.
-pub fn parse_swaps(swaps: &[String]) -> Result<Vec<Levels>, String> {
+pub fn parse_swaps(swaps: &[String]) -> Result<Vec<Levels>, DesignError> {
+    let (flag, usage) = ("--swap", "inst=FILE.fmu");
     let mut axes: Vec<Levels> = Vec::new();
     for s in swaps {
-        let (inst, file) = s.split_once('=').ok_or_else(|| format!("--swap {s}: expected inst=FILE.fmu"))?;
-        let (inst, file) = (inst.trim(), file.trim());
+        let Assignment { target: inst, value: file } = Assignment::parse(flag, usage, s)?;
         if inst.is_empty() || inst.contains('.') || file.is_empty() {
-            return Err(format!("--swap {s}: expected inst=FILE.fmu"));
+            return Err(bad(flag, s, Problem::Expected(usage)));
         }
         match axes.iter_mut().find(|a| a.name == inst) {
-            Some(a) => a.values.push(file.to_string()),
-            None => axes.push(Levels { name: inst.to_string(), values: vec![file.to_string()], swap: true }),
+            Some(a) => a.values.push(file),
+            None => axes.push(Levels { name: inst, values: vec![file], swap: true }),
         }
     }
     Ok(axes)

@@ -66,89 +66,84 @@ pub struct Options {
     pub quiet: bool,
 }
 
-/// Bad input (exit 2) or a failure of the sweep itself (exit 1).
-#[derive(Debug)]
+/// Bad input (exit 2) or a failure of the sweep itself (exit 1), and what
+/// went wrong.
+#[derive(Debug, thiserror::Error)]
 pub enum Error {
-    BadInput(String),
-    Failed(String),
+    #[error(transparent)]
+    BadInput(SweepError),
+    #[error(transparent)]
+    Failed(SweepError),
 }
 
-impl std::fmt::Display for Error {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Error::BadInput(e) | Error::Failed(e) => f.write_str(e),
-        }
+impl Error {
+    fn bad(e: impl Into<SweepError>) -> Error {
+        Error::BadInput(e.into())
+    }
+    fn failed(e: impl Into<SweepError>) -> Error {
+        Error::Failed(e.into())
     }
 }
 
+/// What went wrong in a sweep.
+#[derive(Debug, thiserror::Error)]
+pub enum SweepError {
+    #[error(transparent)]
+    Plan(#[from] plan::PlanError),
+    #[error(transparent)]
+    Pareto(#[from] ParetoError),
+    #[error(transparent)]
+    Write(#[from] WriteError),
+    #[error(transparent)]
+    Run(#[from] runner::RunError),
+    #[error(transparent)]
+    Table(#[from] table::TableError),
+    #[error("--jobs must be at least 1")]
+    NoJobs,
+    #[error("{0} is a plan folder: the design is in its plan.json (give the scenario to design a new sweep)")]
+    PlanFolder(PathBuf),
+    #[error("--collect takes a plan folder; {0} is not one")]
+    NotAPlanFolder(PathBuf),
+    #[error("{0} holds another sweep's plan; give another --out, or delete the folder")]
+    OtherPlan(PathBuf),
+    #[error("cannot find this program: {0}")]
+    NoProgram(#[source] std::io::Error),
+    #[error("{path}: {source}")]
+    Plots { path: PathBuf, source: std::io::Error },
+}
+
+/// A file that could not be written.
+#[derive(Debug, thiserror::Error)]
+#[error("{path}: cannot write: {source}")]
+pub struct WriteError {
+    pub path: PathBuf,
+    pub source: std::io::Error,
+}
+
 /// Writes whole or not at all: a temporary file beside, then a rename.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
     let tmp = path.with_extension(format!(
         "{}.part",
         path.extension().map(|e| e.to_string_lossy().into_owned()).unwrap_or_default()
     ));
-    std::fs::write(&tmp, bytes).map_err(|e| format!("{}: cannot write: {e}", tmp.display()))?;
-    std::fs::rename(&tmp, path).map_err(|e| format!("{}: cannot write: {e}", path.display()))
+    std::fs::write(&tmp, bytes).map_err(|source| WriteError { path: tmp.clone(), source })?;
+    std::fs::rename(&tmp, path).map_err(|source| WriteError { path: path.to_path_buf(), source })
 }
 
 pub fn main(a: &Options) -> Result<(), Error> {
     if let Some(index) = a.variant {
         return runner::run_variant(&a.target, index, a.fmus.as_deref(), a.scenario_file.as_deref())
-            .map_err(Error::Failed);
+            .map_err(Error::failed);
     }
     if let Some(p) = &a.pareto {
-        pareto_syntax(p).map_err(Error::BadInput)?;
+        pareto_syntax(p).map_err(Error::bad)?;
     }
     let jobs = match a.jobs {
-        Some(0) => return Err(Error::BadInput("--jobs must be at least 1".into())),
+        Some(0) => return Err(Error::bad(SweepError::NoJobs)),
         Some(n) => n,
         None => std::thread::available_parallelism().map_or(1, |n| n.get()),
     };
-    let (dir, mut plan) = if a.target.is_dir() {
-        let designed = !(a.vary.is_empty() && a.levels.is_empty() && a.seeds.is_none() && a.swap.is_empty())
-            || a.samples.is_some()
-            || !a.set.is_empty()
-            || a.stop.is_some()
-            || a.step.is_some();
-        if designed {
-            return Err(Error::BadInput(format!(
-                "{} is a plan folder: the design is in its plan.json (give the scenario to design a new sweep)",
-                a.target.display()
-            )));
-        }
-        (a.target.clone(), plan::Plan::read(&a.target).map_err(Error::BadInput)?)
-    } else {
-        if a.collect {
-            return Err(Error::BadInput(format!("--collect takes a plan folder; {} is not one", a.target.display())));
-        }
-        let req = plan::Request {
-            scenario: a.target.clone(),
-            vary: a.vary.clone(),
-            levels: a.levels.clone(),
-            seeds: a.seeds.clone(),
-            swap: a.swap.clone(),
-            base: plan::Base { set: a.set.clone(), stop: a.stop, step: a.step },
-            samples: a.samples,
-            design: a.design,
-            seed: a.seed,
-            pareto: a.pareto.clone(),
-            timeout: a.timeout,
-        };
-        let p = plan::make(&req).map_err(Error::BadInput)?;
-        if let Ok(old) = plan::Plan::read(&a.out) {
-            if !old.same_design(&p) {
-                return Err(Error::BadInput(format!(
-                    "{} holds another sweep's plan; give another --out, or delete the folder",
-                    a.out.join(plan::PLAN_FILE).display()
-                )));
-            }
-        }
-        p.write(&a.out).map_err(Error::Failed)?;
-        if !a.quiet {
-            eprintln!("sweep: {} variants, plan in {}", p.variants.len(), a.out.join(plan::PLAN_FILE).display());
-        }
-        (a.out.clone(), p)
-    };
+    let (dir, mut plan) = if a.target.is_dir() { (a.target.clone(), plan_of_folder(a)?) } else { (a.out.clone(), new_plan(a)?) };
     if a.pareto.is_some() {
         plan.pareto = a.pareto.clone();
     }
@@ -156,8 +151,8 @@ pub fn main(a: &Options) -> Result<(), Error> {
         return Ok(());
     }
     if !a.collect {
-        let exe = std::env::current_exe().map_err(|e| Error::Failed(format!("cannot find this program: {e}")))?;
-        let o = runner::run_plan(&dir, &plan, jobs, &exe, a.quiet).map_err(Error::Failed)?;
+        let exe = std::env::current_exe().map_err(|e| Error::failed(SweepError::NoProgram(e)))?;
+        let o = runner::run_plan(&dir, &plan, jobs, &exe, a.quiet).map_err(Error::failed)?;
         if !a.quiet {
             eprintln!("sweep: ran {} variants ({} failed), {} had finished before", o.ran, o.failed, o.skipped);
         }
@@ -167,29 +162,87 @@ pub fn main(a: &Options) -> Result<(), Error> {
     Ok(())
 }
 
+/// The plan of the folder `a.target`, which no design option may change.
+fn plan_of_folder(a: &Options) -> Result<plan::Plan, Error> {
+    let designed = !(a.vary.is_empty() && a.levels.is_empty() && a.seeds.is_none() && a.swap.is_empty())
+        || a.samples.is_some()
+        || !a.set.is_empty()
+        || a.stop.is_some()
+        || a.step.is_some();
+    if designed {
+        return Err(Error::bad(SweepError::PlanFolder(a.target.clone())));
+    }
+    plan::Plan::read(&a.target).map_err(Error::bad)
+}
+
+/// A new plan of the scenario `a.target`, written to `a.out` (unless the
+/// same plan is there: a rerun resumes it).
+fn new_plan(a: &Options) -> Result<plan::Plan, Error> {
+    if a.collect {
+        return Err(Error::bad(SweepError::NotAPlanFolder(a.target.clone())));
+    }
+    let req = plan::Request {
+        scenario: a.target.clone(),
+        vary: a.vary.clone(),
+        levels: a.levels.clone(),
+        seeds: a.seeds.clone(),
+        swap: a.swap.clone(),
+        base: plan::Base { set: a.set.clone(), stop: a.stop, step: a.step },
+        samples: a.samples,
+        design: a.design,
+        seed: a.seed,
+        pareto: a.pareto.clone(),
+        timeout: a.timeout,
+    };
+    let p = plan::make(&req).map_err(Error::bad)?;
+    if let Ok(old) = plan::Plan::read(&a.out) {
+        if !old.same_design(&p) {
+            return Err(Error::bad(SweepError::OtherPlan(a.out.join(plan::PLAN_FILE))));
+        }
+    }
+    p.write(&a.out).map_err(Error::failed)?;
+    if !a.quiet {
+        eprintln!("sweep: {} variants, plan in {}", p.variants.len(), a.out.join(plan::PLAN_FILE).display());
+    }
+    Ok(p)
+}
+
+/// A `--pareto` that does not read, or names no figure of the table.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ParetoError {
+    #[error("--pareto {0}: expected two figures, max:NAME,min:NAME")]
+    NotTwo(String),
+    #[error("--pareto {text}: '{part}' needs its direction, max:NAME or min:NAME")]
+    NoDirection { text: String, part: String },
+    #[error("--pareto {text}: '{direction}' is not max or min")]
+    Direction { text: String, direction: String },
+    #[error("--pareto {text}: no figure '{name}' in the table (figures: {known})")]
+    NoFigure { text: String, name: String, known: String },
+}
+
 /// `max:NAME,min:NAME` as text (the names are checked against the table).
-pub fn pareto_syntax(text: &str) -> Result<Vec<(bool, String)>, String> {
+pub fn pareto_syntax(text: &str) -> Result<Vec<(bool, String)>, ParetoError> {
     let parts: Vec<&str> = text.split(',').map(str::trim).collect();
     if parts.len() != 2 {
-        return Err(format!("--pareto {text}: expected two figures, max:NAME,min:NAME"));
+        return Err(ParetoError::NotTwo(text.to_string()));
     }
     parts
         .iter()
         .map(|p| {
             let (dir, name) = p
                 .split_once(':')
-                .ok_or_else(|| format!("--pareto {text}: '{p}' needs its direction, max:NAME or min:NAME"))?;
+                .ok_or_else(|| ParetoError::NoDirection { text: text.to_string(), part: p.to_string() })?;
             match dir.trim() {
                 "max" => Ok((true, name.trim().to_string())),
                 "min" => Ok((false, name.trim().to_string())),
-                d => Err(format!("--pareto {text}: '{d}' is not max or min")),
+                d => Err(ParetoError::Direction { text: text.to_string(), direction: d.to_string() }),
             }
         })
         .collect()
 }
 
 /// A Pareto objective: a table column and whether more is better.
-pub fn parse_pareto(text: &str, t: &table::Table) -> Result<[(usize, bool); 2], String> {
+pub fn parse_pareto(text: &str, t: &table::Table) -> Result<[(usize, bool); 2], ParetoError> {
     let mut out = [(0, true); 2];
     for (k, (more, name)) in pareto_syntax(text)?.into_iter().enumerate() {
         let c = t
@@ -202,7 +255,7 @@ pub fn parse_pareto(text: &str, t: &table::Table) -> Result<[(usize, bool); 2], 
                 .filter(|c| matches!(c.role, table::Role::Figure | table::Role::Ledger))
                 .map(|c| c.key.as_str())
                 .collect();
-            format!("--pareto {text}: no figure '{name}' in the table (figures: {})", known.join(", "))
+            ParetoError::NoFigure { text: text.to_string(), name: name.clone(), known: known.join(", ") }
         })?;
         out[k] = (c, more);
     }
@@ -232,21 +285,23 @@ pub fn pareto_front(t: &table::Table, obj: [(usize, bool); 2]) -> Vec<usize> {
 /// and plots/pareto.png. Every file is written whole (rename).
 pub fn collect_and_write(dir: &Path, plan: &plan::Plan) -> Result<table::Table, Error> {
     let t = table::collect(dir, plan);
-    write_atomic(&dir.join("table.csv"), &table::csv_bytes(&t).map_err(Error::Failed)?).map_err(Error::Failed)?;
-    write_atomic(&dir.join("table.parquet"), &parquet_out::bytes(&t).map_err(Error::Failed)?).map_err(Error::Failed)?;
+    write_atomic(&dir.join("table.csv"), &table::csv_bytes(&t).map_err(Error::failed)?).map_err(Error::failed)?;
+    write_atomic(&dir.join("table.parquet"), &parquet_out::bytes(&t).map_err(Error::failed)?)
+        .map_err(Error::failed)?;
     let plots = dir.join("plots");
-    std::fs::create_dir_all(&plots).map_err(|e| Error::Failed(format!("{}: {e}", plots.display())))?;
+    std::fs::create_dir_all(&plots)
+        .map_err(|source| Error::failed(SweepError::Plots { path: plots.clone(), source }))?;
     let log: Vec<String> =
         plan.ranges.iter().filter(|r| r.scale == design::Scale::Log).map(|r| r.name.clone()).collect();
     if let Err(e) = plot::figures_against_inputs(&plots, &t, &log) {
         eprintln!("harness: no sweep plots: {e}");
     }
     if let Some(p) = &plan.pareto {
-        let obj = parse_pareto(p, &t).map_err(Error::BadInput)?;
+        let obj = parse_pareto(p, &t).map_err(Error::bad)?;
         let front = pareto_front(&t, obj);
         let sub = table::subset(&t, &front);
-        write_atomic(&dir.join("pareto.csv"), &table::csv_bytes(&sub).map_err(Error::Failed)?)
-            .map_err(Error::Failed)?;
+        write_atomic(&dir.join("pareto.csv"), &table::csv_bytes(&sub).map_err(Error::failed)?)
+            .map_err(Error::failed)?;
         let title = format!(
             "Pareto front: {} {}, {} {}",
             if obj[0].1 { "max" } else { "min" },

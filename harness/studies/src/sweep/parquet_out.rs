@@ -3,7 +3,7 @@
 //! columns UTF8, figures, ledger totals and numeric inputs DOUBLE (optional:
 //! a failed variant has none).
 
-use super::table::{Cell, Role, Table};
+use super::table::{Cell, Role, Table, TableError};
 use parquet::basic::{LogicalType, Repetition, Type as Physical};
 use parquet::data_type::{ByteArray, ByteArrayType, DoubleType, Int64Type};
 use parquet::file::properties::WriterProperties;
@@ -20,8 +20,8 @@ pub fn numeric(t: &Table, k: usize) -> bool {
     }
 }
 
-pub fn bytes(t: &Table) -> Result<Vec<u8>, String> {
-    let e = |e: parquet::errors::ParquetError| e.to_string();
+pub fn bytes(t: &Table) -> Result<Vec<u8>, TableError> {
+    let e = TableError::Parquet;
     let mut fields = Vec::new();
     for (k, c) in t.columns.iter().enumerate() {
         let ty = if c.role == Role::Index {

@@ -2,8 +2,11 @@
 //! written to DIR/plan.json before anything runs. The local runner, the Dask
 //! package (python/harvest_sweep) and the collector all read it.
 
-use super::design::{self, Kind, Levels, Range};
-use harness_system::scenario::{Overrides, Scenario};
+use super::design::{self, DesignError, Kind, Levels, Range};
+use super::WriteError;
+use harness_system::assignment::Assignment;
+use harness_system::scenario::{Overrides, Scenario, ScenarioError};
+use harness_system::var_name::VarName;
 use model_description::{BaseType, Causality};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -90,22 +93,81 @@ impl Plan {
             && self.axes == other.axes
     }
 
-    pub fn read(dir: &Path) -> Result<Plan, String> {
+    pub fn read(dir: &Path) -> Result<Plan, PlanError> {
         let path = dir.join(PLAN_FILE);
-        let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-        let plan: Plan = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+        let text = std::fs::read_to_string(&path).map_err(|source| PlanError::Read { path: path.clone(), source })?;
+        let plan: Plan = serde_json::from_str(&text).map_err(|source| PlanError::Json { path: path.clone(), source })?;
         if plan.version != 1 {
-            return Err(format!("{}: plan version {} (this harness reads 1)", path.display(), plan.version));
+            return Err(PlanError::Version { path, version: plan.version });
         }
         Ok(plan)
     }
 
-    pub fn write(&self, dir: &Path) -> Result<(), String> {
-        std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
+    pub fn write(&self, dir: &Path) -> Result<(), PlanError> {
+        std::fs::create_dir_all(dir).map_err(|source| PlanError::Create { path: dir.to_path_buf(), source })?;
         let path = dir.join(PLAN_FILE);
-        let text = serde_json::to_string_pretty(self).map_err(|e| e.to_string())? + "\n";
-        super::write_atomic(&path, text.as_bytes())
+        let text = serde_json::to_string_pretty(self).map_err(PlanError::Serialize)? + "\n";
+        Ok(super::write_atomic(&path, text.as_bytes())?)
     }
+}
+
+/// Why a plan could not be read, written or made.
+#[derive(Debug, thiserror::Error)]
+pub enum PlanError {
+    /// plan.json, or the scenario.
+    #[error("{path}: cannot read: {source}")]
+    Read { path: PathBuf, source: std::io::Error },
+    #[error("{path}: {source}")]
+    Json { path: PathBuf, source: serde_json::Error },
+    #[error("{path}: plan version {version} (this harness reads 1)")]
+    Version { path: PathBuf, version: u32 },
+    #[error("{path}: cannot create: {source}")]
+    Create { path: PathBuf, source: std::io::Error },
+    #[error(transparent)]
+    Serialize(serde_json::Error),
+    #[error(transparent)]
+    Write(#[from] WriteError),
+    #[error(transparent)]
+    Design(#[from] DesignError),
+    #[error("--swap {instance}={file}: {source}")]
+    SwapFile { instance: String, file: String, source: std::io::Error },
+    #[error("--swap {instance}={file}: not a file")]
+    SwapNotAFile { instance: String, file: String },
+    #[error("--samples is for --design lhs or mc, not grid")]
+    SamplesOnGrid,
+    #[error("--design {0} needs --samples N")]
+    NoSamples(&'static str),
+    #[error("--samples must be at least 1")]
+    ZeroSamples,
+    #[error("--vary {0}: a grid needs the number of points, {0}=lo..hi:n")]
+    GridPoints(String),
+    #[error("--samples needs at least one --vary inst.param=lo..hi to sample")]
+    NothingToSample,
+    #[error("{0} is on two axes (or an axis and --set)")]
+    TwoAxes(String),
+    #[error("--timeout {0}: must be a positive number of seconds")]
+    Timeout(f64),
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    #[error("{flag} {name}: {problem}")]
+    Axis { flag: &'static str, name: String, problem: AxisProblem },
+    #[error("--swap {0}=...: no instance '{0}' (instances: {1})")]
+    SwapInstance(String, String),
+    #[error("the design has {0} variants; at most 1000000")]
+    TooMany(usize),
+}
+
+/// Why an axis names no variable a variant can set.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum AxisProblem {
+    #[error("{scenario}: no instance '{instance}' (instances: {known})")]
+    NoInstance { scenario: PathBuf, instance: String, known: String },
+    #[error("{instance} ({fmu}) has no variable '{variable}'")]
+    NoVariable { instance: String, fmu: PathBuf, variable: String },
+    #[error("'{variable}' is a {causality:?} variable; only parameters and inputs take start values")]
+    NotSettable { variable: String, causality: Causality },
+    #[error("'{variable}' is {ty:?}; a range is for a Real (use --levels for other types)")]
+    NotReal { variable: String, ty: BaseType },
 }
 
 /// What the command line asks for.
@@ -130,121 +192,149 @@ pub fn real_text(x: f64) -> String {
     format!("{x:?}")
 }
 
-/// Reads the scenario (every name resolved), checks each axis against the
-/// FMUs' model descriptions, and lists the variants.
-pub fn make(req: &Request) -> Result<Plan, String> {
-    let scenario_abs =
-        std::fs::canonicalize(&req.scenario).map_err(|e| format!("{}: cannot read: {e}", req.scenario.display()))?;
-    let ranges: Vec<Range> = req.vary.iter().map(|v| design::parse_range(v)).collect::<Result<_, _>>()?;
-    let mut levels: Vec<Levels> = req.levels.iter().map(|v| design::parse_levels(v)).collect::<Result<_, _>>()?;
-    if let Some(s) = &req.seeds {
-        levels.push(design::parse_seeds(s)?);
-    }
-    let swaps = design::parse_swaps(&req.swap)?;
-    // The files as typed (the table's inputs) and absolute (the runs').
-    let mut swap_abs: Vec<Vec<String>> = Vec::new();
-    for a in &swaps {
-        let mut abs_list = Vec::new();
-        for f in &a.values {
-            let abs = std::fs::canonicalize(f).map_err(|e| format!("--swap {}={f}: {e}", a.name))?;
-            if !abs.is_file() {
-                return Err(format!("--swap {}={f}: not a file", a.name));
-            }
-            abs_list.push(abs.display().to_string());
+/// The axes of a request: ranges, levels (and seeds), swaps (the files as
+/// typed, and absolute).
+struct Axes {
+    ranges: Vec<Range>,
+    levels: Vec<Levels>,
+    swaps: Vec<Levels>,
+    swap_abs: Vec<Vec<String>>,
+}
+
+impl Axes {
+    fn of(req: &Request) -> Result<Axes, PlanError> {
+        let ranges: Vec<Range> = req.vary.iter().map(|v| design::parse_range(v)).collect::<Result<_, _>>()?;
+        let mut levels: Vec<Levels> = req.levels.iter().map(|v| design::parse_levels(v)).collect::<Result<_, _>>()?;
+        if let Some(s) = &req.seeds {
+            levels.push(design::parse_seeds(s)?);
         }
-        swap_abs.push(abs_list);
+        let swaps = design::parse_swaps(&req.swap)?;
+        // The files as typed (the table's inputs) and absolute (the runs').
+        let mut swap_abs: Vec<Vec<String>> = Vec::new();
+        for a in &swaps {
+            let mut abs_list = Vec::new();
+            for f in &a.values {
+                let abs = std::fs::canonicalize(f).map_err(|source| PlanError::SwapFile {
+                    instance: a.name.clone(),
+                    file: f.clone(),
+                    source,
+                })?;
+                if !abs.is_file() {
+                    return Err(PlanError::SwapNotAFile { instance: a.name.clone(), file: f.clone() });
+                }
+                abs_list.push(abs.display().to_string());
+            }
+            swap_abs.push(abs_list);
+        }
+        Ok(Axes { ranges, levels, swaps, swap_abs })
     }
+
+    /// The axes as the table shows them: the ranges, the levels, the swaps;
+    /// in that order, as given.
+    fn table_axes(&self) -> Vec<Axis> {
+        let mut axes: Vec<Axis> = self
+            .ranges
+            .iter()
+            .map(|r| Axis { column: r.name.clone(), kind: "range".into(), scale: Some(r.scale) })
+            .collect();
+        axes.extend(self.levels.iter().map(|l| Axis { column: l.name.clone(), kind: "levels".into(), scale: None }));
+        axes.extend(
+            self.swaps.iter().map(|a| Axis { column: format!("swap:{}", a.name), kind: "swap".into(), scale: None }),
+        );
+        axes
+    }
+}
+
+/// Grid, Latin hypercube or Monte Carlo, from --design and --samples.
+fn design_kind(req: &Request, ranges: &[Range]) -> Result<Kind, PlanError> {
     let kind = match (req.design, req.samples) {
         (None, None) | (Some(Kind::Grid), None) => Kind::Grid,
         (None, Some(_)) => Kind::Lhs,
-        (Some(Kind::Grid), Some(_)) => return Err("--samples is for --design lhs or mc, not grid".into()),
+        (Some(Kind::Grid), Some(_)) => return Err(PlanError::SamplesOnGrid),
         (Some(k), Some(_)) => k,
-        (Some(k), None) => {
-            let name = if k == Kind::Lhs { "lhs" } else { "mc" };
-            return Err(format!("--design {name} needs --samples N"));
-        }
+        (Some(k), None) => return Err(PlanError::NoSamples(if k == Kind::Lhs { "lhs" } else { "mc" })),
     };
     if req.samples == Some(0) {
-        return Err("--samples must be at least 1".into());
+        return Err(PlanError::ZeroSamples);
     }
     if kind == Kind::Grid {
         if let Some(r) = ranges.iter().find(|r| r.n.is_none()) {
-            return Err(format!("--vary {}: a grid needs the number of points, {}=lo..hi:n", r.name, r.name));
+            return Err(PlanError::GridPoints(r.name.clone()));
         }
     } else if ranges.is_empty() {
-        return Err("--samples needs at least one --vary inst.param=lo..hi to sample".into());
+        return Err(PlanError::NothingToSample);
     }
-    let mut names: Vec<&str> = ranges.iter().map(|r| r.name.as_str()).collect();
-    names.extend(levels.iter().map(|l| l.name.as_str()));
+    Ok(kind)
+}
+
+/// Each name on one axis at most, and not also in --set.
+fn check_names(req: &Request, axes: &Axes) -> Result<(), PlanError> {
+    let mut names: Vec<&str> = axes.ranges.iter().map(|r| r.name.as_str()).collect();
+    names.extend(axes.levels.iter().map(|l| l.name.as_str()));
+    let set = |n: &str| {
+        req.base.set.iter().any(|s| Assignment::parse("--set", "inst.var=value", s).is_ok_and(|a| a.target == n))
+    };
     for (k, n) in names.iter().enumerate() {
-        if names[..k].contains(n) || req.base.set.iter().any(|s| s.split_once('=').is_some_and(|(l, _)| l.trim() == *n))
-        {
-            return Err(format!("{n} is on two axes (or an axis and --set)"));
+        if names[..k].contains(n) || set(n) {
+            return Err(PlanError::TwoAxes(n.to_string()));
         }
     }
-    if !(req.timeout > 0.0) {
-        return Err(format!("--timeout {}: must be a positive number of seconds", req.timeout));
-    }
+    Ok(())
+}
 
-    // The scenario with the base overrides: every name in it resolved.
+/// Axis `name` (`inst.var`, checked by the parser) is a parameter or input
+/// of the scenario `s`; a Real if `real`.
+fn check_axis(req: &Request, s: &Scenario, name: &str, real: bool, flag: &'static str) -> Result<(), PlanError> {
+    let VarName { instance: inst, variable: var } = VarName::parse(name).expect("checked by the parser");
+    let axis = |problem| PlanError::Axis { flag, name: name.to_string(), problem };
+    let i = s.instances.iter().find(|x| x.name == inst).ok_or_else(|| {
+        let known: Vec<&str> = s.instances.iter().map(|x| x.name.as_str()).collect();
+        axis(AxisProblem::NoInstance { scenario: req.scenario.clone(), instance: inst.clone(), known: known.join(", ") })
+    })?;
+    let Some(v) = i.fmu.variable(&var) else {
+        return Err(axis(AxisProblem::NoVariable { instance: inst, fmu: i.fmu_path.clone(), variable: var }));
+    };
+    if !matches!(v.causality, Causality::Parameter | Causality::Input) {
+        return Err(axis(AxisProblem::NotSettable { variable: var, causality: v.causality }));
+    }
+    if real && v.kind.base_type() != BaseType::Real {
+        return Err(axis(AxisProblem::NotReal { variable: var, ty: v.kind.base_type() }));
+    }
+    Ok(())
+}
+
+/// Reads the scenario with the base overrides (every name in it resolved),
+/// checks each axis against it, and returns its instances and their FMUs
+/// (absolute).
+fn check_scenario(req: &Request, scenario: &Path, axes: &Axes) -> Result<Vec<(String, String)>, PlanError> {
     let overrides =
         Overrides { set: req.base.set.clone(), stop: req.base.stop, step: req.base.step, ..Default::default() };
-    let s = Scenario::load(&scenario_abs, &overrides).map_err(|e| e.to_string())?;
-    let check = |name: &str, real: bool, flag: &str| -> Result<(), String> {
-        let (inst, var) = name.split_once('.').expect("checked by the parser");
-        let i = s.instances.iter().find(|x| x.name == inst).ok_or_else(|| {
-            let known: Vec<&str> = s.instances.iter().map(|x| x.name.as_str()).collect();
-            format!("{flag} {name}: {}: no instance '{inst}' (instances: {})", req.scenario.display(), known.join(", "))
-        })?;
-        let v = i
-            .fmu
-            .variable(var)
-            .ok_or_else(|| format!("{flag} {name}: {inst} ({}) has no variable '{var}'", i.fmu_path.display()))?;
-        if !matches!(v.causality, Causality::Parameter | Causality::Input) {
-            return Err(format!(
-                "{flag} {name}: '{var}' is a {:?} variable; only parameters and inputs take start values",
-                v.causality
-            ));
-        }
-        if real && v.kind.base_type() != BaseType::Real {
-            return Err(format!(
-                "{flag} {name}: '{var}' is {:?}; a range is for a Real (use --levels for other types)",
-                v.kind.base_type()
-            ));
-        }
-        Ok(())
-    };
-    for r in &ranges {
-        check(&r.name, true, "--vary")?;
+    let s = Scenario::load(scenario, &overrides)?;
+    for r in &axes.ranges {
+        check_axis(req, &s, &r.name, true, "--vary")?;
     }
-    for l in &levels {
-        check(&l.name, false, if l.name.ends_with(".seed") { "--seeds/--levels" } else { "--levels" })?;
+    for l in &axes.levels {
+        check_axis(req, &s, &l.name, false, if l.name.ends_with(".seed") { "--seeds/--levels" } else { "--levels" })?;
     }
-    for a in &swaps {
+    for a in &axes.swaps {
         if !s.instances.iter().any(|x| x.name == a.name) {
             let known: Vec<&str> = s.instances.iter().map(|x| x.name.as_str()).collect();
-            return Err(format!("--swap {}=...: no instance '{}' (instances: {})", a.name, a.name, known.join(", ")));
+            return Err(PlanError::SwapInstance(a.name.clone(), known.join(", ")));
         }
     }
-    let instances: Vec<(String, String)> = s
-        .instances
+    Ok(s.instances
         .iter()
         .map(|i| {
             let p = std::fs::canonicalize(&i.fmu_path).unwrap_or_else(|_| i.fmu_path.clone());
             (i.name.clone(), p.display().to_string())
         })
-        .collect();
-    drop(s);
+        .collect())
+}
 
-    // Axes: the ranges, the levels, the swaps; in that order, as given.
-    let mut axes: Vec<Axis> =
-        ranges.iter().map(|r| Axis { column: r.name.clone(), kind: "range".into(), scale: Some(r.scale) }).collect();
-    axes.extend(levels.iter().map(|l| Axis { column: l.name.clone(), kind: "levels".into(), scale: None }));
-    axes.extend(swaps.iter().map(|a| Axis { column: format!("swap:{}", a.name), kind: "swap".into(), scale: None }));
-    let discrete: Vec<&Levels> = levels.iter().chain(&swaps).collect();
-
-    // The continuous part: grid points, or samples of the unit cube mapped.
-    let continuous: Vec<Vec<f64>> = match kind {
+/// The continuous part of the design: grid points, or samples of the unit
+/// cube mapped onto the ranges.
+fn continuous(req: &Request, kind: Kind, ranges: &[Range]) -> Vec<Vec<f64>> {
+    match kind {
         Kind::Grid => {
             let points: Vec<Vec<f64>> = ranges.iter().map(design::grid_points).collect();
             design::product(&points.iter().map(Vec::len).collect::<Vec<_>>())
@@ -259,26 +349,32 @@ pub fn make(req: &Request) -> Result<Plan, String> {
             } else {
                 design::monte_carlo(n, ranges.len(), req.seed)
             };
-            unit.into_iter().map(|u| u.iter().zip(&ranges).map(|(u, r)| design::at(r, *u)).collect()).collect()
+            unit.into_iter().map(|u| u.iter().zip(ranges).map(|(u, r)| design::at(r, *u)).collect()).collect()
         }
-    };
+    }
+}
+
+/// Every variant: each point of the continuous part crossed with every
+/// combination of the discrete axes' levels.
+fn variants(axes: &Axes, continuous: &[Vec<f64>]) -> Result<Vec<Variant>, PlanError> {
+    let discrete: Vec<&Levels> = axes.levels.iter().chain(&axes.swaps).collect();
     let combos = design::product(&discrete.iter().map(|l| l.values.len()).collect::<Vec<_>>());
     let total = continuous.len() * combos.len();
     if total > 1_000_000 {
-        return Err(format!("the design has {total} variants; at most 1000000"));
+        return Err(PlanError::TooMany(total));
     }
     let mut variants = Vec::with_capacity(total);
-    for c in &continuous {
+    for c in continuous {
         for ks in &combos {
             let index = variants.len();
             let mut set: Vec<String> =
-                ranges.iter().zip(c).map(|(r, x)| format!("{}={}", r.name, real_text(*x))).collect();
+                axes.ranges.iter().zip(c).map(|(r, x)| format!("{}={}", r.name, real_text(*x))).collect();
             let mut swap = Vec::new();
             let mut inputs: Vec<Input> = c.iter().map(|x| Input::Number(*x)).collect();
             for (j, (l, &k)) in discrete.iter().zip(ks).enumerate() {
                 let value = &l.values[k];
                 if l.swap {
-                    swap.push(format!("{}={}", l.name, swap_abs[j - levels.len()][k]));
+                    swap.push(format!("{}={}", l.name, axes.swap_abs[j - axes.levels.len()][k]));
                 } else {
                     set.push(format!("{}={value}", l.name));
                 }
@@ -287,7 +383,11 @@ pub fn make(req: &Request) -> Result<Plan, String> {
             variants.push(Variant { index, dir: variant_dir(index), set, swap, inputs });
         }
     }
-    // The FMU files: the instances' and the swaps', each once, with unique keys.
+    Ok(variants)
+}
+
+/// The FMU files: the instances' and the swaps', each once, with unique keys.
+fn fmu_files(instances: &[(String, String)], swap_abs: &[Vec<String>]) -> Vec<FmuFile> {
     let mut fmus: Vec<FmuFile> = Vec::new();
     for path in instances.iter().map(|(_, p)| p.clone()).chain(swap_abs.iter().flatten().cloned()) {
         if fmus.iter().any(|f| f.path == path) {
@@ -302,6 +402,25 @@ pub fn make(req: &Request) -> Result<Plan, String> {
         }
         fmus.push(FmuFile { key, path });
     }
+    fmus
+}
+
+/// Reads the scenario (every name resolved), checks each axis against the
+/// FMUs' model descriptions, and lists the variants.
+pub fn make(req: &Request) -> Result<Plan, PlanError> {
+    let scenario_abs = std::fs::canonicalize(&req.scenario)
+        .map_err(|source| PlanError::Read { path: req.scenario.clone(), source })?;
+    let axes = Axes::of(req)?;
+    let kind = design_kind(req, &axes.ranges)?;
+    check_names(req, &axes)?;
+    if !(req.timeout > 0.0) {
+        return Err(PlanError::Timeout(req.timeout));
+    }
+    let instances = check_scenario(req, &scenario_abs, &axes)?;
+    let variants = variants(&axes, &continuous(req, kind, &axes.ranges))?;
+    let fmus = fmu_files(&instances, &axes.swap_abs);
+    let table_axes = axes.table_axes();
+    let Axes { ranges, levels, swaps, .. } = axes;
     Ok(Plan {
         version: 1,
         scenario: scenario_abs.display().to_string(),
@@ -312,7 +431,7 @@ pub fn make(req: &Request) -> Result<Plan, String> {
         seed: req.seed,
         ranges,
         levels: levels.into_iter().chain(swaps).collect(),
-        axes,
+        axes: table_axes,
         fmus,
         variants,
         pareto: req.pareto.clone(),

@@ -6,6 +6,21 @@ use super::table::{Role, Table};
 use plotters::prelude::*;
 use std::path::Path;
 
+/// Why a plot could not be drawn.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    /// harness_results::plot's font or legend, in its words.
+    #[error("{0}")]
+    Results(String),
+    #[error(transparent)]
+    Draw(Box<dyn std::error::Error + Send + Sync>),
+}
+
+/// A plotters error, whatever its backend.
+fn drawing<E: std::error::Error + Send + Sync + 'static>(e: DrawingAreaErrorKind<E>) -> PlotError {
+    PlotError::Draw(Box::new(e))
+}
+
 /// The most panels in one picture.
 const MAX_PANELS: usize = 12;
 
@@ -46,7 +61,7 @@ struct Scatter<'a> {
     log_x: bool,
 }
 
-fn draw<DB: DrawingBackend>(area: &DrawingArea<DB, plotters::coord::Shift>, s: &Scatter) -> Result<(), String>
+fn draw<DB: DrawingBackend>(area: &DrawingArea<DB, plotters::coord::Shift>, s: &Scatter) -> Result<(), PlotError>
 where
     DB::ErrorType: 'static,
 {
@@ -71,24 +86,24 @@ where
                 .y_label_formatter(&|v| format!("{v:.3e}"))
                 .label_style(("sans-serif", 12))
                 .draw()
-                .map_err(|e| e.to_string())?;
+                .map_err(drawing)?;
             let blue = RGBColor(31, 119, 180);
-            chart.draw_series(pts.iter().map(|p| Circle::new(*p, 3, blue.filled()))).map_err(|e| e.to_string())?;
+            chart.draw_series(pts.iter().map(|p| Circle::new(*p, 3, blue.filled()))).map_err(drawing)?;
             if !front.is_empty() {
-                chart.draw_series(LineSeries::new(front.clone(), RED.stroke_width(2))).map_err(|e| e.to_string())?;
+                chart.draw_series(LineSeries::new(front.clone(), RED.stroke_width(2))).map_err(drawing)?;
                 chart
                     .draw_series(front.iter().map(|p| Circle::new(*p, 5, RED.filled())))
-                    .map_err(|e| e.to_string())?
+                    .map_err(drawing)?
                     .label("Pareto front")
                     .legend(|(x, y)| Circle::new((x + 6, y), 5, RED.filled()));
-                harness_results::plot::draw_legend(&mut chart, 12)?;
+                harness_results::plot::draw_legend(&mut chart, 12).map_err(PlotError::Results)?;
             }
         }};
     }
     if s.log_x {
-        body!(b.build_cartesian_2d((x0..x1).log_scale(), y0..y1).map_err(|e| e.to_string())?);
+        body!(b.build_cartesian_2d((x0..x1).log_scale(), y0..y1).map_err(drawing)?);
     } else {
-        body!(b.build_cartesian_2d(x0..x1, y0..y1).map_err(|e| e.to_string())?);
+        body!(b.build_cartesian_2d(x0..x1, y0..y1).map_err(drawing)?);
     }
     Ok(())
 }
@@ -96,8 +111,8 @@ where
 /// For each numeric input column: DIR/FILE_PREFIX<input>.png, a panel per
 /// figure (the first MAX_PANELS), every finished variant a point. Returns
 /// the files written.
-pub fn figures_against_inputs(dir: &Path, t: &Table, log_inputs: &[String]) -> Result<Vec<String>, String> {
-    harness_results::plot::register_font()?;
+pub fn figures_against_inputs(dir: &Path, t: &Table, log_inputs: &[String]) -> Result<Vec<String>, PlotError> {
+    harness_results::plot::register_font().map_err(PlotError::Results)?;
     let figures: Vec<usize> = (0..t.columns.len()).filter(|&k| t.columns[k].role == Role::Figure).collect();
     let mut written = Vec::new();
     if figures.is_empty() {
@@ -120,9 +135,9 @@ pub fn figures_against_inputs(dir: &Path, t: &Table, log_inputs: &[String]) -> R
         let file = format!("{}.png", slug(&format!("vs_{}", col.name)));
         let path = dir.join(&file);
         let root = BitMapBackend::new(&path, (1000, 40 + 300 * panels.len() as u32)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        root.fill(&WHITE).map_err(drawing)?;
         let root =
-            root.titled(&format!("figures against {}", col.name), ("sans-serif", 22)).map_err(|e| e.to_string())?;
+            root.titled(&format!("figures against {}", col.name), ("sans-serif", 22)).map_err(drawing)?;
         for (area, &f) in root.split_evenly((panels.len(), 1)).iter().zip(&panels) {
             let points: Vec<(f64, f64)> = t.ok_rows().filter_map(|r| Some((r[a].number()?, r[f].number()?))).collect();
             let s = Scatter {
@@ -135,17 +150,17 @@ pub fn figures_against_inputs(dir: &Path, t: &Table, log_inputs: &[String]) -> R
             };
             draw(area, &s)?;
         }
-        root.present().map_err(|e| e.to_string())?;
+        root.present().map_err(drawing)?;
         written.push(file);
     }
     Ok(written)
 }
 
 /// DIR/pareto.png: every finished variant, the front in red, joined in order of x.
-pub fn pareto(path: &Path, t: &Table, xa: usize, ya: usize, front: &[usize], title: &str) -> Result<(), String> {
-    harness_results::plot::register_font()?;
+pub fn pareto(path: &Path, t: &Table, xa: usize, ya: usize, front: &[usize], title: &str) -> Result<(), PlotError> {
+    harness_results::plot::register_font().map_err(PlotError::Results)?;
     let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    root.fill(&WHITE).map_err(drawing)?;
     let points: Vec<(f64, f64)> = t.ok_rows().filter_map(|r| Some((r[xa].number()?, r[ya].number()?))).collect();
     let mut fp: Vec<(f64, f64)> =
         front.iter().filter_map(|&k| Some((t.rows[k][xa].number()?, t.rows[k][ya].number()?))).collect();
@@ -159,5 +174,5 @@ pub fn pareto(path: &Path, t: &Table, xa: usize, ya: usize, front: &[usize], tit
         log_x: false,
     };
     draw(&root, &s)?;
-    root.present().map_err(|e| e.to_string())
+    root.present().map_err(drawing)
 }

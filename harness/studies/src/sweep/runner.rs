@@ -3,10 +3,12 @@
 //! A variant's summary.json (written whole, then renamed) is the record that
 //! it finished; a failure leaves error.json instead, and the rest go on.
 
-use super::plan::{Plan, Variant};
-use harness_master::Master;
+use super::plan::{Plan, PlanError, Variant};
+use super::WriteError;
+use harness_master::{Master, MasterError};
 use harness_results as results;
-use harness_system::scenario::{Overrides, Scenario};
+use harness_system::assignment::Assignment;
+use harness_system::scenario::{Overrides, Scenario, ScenarioError};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -38,10 +40,55 @@ pub fn read_error(vdir: &Path) -> Option<ErrorRecord> {
     serde_json::from_str(&std::fs::read_to_string(vdir.join(ERROR)).ok()?).ok()
 }
 
-pub fn write_error(vdir: &Path, status: &str, error: &str) -> Result<(), String> {
+pub fn write_error(vdir: &Path, status: &str, error: &str) -> Result<(), RunError> {
     let rec = ErrorRecord { status: status.into(), error: error.into() };
-    let text = serde_json::to_string_pretty(&rec).map_err(|e| e.to_string())? + "\n";
-    super::write_atomic(&vdir.join(ERROR), text.as_bytes())
+    let text = serde_json::to_string_pretty(&rec).map_err(RunError::Record)? + "\n";
+    Ok(super::write_atomic(&vdir.join(ERROR), text.as_bytes())?)
+}
+
+/// Why a plan or a variant could not be run (the variant's own failure is
+/// a [`VariantError`], recorded in its error.json).
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error(transparent)]
+    Plan(#[from] PlanError),
+    #[error("{dir}: no variant {index} (the plan has {count})")]
+    NoVariant { dir: PathBuf, index: usize, count: usize },
+    #[error("{path}: cannot create: {source}")]
+    Create { path: PathBuf, source: std::io::Error },
+    #[error("{path}: cannot clear: {source}")]
+    Clear { path: PathBuf, source: std::io::Error },
+    #[error(transparent)]
+    Record(serde_json::Error),
+    #[error(transparent)]
+    Write(#[from] WriteError),
+    #[error(transparent)]
+    Variant(#[from] VariantError),
+    /// The child process: its log, its start, waiting for it.
+    #[error("{path}: {source}")]
+    Log { path: PathBuf, source: std::io::Error },
+    #[error(transparent)]
+    LogHandle(std::io::Error),
+    #[error("cannot start {exe}: {source}")]
+    Start { exe: PathBuf, source: std::io::Error },
+    #[error("variant {index}: waiting for the child: {source}")]
+    Wait { index: usize, source: std::io::Error },
+    /// What the child's error.json says (timed out, an exit status).
+    #[error("{0}")]
+    Child(String),
+    #[error("variant {0} failed")]
+    Failed(usize),
+}
+
+/// Why a variant failed in its process.
+#[derive(Debug, thiserror::Error)]
+pub enum VariantError {
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    #[error(transparent)]
+    Master(#[from] MasterError),
+    #[error("{path}: {source}")]
+    Summary { path: PathBuf, source: std::io::Error },
 }
 
 /// Seconds as the error text gives them: whole seconds without a fraction.
@@ -67,8 +114,10 @@ pub fn overrides(plan: &Plan, v: &Variant, fmus: Option<&Path>) -> Overrides {
         swap.extend(plan.instances.iter().map(|(i, p)| format!("{i}={}", local(p))));
     }
     for s in &v.swap {
-        let (i, p) = s.split_once('=').unwrap_or((s, ""));
-        swap.push(format!("{i}={}", local(p)));
+        // The plan writes `inst=/absolute/FILE.fmu`.
+        let a = Assignment::parse("--swap", "inst=FILE.fmu", s)
+            .unwrap_or_else(|_| Assignment { target: s.clone(), value: String::new() });
+        swap.push(format!("{}={}", a.target, local(&a.value)));
     }
     Overrides {
         set: plan.base.set.iter().chain(&v.set).cloned().collect(),
@@ -81,29 +130,32 @@ pub fn overrides(plan: &Plan, v: &Variant, fmus: Option<&Path>) -> Overrides {
 
 /// One variant in this process: what the child runs. Writes summary.json, or
 /// error.json with the message (also returned).
-pub fn run_variant(dir: &Path, index: usize, fmus: Option<&Path>, scenario: Option<&Path>) -> Result<(), String> {
+pub fn run_variant(dir: &Path, index: usize, fmus: Option<&Path>, scenario: Option<&Path>) -> Result<(), RunError> {
     let plan = Plan::read(dir)?;
-    let v = plan
-        .variants
-        .get(index)
-        .ok_or_else(|| format!("{}: no variant {index} (the plan has {})", dir.display(), plan.variants.len()))?;
+    let v = plan.variants.get(index).ok_or_else(|| RunError::NoVariant {
+        dir: dir.to_path_buf(),
+        index,
+        count: plan.variants.len(),
+    })?;
     let vdir = dir.join(&v.dir);
-    std::fs::create_dir_all(&vdir).map_err(|e| format!("{}: cannot create: {e}", vdir.display()))?;
-    let result = (|| -> Result<(), String> {
+    std::fs::create_dir_all(&vdir).map_err(|source| RunError::Create { path: vdir.clone(), source })?;
+    let result = (|| -> Result<(), VariantError> {
         let o = overrides(&plan, v, fmus);
         let path = scenario.map_or(PathBuf::from(&plan.scenario), Path::to_path_buf);
-        let s = Scenario::load(&path, &o).map_err(|e| e.to_string())?;
-        let mut master = Master::new(&s).map_err(|e| format!("{e:#}"))?;
-        let r = master.run(|_| {}).map_err(|e| format!("{e:#}"))?;
+        let s = Scenario::load(&path, &o)?;
+        let mut master = Master::new(&s)?;
+        let r = master.run(|_| {})?;
         let figures = results::figures(&s, &r);
         let tmp = vdir.join("summary.json.part");
-        results::write_summary(&tmp, &s, &r, &figures, None).map_err(|e| format!("{}: {e}", tmp.display()))?;
-        std::fs::rename(&tmp, vdir.join(SUMMARY)).map_err(|e| format!("{}: {e}", vdir.join(SUMMARY).display()))
+        results::write_summary(&tmp, &s, &r, &figures, None)
+            .map_err(|source| VariantError::Summary { path: tmp.clone(), source })?;
+        let done = vdir.join(SUMMARY);
+        std::fs::rename(&tmp, &done).map_err(|source| VariantError::Summary { path: done, source })
     })();
     if let Err(e) = &result {
-        write_error(&vdir, "failed", e)?;
+        write_error(&vdir, "failed", &e.to_string())?;
     }
-    result
+    Ok(result?)
 }
 
 /// What a run of the plan did.
@@ -120,7 +172,7 @@ pub fn missing(dir: &Path, plan: &Plan) -> Vec<usize> {
 }
 
 /// Runs every variant that has not finished, `jobs` child processes at a time.
-pub fn run_plan(dir: &Path, plan: &Plan, jobs: usize, exe: &Path, quiet: bool) -> Result<Outcome, String> {
+pub fn run_plan(dir: &Path, plan: &Plan, jobs: usize, exe: &Path, quiet: bool) -> Result<Outcome, RunError> {
     let todo = missing(dir, plan);
     let total = plan.variants.len();
     let skipped = total - todo.len();
@@ -130,9 +182,9 @@ pub fn run_plan(dir: &Path, plan: &Plan, jobs: usize, exe: &Path, quiet: bool) -
     for &k in &todo {
         let vdir = dir.join(&plan.variants[k].dir);
         if vdir.exists() {
-            std::fs::remove_dir_all(&vdir).map_err(|e| format!("{}: cannot clear: {e}", vdir.display()))?;
+            std::fs::remove_dir_all(&vdir).map_err(|source| RunError::Clear { path: vdir.clone(), source })?;
         }
-        std::fs::create_dir_all(&vdir).map_err(|e| format!("{}: cannot create: {e}", vdir.display()))?;
+        std::fs::create_dir_all(&vdir).map_err(|source| RunError::Create { path: vdir.clone(), source })?;
     }
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
@@ -150,7 +202,7 @@ pub fn run_plan(dir: &Path, plan: &Plan, jobs: usize, exe: &Path, quiet: bool) -
                         failed.fetch_add(1, Ordering::SeqCst);
                         let vdir = dir.join(&plan.variants[index].dir);
                         let rec = read_error(&vdir).map(|r| format!("{}: {}", r.status, r.error));
-                        let text = rec.unwrap_or(e);
+                        let text = rec.unwrap_or_else(|| e.to_string());
                         first_error.lock().expect("not poisoned").get_or_insert(text.clone());
                         text
                     }
@@ -171,10 +223,11 @@ pub fn run_plan(dir: &Path, plan: &Plan, jobs: usize, exe: &Path, quiet: bool) -
 
 /// Runs variant `index` as a child process, kills it after the plan's
 /// timeout; on failure makes sure error.json says why.
-fn run_child(dir: &Path, plan: &Plan, index: usize, exe: &Path) -> Result<(), String> {
+fn run_child(dir: &Path, plan: &Plan, index: usize, exe: &Path) -> Result<(), RunError> {
     let vdir = dir.join(&plan.variants[index].dir);
-    let log = std::fs::File::create(vdir.join(LOG)).map_err(|e| format!("{}: {e}", vdir.join(LOG).display()))?;
-    let log2 = log.try_clone().map_err(|e| e.to_string())?;
+    let log = std::fs::File::create(vdir.join(LOG))
+        .map_err(|source| RunError::Log { path: vdir.join(LOG), source })?;
+    let log2 = log.try_clone().map_err(RunError::LogHandle)?;
     let mut child = Command::new(exe)
         .arg("sweep")
         .arg(dir)
@@ -184,7 +237,7 @@ fn run_child(dir: &Path, plan: &Plan, index: usize, exe: &Path) -> Result<(), St
         .stdout(log)
         .stderr(log2)
         .spawn()
-        .map_err(|e| format!("cannot start {}: {e}", exe.display()))?;
+        .map_err(|source| RunError::Start { exe: exe.to_path_buf(), source })?;
     let started = Instant::now();
     let limit = Duration::from_secs_f64(plan.timeout);
     let mut nap = Duration::from_millis(1);
@@ -192,14 +245,14 @@ fn run_child(dir: &Path, plan: &Plan, index: usize, exe: &Path) -> Result<(), St
         match child.try_wait() {
             Ok(Some(status)) => break status,
             Ok(None) => {}
-            Err(e) => return Err(format!("variant {index}: waiting for the child: {e}")),
+            Err(source) => return Err(RunError::Wait { index, source }),
         }
         if started.elapsed() > limit {
             let _ = child.kill();
             let _ = child.wait();
             let text = format!("timed out after {} s", seconds_text(plan.timeout));
             write_error(&vdir, "timeout", &text)?;
-            return Err(text);
+            return Err(RunError::Child(text));
         }
         std::thread::sleep(nap);
         nap = (nap * 2).min(Duration::from_millis(20));
@@ -210,9 +263,9 @@ fn run_child(dir: &Path, plan: &Plan, index: usize, exe: &Path) -> Result<(), St
     if read_error(&vdir).is_none() {
         let text = exit_text(status);
         write_error(&vdir, "failed", &text)?;
-        return Err(text);
+        return Err(RunError::Child(text));
     }
-    Err(format!("variant {index} failed"))
+    Err(RunError::Failed(index))
 }
 
 /// "exit status N" or "killed by signal N" (the Dask package says the same).

@@ -173,13 +173,24 @@ pub fn collect(dir: &Path, plan: &Plan) -> Table {
 }
 
 /// The table as CSV (RFC 4180 quoting where a cell needs it).
-pub fn csv_bytes(t: &Table) -> Result<Vec<u8>, String> {
+pub fn csv_bytes(t: &Table) -> Result<Vec<u8>, TableError> {
     let mut w = csv::WriterBuilder::new().terminator(csv::Terminator::Any(b'\n')).from_writer(Vec::new());
-    w.write_record(t.columns.iter().map(|c| c.name.as_str())).map_err(|e| e.to_string())?;
+    w.write_record(t.columns.iter().map(|c| c.name.as_str()))?;
     for row in &t.rows {
-        w.write_record(row.iter().map(Cell::text)).map_err(|e| e.to_string())?;
+        w.write_record(row.iter().map(Cell::text))?;
     }
-    w.into_inner().map_err(|e| e.to_string())
+    w.into_inner().map_err(|e| TableError::Flush(e.into_error()))
+}
+
+/// Why the table could not be written out (CSV or Parquet).
+#[derive(Debug, thiserror::Error)]
+pub enum TableError {
+    #[error(transparent)]
+    Csv(#[from] csv::Error),
+    #[error(transparent)]
+    Flush(std::io::Error),
+    #[error(transparent)]
+    Parquet(#[from] parquet::errors::ParquetError),
 }
 
 /// The rows of `rows` (indices into t.rows) as a table of their own.
