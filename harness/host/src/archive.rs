@@ -240,4 +240,3 @@ pub fn extract(path: &Path, archive: &mut zip::ZipArchive<std::fs::File>, dir: &
     }
     Ok(())
 }
-

@@ -11,7 +11,9 @@
 //! - Enumeration: an item by name, or by number (its value).
 //!
 //! A file's values are typed already (TOML, SSP) and must have the type the
-//! rule reads; command-line text is read by the variable's type.
+//! rule reads. Command-line text is read as a file's value would be (a
+//! whole number, a number, `true`/`false`, else a string), but for a String
+//! variable, which takes the text itself.
 
 use crate::fmu::{FmiError, Instance};
 use model_description::{ModelDescription, ScalarVariable, VariableKind};
@@ -86,19 +88,15 @@ pub enum Given<'a> {
 }
 
 impl std::fmt::Display for Given<'_> {
-    /// As TOML writes the value (a refusal shows what it got so).
+    /// As TOML writes the value (a refusal shows what it got so); text as
+    /// the value it reads as.
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            Given::Text(t) => match (t.parse::<i64>(), t.parse::<f64>(), *t) {
-                (Ok(i), _, _) => write!(f, "{i}"),
-                (_, Ok(x), _) => write!(f, "{x:?}"),
-                (_, _, b @ ("true" | "false")) => f.write_str(b),
-                _ => write!(f, "\"{}\"", unquoted(t)),
-            },
-            Given::Real(x) => write!(f, "{x:?}"),
-            Given::Integer(i) => write!(f, "{i}"),
-            Given::Boolean(b) => write!(f, "{b}"),
-            Given::String(s) => write!(f, "\"{s}\""),
+            Given::Text(t) => typed(t).fmt(f),
+            Given::Real(x) => toml::Value::Float(*x).fmt(f),
+            Given::Integer(i) => toml::Value::Integer(*i).fmt(f),
+            Given::Boolean(b) => toml::Value::Boolean(*b).fmt(f),
+            Given::String(s) => toml::Value::String(s.to_string()).fmt(f),
             Given::Other(text) => f.write_str(text),
         }
     }
@@ -122,52 +120,55 @@ fn unquoted(text: &str) -> &str {
     text.trim_matches('"')
 }
 
+/// Command-line text as the value a file would hold: a whole number, a
+/// number, `true`/`false`, else a string (without surrounding double quotes).
+fn typed(text: &str) -> Given<'_> {
+    if let Ok(i) = text.parse::<i64>() {
+        return Given::Integer(i);
+    }
+    if let Ok(x) = text.parse::<f64>() {
+        return Given::Real(x);
+    }
+    match text {
+        "true" => Given::Boolean(true),
+        "false" => Given::Boolean(false),
+        _ => Given::String(unquoted(text)),
+    }
+}
+
 /// Reads `given` as a start value of `v`, a variable of `md`, by the rule of
 /// the module documentation.
 pub fn resolve(md: &ModelDescription, v: &ScalarVariable, given: &Given) -> Result<StartValue, ValueError> {
     let wrong = |want: &'static str| ValueError::WrongType { variable: v.name.clone(), want, got: given.to_string() };
     let whole = |i: i64| i32::try_from(i).map_err(|_| wrong("a 32-bit Integer"));
-    // Command-line text as a whole number, a Real, a Boolean, an item's name.
-    let text_int = match given {
-        Given::Text(t) => t.parse::<i64>().ok(),
-        Given::Integer(i) => Some(*i),
-        _ => None,
+    let typed = match given {
+        // A String variable takes the text as it is (a file name "12" too).
+        Given::Text(t) if matches!(v.kind, VariableKind::String(_)) => Given::String(unquoted(t)),
+        Given::Text(t) => typed(t),
+        other => other.clone(),
     };
-    let name = match given {
-        Given::Text(t) => Some(unquoted(t)),
-        Given::String(s) => Some(*s),
-        _ => None,
-    };
-    Ok(match &v.kind {
-        VariableKind::Real(_) => match given {
-            Given::Real(x) => StartValue::Real(*x),
-            Given::Integer(i) => StartValue::Real(*i as f64),
-            Given::Text(t) => StartValue::Real(t.parse().map_err(|_| wrong("a Real"))?),
-            _ => return Err(wrong("a Real")),
-        },
-        VariableKind::Integer(_) => match (text_int, name) {
-            (Some(i), _) => StartValue::Integer(whole(i)?),
-            // A mode switch (docs/annotations.md, `Mode`) takes its items by name.
-            (None, Some(item)) if md.mode_items(v).is_some() => StartValue::Integer(item_value(md, v, item)?),
-            _ => return Err(wrong("an Integer")),
-        },
-        VariableKind::Boolean(_) => match given {
-            Given::Boolean(b) => StartValue::Boolean(*b),
-            Given::Text("true") => StartValue::Boolean(true),
-            Given::Text("false") => StartValue::Boolean(false),
-            _ => return Err(wrong("a Boolean")),
-        },
-        VariableKind::String(_) => StartValue::String(name.ok_or_else(|| wrong("a String"))?.to_string()),
-        VariableKind::Enumeration(e) => match (text_int, name) {
-            (Some(i), _) => StartValue::Integer(whole(i)?),
-            (None, Some(item)) => {
-                if md.enumeration(&e.declared_type).is_none() {
-                    return Err(ValueError::UndefinedType(e.declared_type.clone()));
-                }
-                StartValue::Integer(item_value(md, v, item)?)
+    Ok(match (&v.kind, &typed) {
+        (VariableKind::Real(_), Given::Real(x)) => StartValue::Real(*x),
+        (VariableKind::Real(_), Given::Integer(i)) => StartValue::Real(*i as f64),
+        (VariableKind::Real(_), _) => return Err(wrong("a Real")),
+        (VariableKind::Integer(_), Given::Integer(i)) => StartValue::Integer(whole(*i)?),
+        // A mode switch (docs/annotations.md, `Mode`) takes its items by name.
+        (VariableKind::Integer(_), Given::String(item)) if md.mode_items(v).is_some() => {
+            StartValue::Integer(item_value(md, v, item)?)
+        }
+        (VariableKind::Integer(_), _) => return Err(wrong("an Integer")),
+        (VariableKind::Boolean(_), Given::Boolean(b)) => StartValue::Boolean(*b),
+        (VariableKind::Boolean(_), _) => return Err(wrong("a Boolean")),
+        (VariableKind::String(_), Given::String(s)) => StartValue::String(s.to_string()),
+        (VariableKind::String(_), _) => return Err(wrong("a String")),
+        (VariableKind::Enumeration(_), Given::Integer(i)) => StartValue::Integer(whole(*i)?),
+        (VariableKind::Enumeration(e), Given::String(item)) => {
+            if md.enumeration(&e.declared_type).is_none() {
+                return Err(ValueError::UndefinedType(e.declared_type.clone()));
             }
-            _ => return Err(wrong("an enumeration item name")),
-        },
+            StartValue::Integer(item_value(md, v, item)?)
+        }
+        (VariableKind::Enumeration(_), _) => return Err(wrong("an enumeration item name")),
     })
 }
 
@@ -240,5 +241,9 @@ mod tests {
         assert_eq!(check("file", Given::Boolean(true)).unwrap_err().to_string(), "'file' is a String; got true");
         let e = check("n", Given::Text("low")).unwrap_err();
         assert_eq!(e.to_string(), "'n' is an Integer; got \"low\"");
+        let e = check("n", Given::Text("1e40")).unwrap_err();
+        assert_eq!(e.to_string(), "'n' is an Integer; got 10000000000000000000000000000000000000000.0");
+        let e = check("k", Given::String("say \"hi\"")).unwrap_err();
+        assert_eq!(e.to_string(), "'k' is a Real; got 'say \"hi\"'");
     }
 }

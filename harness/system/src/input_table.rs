@@ -81,7 +81,7 @@ impl InputTable {
             file: file.clone(),
             line: 1,
             column,
-            problem,
+            problem: Box::new(problem),
         })?;
         let mut times: Vec<f64> = Vec::new();
         for (k, record) in reader.records().enumerate() {
@@ -91,7 +91,7 @@ impl InputTable {
                 file: file.clone(),
                 line,
                 column: column.to_string(),
-                problem,
+                problem: Box::new(problem),
             };
             if record.len() != header.len() {
                 return Err(InputTableError::Fields { file, line, fields: record.len(), header: header.len() });
@@ -124,7 +124,11 @@ impl InputTable {
 
 /// The header's columns but the first, each bound to an input; Err with
 /// the column's name and what is wrong.
-fn bind_columns(s: &Scenario, header: &csv::StringRecord, prefix: &str) -> Result<Vec<Column>, (String, ColumnProblem)> {
+fn bind_columns(
+    s: &Scenario,
+    header: &csv::StringRecord,
+    prefix: &str,
+) -> Result<Vec<Column>, (String, ColumnProblem)> {
     let mut columns: Vec<Column> = Vec::new();
     for name in header.iter().skip(1) {
         let full = format!("{prefix}{name}");
@@ -149,7 +153,7 @@ pub enum InputTableError {
     #[error("{file}: line 1: the header names {columns} column(s); expected time and at least one input")]
     Header { file: PathBuf, columns: usize },
     #[error("{file}: line {line}, column '{column}': {problem}")]
-    Column { file: PathBuf, line: usize, column: String, problem: ColumnProblem },
+    Column { file: PathBuf, line: usize, column: String, problem: Box<ColumnProblem> },
     #[error("{file}: line {line}: {fields} fields, the header has {header}")]
     Fields { file: PathBuf, line: usize, fields: usize, header: usize },
     #[error("{file}: line {line}: time {t} s is before the previous row's {previous} s (times must not decrease)")]

@@ -57,7 +57,11 @@ pub fn with_start_values(src: &Path, dst: &Path, values: &[(String, StartValue)]
             (md::VariableKind::Boolean(r), StartValue::Boolean(x)) => r.start = Some(*x),
             (md::VariableKind::String(r), StartValue::String(x)) => r.start = Some(x.clone()),
             _ => {
-                return Err(RepackError::WrongType { path: src.to_path_buf(), name: name.clone(), value: value.clone() })
+                return Err(RepackError::WrongType {
+                    path: src.to_path_buf(),
+                    name: name.clone(),
+                    value: value.clone(),
+                })
             }
         }
     }
@@ -84,8 +88,11 @@ pub fn with_start_values(src: &Path, dst: &Path, values: &[(String, StartValue)]
         if name == "modelDescription.xml" {
             zip.write_all(xml.as_bytes()).map_err(write)?;
         } else {
-            archive::copy_bounded(&mut entry, &mut zip)
-                .map_err(|e| RepackError::Entry { path: src.to_path_buf(), entry: name.clone(), reason: e.to_string() })?;
+            archive::copy_bounded(&mut entry, &mut zip).map_err(|e| RepackError::Entry {
+                path: src.to_path_buf(),
+                entry: name.clone(),
+                reason: e.to_string(),
+            })?;
         }
     }
     zip.start_file(calibration.as_str(), opts(0o644)).map_err(zip_err)?;

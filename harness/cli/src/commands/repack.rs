@@ -25,11 +25,8 @@ pub fn main(a: Args) -> Result<(), Failure> {
 fn repack(fmu: &Path, set: &[String], out: &Path) -> Result<(), Failure> {
     let overrides = Overrides { set: set.to_vec(), ..Default::default() };
     let s = Scenario::single_fmu(fmu, &overrides).map_err(bad)?;
-    let starts: Vec<(String, harness_system::scenario::StartValue)> = s.instances[0]
-        .starts
-        .iter()
-        .map(|(p, v)| (p.variable().to_string(), v.clone()))
-        .collect();
+    let starts: Vec<(String, harness_system::scenario::StartValue)> =
+        s.instances[0].starts.iter().map(|(p, v)| (p.variable().to_string(), v.clone())).collect();
     harness_system::repack::with_start_values(fmu, out, &starts).map_err(|e| bad(anyhow::anyhow!(e)))?;
     println!("wrote {}", out.display());
     Ok(())

@@ -1,9 +1,9 @@
 //! `harness run`: a scenario, an SSP system or one FMU, run by the master (or
 //! by the in-process reference), with its results, figures and plots.
 
-use clap::builder::TypedValueParser;
 use crate::failure::{bad, Failure};
 use anyhow::Context;
+use clap::builder::TypedValueParser;
 use harness_master::{Master, Observer, RunResult};
 use harness_results as results;
 use harness_system::scenario::{Algorithm, Overrides, Scenario};
@@ -220,7 +220,8 @@ pub fn run(
     if let Err(e) = harness_results::plot::signals(&out.join("signals.png"), &s.name, &csv_result) {
         eprintln!("harness: no plot: {e}");
     }
-    if let Err(e) = harness_results::plot::ledger(&out.join("ledger.png"), &format!("{}: energy per unit", s.name), &r) {
+    if let Err(e) = harness_results::plot::ledger(&out.join("ledger.png"), &format!("{}: energy per unit", s.name), &r)
+    {
         eprintln!("harness: no ledger plot: {e}");
     }
     print!("{}", results::report(&s, &r, &figures));

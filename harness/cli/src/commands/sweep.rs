@@ -1,8 +1,8 @@
 //! `harness sweep`: its command line, which becomes harness_studies's sweep
 //! options.
 
-use clap::builder::TypedValueParser;
 use crate::failure::{bad, Failure};
+use clap::builder::TypedValueParser;
 use harness_studies::sweep::{self, design::Kind, Options};
 use std::path::PathBuf;
 
@@ -79,10 +79,31 @@ pub struct SweepArgs {
     pub quiet: bool,
 }
 
-
 impl From<SweepArgs> for Options {
     fn from(a: SweepArgs) -> Options {
-        Options { target: a.target, vary: a.vary, levels: a.levels, seeds: a.seeds, swap: a.swap, set: a.set, samples: a.samples, design: a.design, seed: a.seed, stop: a.stop, step: a.step, jobs: a.jobs, timeout: a.timeout, out: a.out, pareto: a.pareto, plan_only: a.plan_only, collect: a.collect, variant: a.variant, fmus: a.fmus, scenario_file: a.scenario_file, quiet: a.quiet }
+        Options {
+            target: a.target,
+            vary: a.vary,
+            levels: a.levels,
+            seeds: a.seeds,
+            swap: a.swap,
+            set: a.set,
+            samples: a.samples,
+            design: a.design,
+            seed: a.seed,
+            stop: a.stop,
+            step: a.step,
+            jobs: a.jobs,
+            timeout: a.timeout,
+            out: a.out,
+            pareto: a.pareto,
+            plan_only: a.plan_only,
+            collect: a.collect,
+            variant: a.variant,
+            fmus: a.fmus,
+            scenario_file: a.scenario_file,
+            quiet: a.quiet,
+        }
     }
 }
 

@@ -428,4 +428,3 @@ pub fn settable_before_init(v: &ScalarVariable) -> bool {
         _ => false,
     }
 }
-

@@ -175,4 +175,3 @@ extern "C" fn harness_fmu_message(
         }
     });
 }
-

@@ -26,18 +26,17 @@ use fmi_sys::fmi2 as sys;
 use fmi_sys::fmi2::Fmi2Binding;
 use model_description::{ModelDescription, ScalarVariable, Severity, Violation};
 
-/// The platform folder this harness loads binaries from.
-
 mod instance;
 mod log;
 
 use crate::archive::{check_entries, extract, open_archive, read_description};
 use crate::cleanup::{remove_stale_temp_dirs, temp_prefix};
 use instance::Core;
-use log::{harness_fmu_logger, InstanceLog};
 pub use instance::{settable_before_init, FmuState, Instance};
+use log::{harness_fmu_logger, InstanceLog};
 pub use log::{install_logger, QuietFmus};
 
+/// The platform folder this harness loads binaries from.
 pub const PLATFORM: &str = "linux64";
 
 /// The functions every FMI 2.0 FMU must export (section 2.1.x: common
@@ -669,4 +668,3 @@ fn file_uri(path: &Path) -> String {
     }
     uri
 }
-

@@ -71,17 +71,17 @@ pub struct Options {
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     #[error(transparent)]
-    BadInput(SweepError),
+    BadInput(Box<SweepError>),
     #[error(transparent)]
-    Failed(SweepError),
+    Failed(Box<SweepError>),
 }
 
 impl Error {
     fn bad(e: impl Into<SweepError>) -> Error {
-        Error::BadInput(e.into())
+        Error::BadInput(Box::new(e.into()))
     }
     fn failed(e: impl Into<SweepError>) -> Error {
-        Error::Failed(e.into())
+        Error::Failed(Box::new(e.into()))
     }
 }
 
@@ -143,7 +143,8 @@ pub fn main(a: &Options) -> Result<(), Error> {
         Some(n) => n,
         None => std::thread::available_parallelism().map_or(1, |n| n.get()),
     };
-    let (dir, mut plan) = if a.target.is_dir() { (a.target.clone(), plan_of_folder(a)?) } else { (a.out.clone(), new_plan(a)?) };
+    let (dir, mut plan) =
+        if a.target.is_dir() { (a.target.clone(), plan_of_folder(a)?) } else { (a.out.clone(), new_plan(a)?) };
     if a.pareto.is_some() {
         plan.pareto = a.pareto.clone();
     }
@@ -286,8 +287,7 @@ pub fn pareto_front(t: &table::Table, obj: [(usize, bool); 2]) -> Vec<usize> {
 pub fn collect_and_write(dir: &Path, plan: &plan::Plan) -> Result<table::Table, Error> {
     let t = table::collect(dir, plan);
     write_atomic(&dir.join("table.csv"), &table::csv_bytes(&t).map_err(Error::failed)?).map_err(Error::failed)?;
-    write_atomic(&dir.join("table.parquet"), &parquet_out::bytes(&t).map_err(Error::failed)?)
-        .map_err(Error::failed)?;
+    write_atomic(&dir.join("table.parquet"), &parquet_out::bytes(&t).map_err(Error::failed)?).map_err(Error::failed)?;
     let plots = dir.join("plots");
     std::fs::create_dir_all(&plots)
         .map_err(|source| Error::failed(SweepError::Plots { path: plots.clone(), source }))?;

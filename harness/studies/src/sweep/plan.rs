@@ -96,7 +96,8 @@ impl Plan {
     pub fn read(dir: &Path) -> Result<Plan, PlanError> {
         let path = dir.join(PLAN_FILE);
         let text = std::fs::read_to_string(&path).map_err(|source| PlanError::Read { path: path.clone(), source })?;
-        let plan: Plan = serde_json::from_str(&text).map_err(|source| PlanError::Json { path: path.clone(), source })?;
+        let plan: Plan =
+            serde_json::from_str(&text).map_err(|source| PlanError::Json { path: path.clone(), source })?;
         if plan.version != 1 {
             return Err(PlanError::Version { path, version: plan.version });
         }
@@ -238,9 +239,11 @@ impl Axes {
             .map(|r| Axis { column: r.name.clone(), kind: "range".into(), scale: Some(r.scale) })
             .collect();
         axes.extend(self.levels.iter().map(|l| Axis { column: l.name.clone(), kind: "levels".into(), scale: None }));
-        axes.extend(
-            self.swaps.iter().map(|a| Axis { column: format!("swap:{}", a.name), kind: "swap".into(), scale: None }),
-        );
+        axes.extend(self.swaps.iter().map(|a| Axis {
+            column: format!("swap:{}", a.name),
+            kind: "swap".into(),
+            scale: None,
+        }));
         axes
     }
 }
@@ -289,7 +292,11 @@ fn check_axis(req: &Request, s: &Scenario, name: &str, real: bool, flag: &'stati
     let axis = |problem| PlanError::Axis { flag, name: name.to_string(), problem };
     let i = s.instances.iter().find(|x| x.name == inst).ok_or_else(|| {
         let known: Vec<&str> = s.instances.iter().map(|x| x.name.as_str()).collect();
-        axis(AxisProblem::NoInstance { scenario: req.scenario.clone(), instance: inst.clone(), known: known.join(", ") })
+        axis(AxisProblem::NoInstance {
+            scenario: req.scenario.clone(),
+            instance: inst.clone(),
+            known: known.join(", "),
+        })
     })?;
     let Some(v) = i.fmu.variable(&var) else {
         return Err(axis(AxisProblem::NoVariable { instance: inst, fmu: i.fmu_path.clone(), variable: var }));

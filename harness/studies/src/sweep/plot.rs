@@ -136,8 +136,7 @@ pub fn figures_against_inputs(dir: &Path, t: &Table, log_inputs: &[String]) -> R
         let path = dir.join(&file);
         let root = BitMapBackend::new(&path, (1000, 40 + 300 * panels.len() as u32)).into_drawing_area();
         root.fill(&WHITE).map_err(drawing)?;
-        let root =
-            root.titled(&format!("figures against {}", col.name), ("sans-serif", 22)).map_err(drawing)?;
+        let root = root.titled(&format!("figures against {}", col.name), ("sans-serif", 22)).map_err(drawing)?;
         for (area, &f) in root.split_evenly((panels.len(), 1)).iter().zip(&panels) {
             let points: Vec<(f64, f64)> = t.ok_rows().filter_map(|r| Some((r[a].number()?, r[f].number()?))).collect();
             let s = Scatter {

@@ -225,8 +225,7 @@ pub fn run_plan(dir: &Path, plan: &Plan, jobs: usize, exe: &Path, quiet: bool) -
 /// timeout; on failure makes sure error.json says why.
 fn run_child(dir: &Path, plan: &Plan, index: usize, exe: &Path) -> Result<(), RunError> {
     let vdir = dir.join(&plan.variants[index].dir);
-    let log = std::fs::File::create(vdir.join(LOG))
-        .map_err(|source| RunError::Log { path: vdir.join(LOG), source })?;
+    let log = std::fs::File::create(vdir.join(LOG)).map_err(|source| RunError::Log { path: vdir.join(LOG), source })?;
     let log2 = log.try_clone().map_err(RunError::LogHandle)?;
     let mut child = Command::new(exe)
         .arg("sweep")

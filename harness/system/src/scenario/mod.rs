@@ -210,4 +210,3 @@ impl Scenario {
         Ok(s)
     }
 }
-

@@ -36,7 +36,8 @@ pub struct Overrides {
 fn set_assignment(path: &Path, text: &str) -> Result<(VarName, String), ScenarioError> {
     let usage = "inst.var=value";
     let a = Assignment::parse("--set", usage, text).map_err(|e| err(path, e.entry(), e.problem()))?;
-    let name = VarName::parse(&a.target).ok_or_else(|| err(path, format!("--set {text}"), format!("expected {usage}")))?;
+    let name =
+        VarName::parse(&a.target).ok_or_else(|| err(path, format!("--set {text}"), format!("expected {usage}")))?;
     Ok((name, a.value))
 }
 
@@ -96,5 +97,7 @@ pub(super) fn input_table(
     prefix: &str,
 ) -> Result<Option<crate::input_table::InputTable>, ScenarioError> {
     let Some(file) = &o.input_file else { return Ok(None) };
-    crate::input_table::InputTable::read(file, s, prefix).map(Some).map_err(|e| err(&s.path, "--input-file", e.to_string()))
+    crate::input_table::InputTable::read(file, s, prefix)
+        .map(Some)
+        .map_err(|e| err(&s.path, "--input-file", e.to_string()))
 }

@@ -5,7 +5,7 @@
 
 use super::experiment::check_times;
 use super::{
-    declared_ledger, err, BondSide, BondSideFile, Bond, Connection, Figure, FigureFile, FigureKind, Instance, Ledger,
+    declared_ledger, err, Bond, BondSide, BondSideFile, Connection, Figure, FigureFile, FigureKind, Instance, Ledger,
     ParameterValue, Port, Scenario, ScenarioError, ScenarioFile, StartValue,
 };
 use crate::var_name::{VarName, VarNameError};
@@ -134,7 +134,9 @@ fn instances(path: &Path, file: &ScenarioFile) -> Result<Vec<Instance>, Scenario
         let starts = spec
             .parameters
             .iter()
-            .map(|(var, value)| start(path, dir, (name.as_str(), instances.len()), &fmu, &fmu_path, (var.as_str(), value)))
+            .map(|(var, value)| {
+                start(path, dir, (name.as_str(), instances.len()), &fmu, &fmu_path, (var.as_str(), value))
+            })
             .collect::<Result<_, _>>()?;
         instances.push(Instance { name: name.clone(), fmu_path, fmu, starts, ledger: None });
     }
@@ -253,11 +255,13 @@ fn figure(
         return Err(err(path, format!("figures[{k}]"), format!("{} is a String, not a number", p.name)));
     }
     match (f.paper, f.class) {
-        (Some(_), None) => return Err(err(
-            path,
-            &entry,
-            "a paper value needs its class: class = \"reproduced\", \"paper_inconsistent\" or \"input_not_given\"",
-        )),
+        (Some(_), None) => {
+            return Err(err(
+                path,
+                &entry,
+                "a paper value needs its class: class = \"reproduced\", \"paper_inconsistent\" or \"input_not_given\"",
+            ))
+        }
         (None, Some(_)) => return Err(err(path, &entry, "class is for a figure with a paper value")),
         _ => {}
     }

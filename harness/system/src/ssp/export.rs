@@ -268,7 +268,10 @@ fn write_experiment(w: &mut Writer, scenario: &Scenario) -> std::io::Result<()> 
     open(w, BytesStart::new("ssd:Annotations"))?;
     open(w, BytesStart::new("ssc:Annotation").with_attributes([("type", "com.opensimulationplatform")]))?;
     w.create_element("osp:Algorithm").write_inner_content(|w| {
-        w.create_element("osp:FixedStepAlgorithm").with_attribute(("baseStepSize", step.as_str())).write_empty().map(|_| ())
+        w.create_element("osp:FixedStepAlgorithm")
+            .with_attribute(("baseStepSize", step.as_str()))
+            .write_empty()
+            .map(|_| ())
     })?;
     close(w, &["ssc:Annotation", "ssd:Annotations", "ssd:DefaultExperiment"])
 }

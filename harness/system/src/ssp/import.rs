@@ -172,7 +172,9 @@ fn binding_parameters(
         return Err(err(
             path,
             here,
-            format!("a ParameterBinding with prefix=\"{prefix}\" is not supported: name the parameters as the FMU does"),
+            format!(
+                "a ParameterBinding with prefix=\"{prefix}\" is not supported: name the parameters as the FMU does"
+            ),
         ));
     }
     let ssv: ParameterSet;
@@ -193,8 +195,8 @@ fn binding_parameters(
         }
         (None, None) => None,
     };
-    let set = set
-        .ok_or_else(|| err(path, &here, "a ParameterBinding without a ParameterSet (inline or in an .ssv file)"))?;
+    let set =
+        set.ok_or_else(|| err(path, &here, "a ParameterBinding without a ParameterSet (inline or in an .ssv file)"))?;
     if binding.mapping.is_some() {
         return Err(err(path, here, "parameter mappings (.ssm) are not supported"));
     }

@@ -67,7 +67,8 @@ fn with_lines(text: &str) -> Result<(String, String), XmlError> {
     let mut root = None;
     loop {
         let pos = r.buffer_position() as usize;
-        let event = r.read_event().map_err(|source| XmlError::Syntax { line: line_at(r.error_position() as usize), source })?;
+        let event =
+            r.read_event().map_err(|source| XmlError::Syntax { line: line_at(r.error_position() as usize), source })?;
         let (start, empty) = match &event {
             quick_xml::events::Event::Start(e) => (e, false),
             quick_xml::events::Event::Empty(e) => (e, true),
@@ -81,7 +82,8 @@ fn with_lines(text: &str) -> Result<(String, String), XmlError> {
         let line = line_at(pos);
         for a in start.attributes() {
             let a = a.map_err(|source| XmlError::Attribute { line, source })?;
-            a.normalized_value(quick_xml::XmlVersion::Implicit1_0).map_err(|source| XmlError::Syntax { line, source })?;
+            a.normalized_value(quick_xml::XmlVersion::Implicit1_0)
+                .map_err(|source| XmlError::Syntax { line, source })?;
         }
         if depth == 0 {
             root = Some(local(start.name().as_ref()));
@@ -349,7 +351,8 @@ mod tests {
         let system = d.read::<Ssd>().unwrap().system.unwrap();
         assert_eq!(system.line, 3);
         let items = system.elements.unwrap().items;
-        let names: Vec<(&str, usize)> = items.iter().map(|c| (c.name.as_str(), c.body.as_ref().unwrap().line)).collect();
+        let names: Vec<(&str, usize)> =
+            items.iter().map(|c| (c.name.as_str(), c.body.as_ref().unwrap().line)).collect();
         assert_eq!(names, [("Component", 5), ("System", 7)]);
         assert_eq!(items[0].body.as_ref().unwrap().source.as_deref(), Some("s"));
         let c = &system.connections.unwrap().items[0];
