@@ -3,7 +3,7 @@
 //! module documentation of [`super`]).
 
 use super::{Finding, Line, Severity, MARK, PROBE_SET_ENV};
-use crate::assignment::Assignment;
+use crate::assignment::{Assignment, AssignmentError};
 use crate::fmu::{self, FmiError, Fmu, Instance, StepResult, MANDATORY_FUNCTIONS, PLATFORM};
 use crate::value::{self, Given, StartValue, ValueError};
 use model_description::{CoSimulation, ModelDescription, ScalarVariable, VariableKind};
@@ -195,22 +195,35 @@ fn early_step(fmu: &Fmu, x: &Experiment, out: &Out) -> bool {
     }
 }
 
+/// A `validate --set` value the probe cannot set.
+#[derive(Debug, thiserror::Error)]
+enum SetError {
+    #[error(transparent)]
+    Syntax(#[from] AssignmentError),
+    #[error("--set {item}: the FMU has no variable '{name}'")]
+    NoVariable { item: String, name: String },
+    #[error("--set {item}: '{text}' is not a value of {name}")]
+    NotAValue { item: String, text: String, name: String },
+    #[error("--set {item}: {source}")]
+    Value { item: String, source: ValueError },
+}
+
 /// The `validate --set` values ([`PROBE_SET_ENV`]), each read against its
-/// variable; Err with the finding for the first that is not.
-fn asked_values(md: &ModelDescription) -> Result<Vec<(&ScalarVariable, StartValue)>, String> {
+/// variable.
+fn asked_values(md: &ModelDescription) -> Result<Vec<(&ScalarVariable, StartValue)>, SetError> {
     let asked = std::env::var(PROBE_SET_ENV).unwrap_or_default();
     let mut values = Vec::new();
     for item in asked.lines().map(str::trim).filter(|l| !l.is_empty()) {
-        let a = Assignment::parse("--set", "var=value", item).map_err(|e| e.to_string())?;
+        let a = Assignment::parse("--set", "var=value", item)?;
         let Some(v) = md.variable(&a.target) else {
-            return Err(format!("--set {item}: the FMU has no variable '{}'", a.target));
+            return Err(SetError::NoVariable { item: item.to_string(), name: a.target });
         };
         match value::resolve(md, v, &Given::Text(&a.value)) {
             Ok(value) => values.push((v, value)),
             Err(ValueError::WrongType { .. }) => {
-                return Err(format!("--set {item}: '{}' is not a value of {}", a.value, v.name));
+                return Err(SetError::NotAValue { item: item.to_string(), text: a.value, name: v.name.clone() });
             }
-            Err(e) => return Err(format!("--set {item}: {e}")),
+            Err(source) => return Err(SetError::Value { item: item.to_string(), source }),
         }
     }
     Ok(values)
@@ -235,7 +248,7 @@ fn start_values(fmu: &Fmu, md: &ModelDescription, x: &Experiment, out: &Out) -> 
     let asked = match asked_values(md) {
         Ok(a) => a,
         Err(e) => {
-            out.error(e);
+            out.error(e.to_string());
             return None;
         }
     };
