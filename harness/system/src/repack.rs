@@ -88,10 +88,10 @@ pub fn with_start_values(src: &Path, dst: &Path, values: &[(String, StartValue)]
         if name == "modelDescription.xml" {
             zip.write_all(xml.as_bytes()).map_err(write)?;
         } else {
-            archive::copy_bounded(&mut entry, &mut zip).map_err(|reason| RepackError::Entry {
+            archive::copy_bounded(&mut entry, &mut zip).map_err(|e| RepackError::Entry {
                 path: src.to_path_buf(),
                 entry: name.clone(),
-                reason,
+                reason: e.to_string(),
             })?;
         }
     }
