@@ -42,3 +42,12 @@ impl Failure {
         text
     }
 }
+
+/// A master that could not be built: an FMU that cannot be loaded is bad
+/// input (as when the scenario named it), any other failure a failed run.
+pub fn of_master(e: harness_master::MasterError) -> Failure {
+    match e {
+        e @ harness_master::MasterError::Load { .. } => Failure::BadInput(e.into()),
+        e => Failure::Failed(e.into()),
+    }
+}

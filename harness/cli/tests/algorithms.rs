@@ -215,6 +215,43 @@ fn the_master_couples_slaves_that_are_not_fmus() {
     }
 }
 
+/// The system layer reads descriptions only, and `with_slaves` loads no
+/// binary: a scenario of an FMU archive with no binary in it at all runs
+/// with Rust slaves, while `Master::new` on it names the missing binary.
+#[test]
+fn a_scenario_of_descriptions_runs_with_slaves_and_no_binary() {
+    let dir = tempfile::tempdir().unwrap();
+    let xml = std::fs::read_to_string(common::c_fmus().join("gain.xml")).unwrap();
+    common::zip(&dir.path().join("gain.fmu"), &[("modelDescription.xml", xml.into_bytes())]);
+    let s = scenario(
+        dir.path(),
+        "described",
+        &format!(
+            r#"
+connections = ["g1.y -> g2.u", "g2.y -> g1.u"]
+record = ["g1.y"]
+[experiment]
+stop = 0.5
+step = 0.1
+[instances.g1]
+fmu = "gain.fmu"
+parameters = {{ k = {K1}, c = {C1}, r = {R1} }}
+[instances.g2]
+fmu = "gain.fmu"
+parameters = {{ k = {K2}, c = {C2}, r = {R2} }}
+"#
+        ),
+    );
+    let slaves = ["g1", "g2"].map(|n| RustGain { name: n.into(), v: [0.0, 0.0, 1.0, 0.0, 0.0], t: 0.0 }).to_vec();
+    let r = Master::with_slaves(&s, slaves).unwrap().run(|_| {}).unwrap();
+    let y1 = r.column("g1.y").unwrap();
+    for (k, &t) in r.times.iter().enumerate() {
+        assert!((y1[k] - loop_y1(t)).abs() < 1e-9, "t = {t}: {} vs {}", y1[k], loop_y1(t));
+    }
+    let e = Master::new(&s).err().expect("no binary to load").to_string();
+    assert!(e.contains("instances.g1.fmu") && e.contains("no binaries/linux64/gain.so"), "{e}");
+}
+
 /// The loop's y1 in closed form.
 fn loop_y1(t: f64) -> f64 {
     (K1 * (C2 + R2 * t) + C1 + R1 * t) / (1.0 - K1 * K2)

@@ -55,8 +55,11 @@ fn allocations_after_the_first_step(path: &Path, dist: &Path) -> Vec<(String, u6
         .unwrap_or_else(|e| panic!("{e}"));
     // SAFETY: the libraries are loaded already (by the scenario's Fmu); opening
     // them again only takes a reference, and the symbol has the declared type.
-    let libs: Vec<libloading::Library> =
-        s.instances.iter().map(|i| unsafe { libloading::Library::new(i.fmu.library_path()) }.unwrap()).collect();
+    let libs: Vec<libloading::Library> = s
+        .instances
+        .iter()
+        .map(|i| unsafe { libloading::Library::new(i.fmu.loaded().unwrap().library_path()) }.unwrap())
+        .collect();
     let counters: Vec<libloading::Symbol<Counter>> = libs
         .iter()
         .zip(&s.instances)

@@ -10,7 +10,6 @@ use crate::node::Node;
 use crate::slave::Slave;
 use crate::values::Signals;
 use crate::{LedgerSlots, Master, MasterError};
-use harness_host::fmu::FmiError;
 use harness_system::scenario::{Instance, Port, Scenario};
 use model_description::{BaseType, Causality};
 use std::collections::HashMap;
@@ -31,7 +30,7 @@ impl<'s, S: Slave> Master<'s, S> {
     /// initializes it.
     pub(crate) fn build(
         scenario: &'s Scenario,
-        make: impl FnMut(&Instance) -> Result<S, FmiError>,
+        make: impl FnMut(&Instance) -> Result<S, MasterError>,
     ) -> Result<Self, MasterError> {
         let graph = CouplingGraph::of(scenario);
         refuse_stateless_loops(scenario, &graph)?;
@@ -119,7 +118,7 @@ fn make_nodes<S: Slave>(
     scenario: &Scenario,
     graph: &CouplingGraph,
     slot: &HashMap<Output, usize>,
-    mut make: impl FnMut(&Instance) -> Result<S, FmiError>,
+    mut make: impl FnMut(&Instance) -> Result<S, MasterError>,
 ) -> Result<Vec<Node<S>>, MasterError> {
     let mut nodes = Vec::new();
     for (i, spec) in scenario.instances.iter().enumerate() {

@@ -14,7 +14,7 @@ pub(crate) fn loops_of(loops: &[AlgebraicLoop], i: usize) -> Option<usize> {
 
 /// Outputs of an instance that depend directly on each of its inputs, from
 /// ModelStructure/Outputs (no `dependencies` attribute: on every input).
-fn direct_dependencies(fmu: &harness_host::fmu::Fmu) -> HashMap<u32, Vec<u32>> {
+fn direct_dependencies(fmu: &harness_host::fmu::Described) -> HashMap<u32, Vec<u32>> {
     let md = &fmu.description;
     let vars = &md.model_variables.variables;
     let inputs: Vec<u32> = vars.iter().filter(|v| v.causality == Causality::Input).map(|v| v.value_reference).collect();

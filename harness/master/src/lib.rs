@@ -73,9 +73,9 @@ use crate::loops::Propagate;
 use crate::node::Node;
 use crate::values::FmiValue;
 use crate::values::Signals;
-use harness_host::fmu::FmiError;
 use harness_host::fmu::Instance;
 use harness_host::fmu::StepResult;
+use harness_host::fmu::{FmiError, LoadError};
 use harness_system::scenario::Scenario;
 use harness_system::scenario::StartValue;
 use harness_system::scenario::{Algorithm, Port};
@@ -103,6 +103,9 @@ pub enum MasterError {
     /// An FMU's call failed.
     #[error(transparent)]
     Fmi(#[from] FmiError),
+    /// An instance's FMU could not be loaded (extracted, its binary opened).
+    #[error("{}: instances.{instance}.fmu: {source}", .scenario.display())]
+    Load { scenario: std::path::PathBuf, instance: String, source: LoadError },
     /// The observer could not take a row (results.csv could not be written).
     #[error("writing the results at t = {t} s: {source}")]
     Results { t: f64, source: std::io::Error },
@@ -194,7 +197,14 @@ impl<'s> Master<'s> {
     /// Instantiates every FMU, sets start values and parameter connections,
     /// initializes, and fills the signal table at the start time.
     pub fn new(scenario: &'s Scenario) -> Result<Self, MasterError> {
-        Master::build(scenario, |spec| spec.fmu.instantiate(&spec.name, false))
+        Master::build(scenario, |spec| {
+            let fmu = spec.fmu.loaded().map_err(|source| MasterError::Load {
+                scenario: scenario.path.clone(),
+                instance: spec.name.clone(),
+                source,
+            })?;
+            Ok(fmu.instantiate(&spec.name, false)?)
+        })
     }
 }
 

@@ -1,7 +1,7 @@
 //! `harness run`: a scenario, an SSP system or one FMU, run by the master (or
 //! by the in-process reference), with its results, figures and plots.
 
-use crate::failure::{bad, Failure};
+use crate::failure::{self, bad, Failure};
 use anyhow::Context;
 use clap::builder::TypedValueParser;
 use harness_master::{Master, Observer, RunResult};
@@ -120,7 +120,7 @@ fn load(target: &Path, overrides: &Overrides) -> Result<Scenario, Failure> {
 }
 
 fn simulate(s: &Scenario, csv: &Path, names: &[String]) -> Result<RunResult, Failure> {
-    let mut master = Master::new(s)?;
+    let mut master = Master::new(s).map_err(failure::of_master)?;
     // Its errors name the file.
     let stream = results::CsvStream::create(csv, names)?;
     let mut observer = Progressed { stream, started: Instant::now(), bar: None, last: 0.0, name: s.name.clone() };
@@ -186,6 +186,9 @@ pub fn run(
             "--reference runs the composed ODE without the master: it takes no --input-file and records at every step (no --output-interval)"
         )));
     }
+    if !reference {
+        load_binaries(&s)?;
+    }
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let csv = out.join("results.csv");
     // One FMU alone: columns are the variables' names, as fmusim writes them.
@@ -227,4 +230,19 @@ pub fn run(
     print!("{}", results::report(&s, &r, &figures));
     println!("results in {}", out.display());
     Ok((s, r))
+}
+
+/// Every instance's binary loaded before anything is written: an FMU the
+/// master cannot load leaves no results folder behind.
+fn load_binaries(s: &Scenario) -> Result<(), Failure> {
+    for inst in &s.instances {
+        inst.fmu.loaded().map_err(|source| {
+            failure::of_master(harness_master::MasterError::Load {
+                scenario: s.path.clone(),
+                instance: inst.name.clone(),
+                source,
+            })
+        })?;
+    }
+    Ok(())
 }

@@ -20,11 +20,11 @@
 use std::ffi::{c_void, CStr, CString};
 use std::fmt;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 use fmi_sys::fmi2 as sys;
 use fmi_sys::fmi2::Fmi2Binding;
-use model_description::{ModelDescription, ScalarVariable, Severity, Violation};
+use model_description::{CoSimulation, ModelDescription, ScalarVariable, Severity, Violation};
 
 mod instance;
 mod log;
@@ -109,7 +109,7 @@ pub const REQUIRED_FUNCTIONS: &[&str] = &[
 // ---------------------------------------------------------------------------
 
 /// Why an FMU could not be loaded. Every variant names the FMU file.
-#[derive(Debug, thiserror::Error)]
+#[derive(Debug, Clone, thiserror::Error)]
 pub enum LoadError {
     #[error("{path}: no such file")]
     MissingFile { path: PathBuf },
@@ -249,13 +249,15 @@ impl fmt::Debug for Fmu {
 
 /// An FMU's description, read from the archive alone: nothing is extracted
 /// to disk and no binary is loaded, so none of the FMU's code runs
-/// (`harness info`).
+/// (`harness info`, and a scenario's instances). The binary is loaded when
+/// [`Described::loaded`] is first called, once for all clones.
 #[derive(Debug, Clone)]
 pub struct Described {
     pub path: PathBuf,
     pub description: ModelDescription,
     /// The rule check's findings (as [`Fmu::warnings`]).
     pub warnings: Vec<Violation>,
+    loaded: Arc<OnceLock<Result<Fmu, LoadError>>>,
 }
 
 impl Described {
@@ -266,13 +268,49 @@ impl Described {
         check_entries(path, &mut archive)?;
         let description = read_description(path, &mut archive)?;
         let warnings = model_description::check(&description);
-        Ok(Described { path: path.to_path_buf(), description, warnings })
+        Ok(Described { path: path.to_path_buf(), description, warnings, loaded: Arc::default() })
+    }
+
+    /// Like [`Described::read`], also refusing what [`Fmu::load`] refuses
+    /// before it extracts the archive: a description without
+    /// `<CoSimulation>`, and the rules the harness relies on.
+    pub fn read_runnable(path: &Path) -> Result<Described, LoadError> {
+        let described = Described::read(path)?;
+        runnable(path, &described.description)?;
+        Ok(described)
+    }
+
+    /// The FMU with its binary loaded ([`Fmu::load`]): extracted and
+    /// `dlopen`ed at the first call, the same `Fmu` (or error) after.
+    pub fn loaded(&self) -> Result<&Fmu, LoadError> {
+        self.loaded.get_or_init(|| Fmu::load(&self.path)).as_ref().map_err(Clone::clone)
+    }
+
+    /// The variable with this name.
+    pub fn variable(&self, name: &str) -> Option<&ScalarVariable> {
+        self.description.variable(name)
     }
 
     /// The CoSimulation modelIdentifier.
     pub fn model_identifier(&self) -> &str {
         self.description.co_simulation.as_ref().map_or("", |cs| cs.model_identifier.as_str())
     }
+}
+
+/// The description's Co-Simulation element, if the harness can run it: it
+/// has one, and breaks none of the rules the harness relies on.
+fn runnable<'d>(path: &Path, description: &'d ModelDescription) -> Result<&'d CoSimulation, LoadError> {
+    let Some(cs) = &description.co_simulation else {
+        return Err(LoadError::NotCoSimulation {
+            path: path.to_path_buf(),
+            model_exchange: description.model_exchange.is_some(),
+        });
+    };
+    let blocking = blocking_problems(description);
+    if !blocking.is_empty() {
+        return Err(LoadError::Rules { path: path.to_path_buf(), errors: blocking });
+    }
+    Ok(cs)
 }
 
 /// Problems of a description that the harness cannot work around (the rest
@@ -469,13 +507,7 @@ impl Fmu {
         let mut archive = open_archive(path)?;
         check_entries(path, &mut archive)?;
         let description = read_description(path, &mut archive)?;
-        let Some(cs) = &description.co_simulation else {
-            return Err(LoadError::NotCoSimulation { path: p(), model_exchange: description.model_exchange.is_some() });
-        };
-        let blocking = blocking_problems(&description);
-        if !blocking.is_empty() {
-            return Err(LoadError::Rules { path: p(), errors: blocking });
-        }
+        let cs = runnable(path, &description)?;
         let warnings = model_description::check(&description);
         let identifier = cs.model_identifier.clone();
 
@@ -529,7 +561,12 @@ impl Fmu {
 
     /// The description part (what `harness info` shows).
     pub fn described(&self) -> Described {
-        Described { path: self.path.clone(), description: self.description.clone(), warnings: self.warnings.clone() }
+        Described {
+            path: self.path.clone(),
+            description: self.description.clone(),
+            warnings: self.warnings.clone(),
+            loaded: Arc::default(),
+        }
     }
 
     /// The extracted library (`binaries/linux64/<modelIdentifier>.so`), loaded

@@ -7,7 +7,7 @@
 //! uses: correlation, rates, single DFT bins, the spectrum).
 
 use super::fit::Dim;
-use harness_host::fmu::Fmu;
+use harness_host::fmu::Described;
 use model_description::{Causality, SearchScale, Signature, VariableKind};
 
 /// A fitted parameter of an effect.
@@ -34,7 +34,7 @@ pub struct Effect {
 /// parameter is a Real parameter with an increasing box (positive for a log
 /// search), each switch a Boolean parameter. The error names the FMU, the
 /// effect and the variable.
-pub fn declared(fmu: &Fmu) -> Result<Vec<Effect>, String> {
+pub fn declared(fmu: &Described) -> Result<Vec<Effect>, String> {
     let Some(tool) = fmu.description.harvest_annotations() else { return Ok(vec![]) };
     let file = fmu.path.display();
     let mut out = Vec::new();

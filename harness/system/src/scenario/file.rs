@@ -1,7 +1,7 @@
 //! The scenario file as written (TOML), before any name is resolved.
 
 use super::ExperimentFile;
-use harness_host::fmu::Fmu;
+use harness_host::fmu::Described;
 use harness_host::value::Given;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -75,7 +75,7 @@ pub struct InstanceFile {
 }
 
 /// The ledger roles an FMU declares in its harvesting annotations, if any.
-pub fn declared_ledger(fmu: &Fmu) -> Option<LedgerFile> {
+pub fn declared_ledger(fmu: &Described) -> Option<LedgerFile> {
     let tool = fmu.description.harvest_annotations()?;
     if tool.ledger.is_empty() {
         return None;

@@ -21,7 +21,7 @@ pub use harness_host::value::StartValue;
 pub use overrides::Overrides;
 
 use crate::var_name::VarName;
-use harness_host::fmu::Fmu;
+use harness_host::fmu::Described;
 use model_description::{BaseType, Causality};
 use overrides::{apply_overrides, input_table};
 use resolve::resolve;
@@ -69,7 +69,8 @@ pub struct Connection {
 pub struct Instance {
     pub name: String,
     pub fmu_path: PathBuf,
-    pub fmu: Fmu,
+    /// The FMU's description; its binary is loaded by the master.
+    pub fmu: Described,
     pub starts: Vec<(Port, StartValue)>,
     pub ledger: Option<Ledger>,
 }

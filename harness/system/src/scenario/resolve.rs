@@ -9,7 +9,7 @@ use super::{
     ParameterValue, Port, Scenario, ScenarioError, ScenarioFile, StartValue,
 };
 use crate::var_name::{VarName, VarNameError};
-use harness_host::fmu::Fmu;
+use harness_host::fmu::Described;
 use harness_host::value;
 use model_description::{BaseType, Causality, ScalarVariable};
 use std::collections::BTreeMap;
@@ -93,7 +93,7 @@ fn start(
     path: &Path,
     dir: &Path,
     (name, number): (&str, usize),
-    fmu: &Fmu,
+    fmu: &Described,
     fmu_path: &Path,
     (var, value): (&str, &ParameterValue),
 ) -> Result<(Port, StartValue), ScenarioError> {
@@ -122,14 +122,15 @@ fn start(
     Ok((port_of(number, &VarName::new(name, var), v), sv))
 }
 
-/// Loads every instance's FMU and resolves its start values.
+/// Reads every instance's FMU description and resolves its start values.
 fn instances(path: &Path, file: &ScenarioFile) -> Result<Vec<Instance>, ScenarioError> {
     let dir = path.parent().unwrap_or(Path::new("."));
     let mut instances = Vec::new();
     for (name, spec) in &file.instances {
         let entry = format!("instances.{name}.fmu");
         let fmu_path = dir.join(&spec.fmu);
-        let fmu = Fmu::load(&fmu_path).map_err(|e| err(path, &entry, e.to_string()))?;
+        // The description only: the master loads the binary (Described::loaded).
+        let fmu = Described::read_runnable(&fmu_path).map_err(|e| err(path, &entry, e.to_string()))?;
         warn_rule_errors(&fmu_path, &fmu.warnings);
         let starts = spec
             .parameters
