@@ -94,7 +94,6 @@ pub fn declared(fmu: &Fmu) -> Result<Vec<Effect>, String> {
     Ok(out)
 }
 
-
 /// The largest sensor delay searched by default, as a fraction of the
 /// dominant period (a DAQ's filters and skew add a little, never a period).
 pub const MAX_DELAY_PERIODS: f64 = 0.1;

@@ -42,10 +42,10 @@ pub mod report;
 pub mod select;
 pub mod trace;
 
-use harness_system::scenario::{Scenario, ScenarioError, StartValue};
 use error::Errors;
 pub use evaluate::sampled;
 use evaluate::{uncertainty, Context, Evaluator};
+use harness_system::scenario::{Scenario, ScenarioError, StartValue};
 use model_description::Signature;
 use serde::Serialize;
 use std::collections::BTreeMap;

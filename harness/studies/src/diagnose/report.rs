@@ -5,7 +5,7 @@
 //! simulated before and after, and the residual's spectrum.
 
 use super::{DiagnoseError, Report};
-use harness_results::plot::{Figure, Line, Panel};
+use harness_results::plot::{Figure, Line, Panel, PlotError, RightAxis};
 use harness_system::scenario::{Scenario, StartValue};
 use std::fmt::Write as _;
 use std::ops::Range;
@@ -545,7 +545,7 @@ pub fn time_figure(t: &Traces) -> Figure {
                 lines: lines.into(),
                 x_range: Some(w.span),
                 y_range: left_range,
-                right: right_range.map(|r| (right_desc.to_string(), Some(r))),
+                right: right_range.map(|r| RightAxis { label: right_desc.to_string(), range: Some(r) }),
                 // Where the held-out part begins, inside the window.
                 mark: t.at.get(t.fit).copied().filter(|m| *m > w.span.0 && *m < w.span.1),
             });
@@ -603,7 +603,8 @@ pub fn spectra_figure(t: &Traces) -> Figure {
             .collect();
         noisy.sort_by(f64::total_cmp);
         let floor = noisy.get(noisy.len() / 20).map(|y| y / 3.0);
-        let range = harness_results::plot::y_extent(&shown, true).map(|(lo, hi)| (floor.unwrap_or(lo).min(hi / 10.0), hi));
+        let range =
+            harness_results::plot::y_extent(&shown, true).map(|(lo, hi)| (floor.unwrap_or(lo).min(hi / 10.0), hi));
         for (what, lines) in
             [("amplitude spectrum", signals), ("amplitude spectrum of the residual (measured - model)", residuals)]
         {
@@ -642,7 +643,7 @@ pub fn plot(
     meas: &[Vec<f64>],
     before: &[Vec<f64>],
     after: &[Vec<f64>],
-) -> Result<(), String> {
+) -> Result<(), PlotError> {
     harness_results::plot::figure(path, &time_figure(&Traces::of(r, s, at, meas, before, after)))
 }
 
@@ -657,7 +658,7 @@ pub fn plot_spectra(
     meas: &[Vec<f64>],
     before: &[Vec<f64>],
     after: &[Vec<f64>],
-) -> Result<(), String> {
+) -> Result<(), PlotError> {
     harness_results::plot::figure(path, &spectra_figure(&Traces::of(r, s, at, meas, before, after)))
 }
 
@@ -774,7 +775,7 @@ mod tests {
         assert_eq!(f.panels[3].y_label, "");
         let right: Vec<bool> = p.lines.iter().map(|l| l.right).collect();
         assert_eq!(right, [false, true, false]);
-        assert_eq!(p.right.as_ref().map(|r| r.0.as_str()), Some("model before"));
+        assert_eq!(p.right.as_ref().map(|r| r.label.as_str()), Some("model before"));
         let (lo, hi) = p.y_range.expect("shared range");
         assert!(lo > -5e-3 && hi < 5e-3, "{lo}..{hi}");
         // The row shares its scale; the second channel needs no second axis.
