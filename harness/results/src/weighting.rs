@@ -6,6 +6,7 @@
 //! Q4 = 0.63 (Wd has no upward step). Each section is discretised by the
 //! bilinear transform, prewarped at its own corner frequency.
 
+use num_complex::Complex64;
 use std::f64::consts::{PI, SQRT_2};
 
 const F1: f64 = 0.4;
@@ -16,37 +17,15 @@ const Q4: f64 = 0.63;
 
 /// |Wd(j 2 pi f)| of the continuous filter.
 pub fn wd_magnitude(f: f64) -> f64 {
-    let s = num_complex(0.0, 2.0 * PI * f);
+    let s = Complex64::new(0.0, 2.0 * PI * f);
     let (w1, w2, w3, w4) = (2.0 * PI * F1, 2.0 * PI * F2, 2.0 * PI * F3, 2.0 * PI * F4);
     let q1 = 1.0 / SQRT_2;
-    let hh = div(mul(s, s), add(add(mul(s, s), scale(s, w1 / q1)), num_complex(w1 * w1, 0.0)));
-    let hl = div(num_complex(w2 * w2, 0.0), add(add(mul(s, s), scale(s, w2 / q1)), num_complex(w2 * w2, 0.0)));
-    let ht = div(
-        scale(add(s, num_complex(w3, 0.0)), w4 * w4 / w3),
-        add(add(mul(s, s), scale(s, w4 / Q4)), num_complex(w4 * w4, 0.0)),
-    );
-    abs(mul(mul(hh, hl), ht))
-}
-
-type C = (f64, f64);
-fn num_complex(re: f64, im: f64) -> C {
-    (re, im)
-}
-fn add(a: C, b: C) -> C {
-    (a.0 + b.0, a.1 + b.1)
-}
-fn mul(a: C, b: C) -> C {
-    (a.0 * b.0 - a.1 * b.1, a.0 * b.1 + a.1 * b.0)
-}
-fn scale(a: C, k: f64) -> C {
-    (a.0 * k, a.1 * k)
-}
-fn div(a: C, b: C) -> C {
-    let d = b.0 * b.0 + b.1 * b.1;
-    ((a.0 * b.0 + a.1 * b.1) / d, (a.1 * b.0 - a.0 * b.1) / d)
-}
-fn abs(a: C) -> f64 {
-    a.0.hypot(a.1)
+    // The denominator s^2 + s w/q + w^2 of a second-order section.
+    let second_order = |w: f64, q: f64| s * s + s * (w / q) + w * w;
+    let hh = s * s / second_order(w1, q1);
+    let hl = w2 * w2 / second_order(w2, q1);
+    let ht = (s + w3) * (w4 * w4 / w3) / second_order(w4, Q4);
+    (hh * hl * ht).norm()
 }
 
 /// A biquad b0 + b1 z^-1 + b2 z^-2 over 1 + a1 z^-1 + a2 z^-2 (direct form II transposed).
