@@ -30,68 +30,111 @@ pub struct Effect {
     pub signatures: Vec<Signature>,
 }
 
+/// An effect an FMU declares that does not fit its variables. Each names
+/// the FMU's file, the effect and the variable.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EffectError {
+    #[error("{file}: effect {effect} names '{name}', which is not a variable")]
+    NoVariable { file: String, effect: String, name: String },
+    #[error("{file}: effect {effect} fits '{name}', which is not a Real parameter")]
+    NotRealParameter { file: String, effect: String, name: String },
+    #[error("{file}: effect {effect} parameter '{name}': box [{min}, {max}] is not an increasing range (positive for scale {scale:?})")]
+    Box { file: String, effect: String, name: String, min: f64, max: f64, scale: SearchScale },
+    #[error("{file}: effect {effect} parameter '{name}' is relative to '{of}', which is not a variable")]
+    RelativeToNoVariable { file: String, effect: String, name: String, of: String },
+    #[error("{file}: effect {effect} parameter '{name}' is relative to '{of}', which is not a Real")]
+    RelativeToNotReal { file: String, effect: String, name: String, of: String },
+    #[error("{file}: effect {effect} names switch '{name}', which is not a variable")]
+    NoSwitch { file: String, effect: String, name: String },
+    #[error("{file}: effect {effect} switches '{name}', which is not a Boolean parameter")]
+    NotBooleanSwitch { file: String, effect: String, name: String },
+    /// A signature kind the vocabulary does not know (model-description's
+    /// words: it gives them as text).
+    #[error("{file}: effect {effect}: {message}")]
+    Signature { file: String, effect: String, message: String },
+}
+
 /// The effects an FMU declares, checked against its variables: each fitted
 /// parameter is a Real parameter with an increasing box (positive for a log
 /// search), each switch a Boolean parameter. The error names the FMU, the
 /// effect and the variable.
-pub fn declared(fmu: &Fmu) -> Result<Vec<Effect>, String> {
+pub fn declared(fmu: &Fmu) -> Result<Vec<Effect>, EffectError> {
     let Some(tool) = fmu.description.harvest_annotations() else { return Ok(vec![]) };
-    let file = fmu.path.display();
+    let path = fmu.path.display().to_string();
     let mut out = Vec::new();
     for e in &tool.effects {
         let mut params = Vec::new();
         for p in &e.parameters {
-            let v = fmu
-                .variable(&p.name)
-                .ok_or_else(|| format!("{file}: effect {} names '{}', which is not a variable", e.name, p.name))?;
-            if v.causality != Causality::Parameter || !matches!(v.kind, VariableKind::Real(_)) {
-                return Err(format!("{file}: effect {} fits '{}', which is not a Real parameter", e.name, p.name));
-            }
-            let positive = p.scale != SearchScale::Linear;
-            if !(p.min < p.max) || (positive && !(p.min > 0.0)) {
-                return Err(format!("{file}: effect {} parameter '{}': box [{}, {}] is not an increasing range (positive for scale {:?})", e.name, p.name, p.min, p.max, p.scale));
-            }
-            if let Some(r) = &p.relative_to {
-                let of = fmu.variable(r).ok_or_else(|| {
-                    format!(
-                        "{file}: effect {} parameter '{}' is relative to '{r}', which is not a variable",
-                        e.name, p.name
-                    )
-                })?;
-                if !matches!(of.kind, VariableKind::Real(_)) {
-                    return Err(format!(
-                        "{file}: effect {} parameter '{}' is relative to '{r}', which is not a Real",
-                        e.name, p.name
-                    ));
-                }
-            }
-            params.push(Param {
-                name: p.name.clone(),
-                dim: Dim { lo: p.min, hi: p.max, scale: p.scale },
-                relative_to: p.relative_to.clone(),
-            });
+            params.push(declared_param(fmu, &path, &e.name, p)?);
         }
+        let (file, effect) = (|| path.clone(), || e.name.clone());
         let mut switches = Vec::new();
         for sw in &e.switches {
-            let v = fmu.variable(&sw.name).ok_or_else(|| {
-                format!("{file}: effect {} names switch '{}', which is not a variable", e.name, sw.name)
+            let name = || sw.name.clone();
+            let v = fmu.variable(&sw.name).ok_or_else(|| EffectError::NoSwitch {
+                file: file(),
+                effect: effect(),
+                name: name(),
             })?;
             if v.causality != Causality::Parameter || !matches!(v.kind, VariableKind::Boolean(_)) {
-                return Err(format!(
-                    "{file}: effect {} switches '{}', which is not a Boolean parameter",
-                    e.name, sw.name
-                ));
+                return Err(EffectError::NotBooleanSwitch { file: file(), effect: effect(), name: name() });
             }
             switches.push(sw.name.clone());
         }
         let signatures = e
             .signatures
             .iter()
-            .map(|s| Signature::parse(&s.kind).map_err(|m| format!("{file}: effect {}: {m}", e.name)))
+            .map(|s| {
+                Signature::parse(&s.kind).map_err(|message| EffectError::Signature {
+                    file: file(),
+                    effect: effect(),
+                    message,
+                })
+            })
             .collect::<Result<Vec<_>, _>>()?;
         out.push(Effect { name: e.name.clone(), params, switches, signatures });
     }
     Ok(out)
+}
+
+/// A fitted parameter of effect `effect`, checked against the FMU's variables.
+fn declared_param(
+    fmu: &Fmu,
+    file: &str,
+    effect: &str,
+    p: &model_description::EffectParameter,
+) -> Result<Param, EffectError> {
+    let (file, effect, name) = (|| file.to_string(), || effect.to_string(), || p.name.clone());
+    let v = fmu.variable(&p.name).ok_or_else(|| EffectError::NoVariable {
+        file: file(),
+        effect: effect(),
+        name: name(),
+    })?;
+    if v.causality != Causality::Parameter || !matches!(v.kind, VariableKind::Real(_)) {
+        return Err(EffectError::NotRealParameter { file: file(), effect: effect(), name: name() });
+    }
+    let positive = p.scale != SearchScale::Linear;
+    if !(p.min < p.max) || (positive && !(p.min > 0.0)) {
+        let (min, max, scale) = (p.min, p.max, p.scale);
+        return Err(EffectError::Box { file: file(), effect: effect(), name: name(), min, max, scale });
+    }
+    if let Some(r) = &p.relative_to {
+        let of = || r.clone();
+        let v = fmu.variable(r).ok_or_else(|| EffectError::RelativeToNoVariable {
+            file: file(),
+            effect: effect(),
+            name: name(),
+            of: of(),
+        })?;
+        if !matches!(v.kind, VariableKind::Real(_)) {
+            return Err(EffectError::RelativeToNotReal { file: file(), effect: effect(), name: name(), of: of() });
+        }
+    }
+    Ok(Param {
+        name: p.name.clone(),
+        dim: Dim { lo: p.min, hi: p.max, scale: p.scale },
+        relative_to: p.relative_to.clone(),
+    })
 }
 
 /// The largest sensor delay searched by default, as a fraction of the
@@ -297,6 +340,8 @@ pub fn effect_evidence(kinds: &[Signature], t: &[f64], meas: &[f64], sim: &[f64]
 #[cfg(test)]
 mod tests {
     use super::spectrum;
+    use super::{EffectError, SearchScale};
+    use crate::diagnose::DiagnoseError;
 
     #[test]
     fn a_sine_shows_its_amplitude_at_its_frequency() {
@@ -306,5 +351,50 @@ mod tests {
         let (f, a) = s.iter().copied().fold((0.0, 0.0), |b, p| if p.1 > b.1 { p } else { b });
         assert!((f - 50.0).abs() <= 0.5, "peak at {f} Hz");
         assert!((a / 0.7 - 1.0).abs() < 0.02, "amplitude {a}");
+    }
+
+    /// The words of the Strings the errors replaced (their format strings).
+    #[test]
+    fn the_effect_errors_read_as_the_strings_they_replaced() {
+        let (file, e, n, r) = ("dist/beam.fmu", "coulomb", "f_c", "m_rigid");
+        let (f, s, c) = (|| file.to_string(), || e.to_string(), || n.to_string());
+        let (min, max, scale) = (0.0, 1.5, SearchScale::Log);
+        for (error, words) in [
+            (
+                EffectError::NoVariable { file: f(), effect: s(), name: c() },
+                format!("{file}: effect {e} names '{n}', which is not a variable"),
+            ),
+            (
+                EffectError::NotRealParameter { file: f(), effect: s(), name: c() },
+                format!("{file}: effect {e} fits '{n}', which is not a Real parameter"),
+            ),
+            (
+                EffectError::Box { file: f(), effect: s(), name: c(), min, max, scale },
+                format!("{file}: effect {e} parameter '{n}': box [{min}, {max}] is not an increasing range (positive for scale {scale:?})"),
+            ),
+            (
+                EffectError::RelativeToNoVariable { file: f(), effect: s(), name: c(), of: r.into() },
+                format!("{file}: effect {e} parameter '{n}' is relative to '{r}', which is not a variable"),
+            ),
+            (
+                EffectError::RelativeToNotReal { file: f(), effect: s(), name: c(), of: r.into() },
+                format!("{file}: effect {e} parameter '{n}' is relative to '{r}', which is not a Real"),
+            ),
+            (
+                EffectError::NoSwitch { file: f(), effect: s(), name: c() },
+                format!("{file}: effect {e} names switch '{n}', which is not a variable"),
+            ),
+            (
+                EffectError::NotBooleanSwitch { file: f(), effect: s(), name: c() },
+                format!("{file}: effect {e} switches '{n}', which is not a Boolean parameter"),
+            ),
+            (
+                EffectError::Signature { file: f(), effect: s(), message: "unknown".into() },
+                format!("{file}: effect {e}: unknown"),
+            ),
+        ] {
+            assert_eq!(error.to_string(), words);
+            assert_eq!(DiagnoseError::from(error).to_string(), words);
+        }
     }
 }

@@ -96,6 +96,9 @@ pub enum DiagnoseError {
     Record(#[from] record::RecordError),
     #[error(transparent)]
     Scenario(#[from] ScenarioError),
+    /// An effect an FMU declares does not fit its variables.
+    #[error(transparent)]
+    Effect(#[from] effects::EffectError),
     #[error("{0}")]
     Bad(String),
     #[error("simulation failed: {0}")]

@@ -114,7 +114,7 @@ fn jobs(c: &Conditioned, cal: &Calibrated, evidence: &RecordEvidence) -> Result<
     let found_kinds = evidence.kinds();
     let mut jobs = Vec::new();
     for inst in &c.plain.instances {
-        for mut e in effects::declared(&inst.fmu).map_err(DiagnoseError::Bad)? {
+        for mut e in effects::declared(&inst.fmu)? {
             for p in &mut e.params {
                 if let Some(of) = p.relative_to.take() {
                     let first = overrides.start.unwrap_or(c.plain.experiment.start) + c.plain.experiment.step;
