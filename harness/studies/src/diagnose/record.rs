@@ -55,17 +55,61 @@ fn name_and_unit(cell: &str) -> (String, Option<String>) {
     }
 }
 
-/// Reads and checks a record: the header, `time` first, every cell a finite
-/// number, time strictly increasing, at least [`MIN_SAMPLES`] rows.
-pub fn read(path: &Path) -> Result<Record, RecordError> {
-    let text = std::fs::read_to_string(path).map_err(|e| error(path, 0, 0, format!("cannot read: {e}")))?;
-    let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l)).filter(|(_, l)| !l.trim().is_empty());
-    let (_, header) = lines
-        .next()
-        .ok_or_else(|| error(path, 1, 0, "the file is empty: expected a header row starting with 'time'"))?;
-    let cells: Vec<(String, Option<String>)> =
-        header.split(',').map(|s| name_and_unit(s.trim().trim_matches('"'))).collect();
-    let names: Vec<String> = cells.iter().map(|c| c.0.clone()).collect();
+/// The rows of a record's text as csv reads them, each with its line (1 =
+/// the first), lines of whitespace alone skipped.
+struct Rows<'a> {
+    text: &'a str,
+    reader: csv::Reader<&'a [u8]>,
+    record: csv::StringRecord,
+}
+
+impl<'a> Rows<'a> {
+    fn new(text: &'a str) -> Rows<'a> {
+        // Lines end at LF alone, as str::lines ends them: a CRLF line's last
+        // cell keeps its CR, which the cells' trim removes.
+        let reader = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .flexible(true)
+            .terminator(csv::Terminator::Any(b'\n'))
+            .from_reader(text.as_bytes());
+        Rows { text, reader, record: csv::StringRecord::new() }
+    }
+
+    /// The next row and its line; None at the end.
+    fn next(&mut self, path: &Path) -> Result<Option<(usize, &csv::StringRecord)>, RecordError> {
+        loop {
+            let at = self.reader.position().clone();
+            match self.reader.read_record(&mut self.record) {
+                Ok(true) => {}
+                Ok(false) => return Ok(None),
+                Err(e) => {
+                    return Err(error(
+                        path,
+                        e.position().map_or(at.line(), csv::Position::line) as usize,
+                        0,
+                        e.to_string(),
+                    ))
+                }
+            }
+            // csv's position of a row is where it began reading it, before
+            // the empty lines it skips.
+            let p = self.record.position().unwrap_or(&at);
+            let from = &self.text[p.byte() as usize..];
+            let skipped = from.len() - from.trim_start_matches('\n').len();
+            let line = p.line() as usize + skipped;
+            let raw = from[skipped..].split('\n').next().unwrap_or("");
+            if !raw.trim().is_empty() {
+                return Ok(Some((line, &self.record)));
+            }
+        }
+    }
+}
+
+/// The header's cells (name and unit each), checked: `time` [s] first, at
+/// least one column besides, every name given once.
+fn header(path: &Path, row: &csv::StringRecord) -> Result<Vec<(String, Option<String>)>, RecordError> {
+    let cells: Vec<(String, Option<String>)> = row.iter().map(|s| name_and_unit(s.trim().trim_matches('"'))).collect();
+    let names: Vec<&String> = cells.iter().map(|c| &c.0).collect();
     if names[0] != "time" {
         return Err(error(path, 1, 1, format!("the first column must be 'time' [s]; found '{}'", names[0])));
     }
@@ -80,13 +124,44 @@ pub fn read(path: &Path) -> Result<Record, RecordError> {
         if n.is_empty() {
             return Err(error(path, 1, k + 1, "empty column name"));
         }
-        if n == "time" {
+        if *n == "time" {
             return Err(error(path, 1, k + 1, "a second 'time' column"));
         }
-        if !seen.insert(n.clone()) {
+        if !seen.insert(n.as_str()) {
             return Err(error(path, 1, k + 1, format!("column '{n}' appears twice")));
         }
     }
+    Ok(cells)
+}
+
+/// The number in a cell of column `what`: finite.
+fn number(path: &Path, line: usize, column: usize, cell: &str, what: &str) -> Result<f64, RecordError> {
+    if cell.is_empty() {
+        return Err(error(path, line, column, format!("empty cell in column '{what}'")));
+    }
+    let v: f64 =
+        cell.parse().map_err(|_| error(path, line, column, format!("'{cell}' in column '{what}' is not a number")))?;
+    if !v.is_finite() {
+        return Err(error(
+            path,
+            line,
+            column,
+            format!("{cell} in column '{what}': only finite numbers are allowed (NaN and infinity are not)"),
+        ));
+    }
+    Ok(v)
+}
+
+/// Reads and checks a record: the header, `time` first, every cell a finite
+/// number, time strictly increasing, at least [`MIN_SAMPLES`] rows.
+pub fn read(path: &Path) -> Result<Record, RecordError> {
+    let text = std::fs::read_to_string(path).map_err(|e| error(path, 0, 0, format!("cannot read: {e}")))?;
+    let mut rows = Rows::new(&text);
+    let (_, first) = rows
+        .next(path)?
+        .ok_or_else(|| error(path, 1, 0, "the file is empty: expected a header row starting with 'time'"))?;
+    let cells = header(path, first)?;
+    let names: Vec<String> = cells.iter().map(|c| c.0.clone()).collect();
     let mut rec = Record {
         path: path.to_path_buf(),
         times: Vec::new(),
@@ -95,48 +170,32 @@ pub fn read(path: &Path) -> Result<Record, RecordError> {
         data: vec![Vec::new(); names.len() - 1],
         lines: Vec::new(),
     };
-    for (line, text) in lines {
-        let cells: Vec<&str> = text.split(',').collect();
-        if cells.len() != names.len() {
+    while let Some((line, row)) = rows.next(path)? {
+        if row.len() != names.len() {
             return Err(error(
                 path,
                 line,
-                cells.len().min(names.len()) + 1,
-                format!("{} cells where the header has {}", cells.len(), names.len()),
+                row.len().min(names.len()) + 1,
+                format!("{} cells where the header has {}", row.len(), names.len()),
             ));
         }
-        for (k, cell) in cells.iter().enumerate() {
-            let cell = cell.trim();
-            let what = &names[k];
-            if cell.is_empty() {
-                return Err(error(path, line, k + 1, format!("empty cell in column '{what}'")));
-            }
-            let v: f64 = cell
-                .parse()
-                .map_err(|_| error(path, line, k + 1, format!("'{cell}' in column '{what}' is not a number")))?;
-            if !v.is_finite() {
-                return Err(error(
-                    path,
-                    line,
-                    k + 1,
-                    format!("{cell} in column '{what}': only finite numbers are allowed (NaN and infinity are not)"),
-                ));
-            }
-            if k == 0 {
-                if let Some(&prev) = rec.times.last() {
-                    if v <= prev {
-                        return Err(error(
-                            path,
-                            line,
-                            1,
-                            format!("time {v} s is not after the previous row's {prev} s: time must increase strictly"),
-                        ));
-                    }
-                }
-                rec.times.push(v);
-            } else {
+        for (k, cell) in row.iter().enumerate() {
+            let v = number(path, line, k + 1, cell.trim(), &names[k])?;
+            if k > 0 {
                 rec.data[k - 1].push(v);
+                continue;
             }
+            if let Some(&prev) = rec.times.last() {
+                if v <= prev {
+                    return Err(error(
+                        path,
+                        line,
+                        1,
+                        format!("time {v} s is not after the previous row's {prev} s: time must increase strictly"),
+                    ));
+                }
+            }
+            rec.times.push(v);
         }
         rec.lines.push(line);
     }
@@ -383,4 +442,194 @@ pub fn write_table(path: &Path, rows: &[(f64, f64)]) -> std::io::Result<()> {
         writeln!(f, "{t:e},{y:e}")?;
     }
     f.flush()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// read as it was before csv read the file: lines split at commas.
+    fn split_at_commas(path: &Path) -> Result<Record, RecordError> {
+        let text = std::fs::read_to_string(path).map_err(|e| error(path, 0, 0, format!("cannot read: {e}")))?;
+        let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l)).filter(|(_, l)| !l.trim().is_empty());
+        let (_, header) = lines
+            .next()
+            .ok_or_else(|| error(path, 1, 0, "the file is empty: expected a header row starting with 'time'"))?;
+        let cells: Vec<(String, Option<String>)> =
+            header.split(',').map(|s| name_and_unit(s.trim().trim_matches('"'))).collect();
+        let names: Vec<String> = cells.iter().map(|c| c.0.clone()).collect();
+        if names[0] != "time" {
+            return Err(error(path, 1, 1, format!("the first column must be 'time' [s]; found '{}'", names[0])));
+        }
+        if let Some(unit) = cells[0].1.as_ref().filter(|u| *u != "s") {
+            return Err(error(path, 1, 1, format!("'time [{unit}]': the time column is in seconds")));
+        }
+        if names.len() < 2 {
+            return Err(error(path, 1, 0, "no column besides 'time'"));
+        }
+        let mut seen = BTreeSet::new();
+        for (k, n) in names.iter().enumerate().skip(1) {
+            if n.is_empty() {
+                return Err(error(path, 1, k + 1, "empty column name"));
+            }
+            if n == "time" {
+                return Err(error(path, 1, k + 1, "a second 'time' column"));
+            }
+            if !seen.insert(n.clone()) {
+                return Err(error(path, 1, k + 1, format!("column '{n}' appears twice")));
+            }
+        }
+        let mut rec = Record {
+            path: path.to_path_buf(),
+            times: Vec::new(),
+            columns: names[1..].to_vec(),
+            units: cells[1..].iter().map(|c| c.1.clone()).collect(),
+            data: vec![Vec::new(); names.len() - 1],
+            lines: Vec::new(),
+        };
+        for (line, text) in lines {
+            let cells: Vec<&str> = text.split(',').collect();
+            if cells.len() != names.len() {
+                return Err(error(
+                    path,
+                    line,
+                    cells.len().min(names.len()) + 1,
+                    format!("{} cells where the header has {}", cells.len(), names.len()),
+                ));
+            }
+            for (k, cell) in cells.iter().enumerate() {
+                let cell = cell.trim();
+                let what = &names[k];
+                if cell.is_empty() {
+                    return Err(error(path, line, k + 1, format!("empty cell in column '{what}'")));
+                }
+                let v: f64 = cell
+                    .parse()
+                    .map_err(|_| error(path, line, k + 1, format!("'{cell}' in column '{what}' is not a number")))?;
+                if !v.is_finite() {
+                    return Err(error(
+                        path,
+                        line,
+                        k + 1,
+                        format!(
+                            "{cell} in column '{what}': only finite numbers are allowed (NaN and infinity are not)"
+                        ),
+                    ));
+                }
+                if k == 0 {
+                    if let Some(&prev) = rec.times.last() {
+                        if v <= prev {
+                            return Err(error(
+                                path,
+                                line,
+                                1,
+                                format!(
+                                    "time {v} s is not after the previous row's {prev} s: time must increase strictly"
+                                ),
+                            ));
+                        }
+                    }
+                    rec.times.push(v);
+                } else {
+                    rec.data[k - 1].push(v);
+                }
+            }
+            rec.lines.push(line);
+        }
+        if rec.times.len() < MIN_SAMPLES {
+            let last = rec.lines.last().copied().unwrap_or(1);
+            return Err(error(
+                path,
+                last,
+                0,
+                format!("{} samples; at least {MIN_SAMPLES} are needed", rec.times.len()),
+            ));
+        }
+        Ok(rec)
+    }
+
+    /// What a read gave: the columns, units, samples' bits and lines, or the
+    /// error's words.
+    type Outcome = Result<(Vec<String>, Vec<Option<String>>, Vec<Vec<u64>>, Vec<usize>), String>;
+
+    fn outcome(r: Result<Record, RecordError>) -> Outcome {
+        r.map(|rec| {
+            let mut bits = vec![rec.times.iter().map(|t| t.to_bits()).collect::<Vec<u64>>()];
+            bits.extend(rec.data.iter().map(|c| c.iter().map(|v| v.to_bits()).collect()));
+            (rec.columns, rec.units, bits, rec.lines)
+        })
+        .map_err(|e| e.to_string())
+    }
+
+    /// `text` with 25 rows of samples after the header.
+    fn with_rows(header: &str, row: impl Fn(usize) -> String) -> String {
+        let mut text = format!("{header}\n");
+        for k in 0..25 {
+            text += &row(k);
+            text.push('\n');
+        }
+        text
+    }
+
+    /// The same samples, bit for bit, and the same errors with the same
+    /// line and column, as the lines split at commas gave.
+    #[test]
+    fn read_reads_what_splitting_at_commas_read() {
+        let rows = |k: usize| format!("{},{:e},{}", k as f64 * 0.01, (k as f64).sin() * 1e-7, -(k as f64) / 3.0);
+        let good = with_rows("time,a.x,b.y", rows);
+        let mut cases = vec![
+            good.clone(),
+            good.replace('\n', "\r\n"),
+            with_rows("time [s], a.x [m] , \"b.y\"", rows),
+            format!("\n  \n{}", good.replacen('\n', "\n\n \t\n", 3)),
+            good.trim_end().to_string(),
+            format!("{good}\n\n"),
+            good.replacen("0.01,", "0.01, ,", 1),
+            good.replacen("0.01,", " ,", 1),
+            good.replacen(",-0.6666666666666666", ",-0.6666666666666666,7", 1),
+            good.replacen(",-1\n", "\n", 1),
+            good.replacen("0.05,", "0.04,", 1),
+            good.replacen("0.05,", "x,", 1),
+            good.replacen("0.06,", "NaN,", 1),
+            good.replacen(",-2\n", ",inf\n", 1),
+            good.replacen(",-2\n", ",\n", 1),
+            with_rows("t,a.x", |k| format!("{k},1")),
+            with_rows("time [ms],a.x", |k| format!("{k},1")),
+            with_rows("time", |k| format!("{k}")),
+            with_rows("time,a.x,,b", |k| format!("{k},1,2,3")),
+            with_rows("time,a.x,time", |k| format!("{k},1,2")),
+            with_rows("time,a.x,a.x", |k| format!("{k},1,2")),
+            with_rows("time,a.x", |k| format!("{},1", k % 20)),
+            "time,a.x\n0,1\n1,2\n".into(),
+            String::new(),
+            " \n\n".into(),
+        ];
+        cases.push(cases[0].lines().take(21).collect::<Vec<_>>().join("\n"));
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = dir.path().join("record.csv");
+        for (k, text) in cases.iter().enumerate() {
+            std::fs::write(&path, text).expect("written");
+            let (csv, split) = (outcome(read(&path)), outcome(split_at_commas(&path)));
+            assert_eq!(csv, split, "case {k}: {:?}", &text[..text.len().min(80)]);
+            assert!(k > 5 || csv.is_ok(), "case {k}: {csv:?}");
+        }
+        std::fs::write(&path, b"time,a.x\n\xff\n").expect("written");
+        assert_eq!(outcome(read(&path)), outcome(split_at_commas(&path)));
+    }
+
+    /// Where csv reads the file as CSV and the commas did not: a quoted
+    /// cell is one cell, commas and all, and its number is read.
+    #[test]
+    fn read_reads_quoted_cells_as_one() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let path = dir.path().join("record.csv");
+        let text = with_rows("time,\"a.x [m]\",\"b,c\"", |k| format!("{k},\"1.5\",2"));
+        std::fs::write(&path, text).expect("written");
+        let rec = read(&path).expect("read");
+        assert_eq!(rec.columns, ["a.x", "b,c"]);
+        assert_eq!(rec.units, [Some("m".to_string()), None]);
+        assert_eq!(rec.data[0][3], 1.5);
+        let e = split_at_commas(&path).expect_err("split in two");
+        assert!(e.to_string().ends_with(":2:4: 3 cells where the header has 4"), "{e}");
+    }
 }
