@@ -10,7 +10,6 @@ use harness_master::{Master, RunResult};
 use harness_system::scenario::{Overrides, Port, Scenario, StartValue};
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
 /// The replay a scenario is loaded with: its overrides, and the versions
@@ -576,8 +575,11 @@ pub(super) fn restarted(
     (m, evaluations, restarts)
 }
 
-/// Runs `n` tasks on `threads` workers, each with its own loaded scenario;
-/// results in task order.
+/// Runs `n` tasks on `threads` workers (a rayon pool of their own, not the
+/// global one), each with its own loaded scenario; results in task order.
+/// A worker runs one task at a time on its scenario, whichever tasks it
+/// takes: each task's run sets every start value it needs, so that the
+/// results do not depend on which worker ran which.
 pub(super) fn parallel<T: Send>(
     scenario_path: &Path,
     replay: &Replay,
@@ -585,37 +587,26 @@ pub(super) fn parallel<T: Send>(
     n: usize,
     task: impl Fn(&mut Evaluator, usize) -> Result<T, DiagnoseError> + Sync,
 ) -> Result<Vec<Result<T, DiagnoseError>>, DiagnoseError> {
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<(usize, Result<T, DiagnoseError>)>> = Mutex::new(Vec::new());
-    let load_error: Mutex<Option<DiagnoseError>> = Mutex::new(None);
+    use rayon::prelude::*;
     let threads = threads.max(1).min(n.max(1));
-    std::thread::scope(|scope| {
-        for _ in 0..threads {
-            scope.spawn(|| {
-                let mut ev = match Evaluator::load(scenario_path, replay) {
-                    Ok(ev) => ev,
-                    Err(e) => {
-                        *load_error.lock().expect("lock") = Some(e);
-                        return;
-                    }
-                };
-                loop {
-                    let k = next.fetch_add(1, Ordering::SeqCst);
-                    if k >= n {
-                        break;
-                    }
-                    let r = task(&mut ev, k);
-                    results.lock().expect("lock").push((k, r));
-                }
-            });
-        }
-    });
-    if let Some(e) = load_error.into_inner().expect("lock") {
-        return Err(e);
-    }
-    let mut results = results.into_inner().expect("lock");
-    results.sort_by_key(|r| r.0);
-    Ok(results.into_iter().map(|r| r.1).collect())
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(DiagnoseError::Workers)?;
+    // Each worker's scenario, loaded on it, at the worker's index.
+    let evaluators = pool
+        .broadcast(|_| Evaluator::load(scenario_path, replay).map(Mutex::new))
+        .into_iter()
+        .collect::<Result<Vec<Mutex<Evaluator>>, DiagnoseError>>()?;
+    Ok(pool.install(|| {
+        (0..n)
+            .into_par_iter()
+            .map(|k| {
+                let worker = rayon::current_thread_index().expect("a task runs on the pool");
+                // Only this worker takes its lock: a task that panicked
+                // left nothing another one reads.
+                let mut ev = evaluators[worker].lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+                task(&mut ev, k)
+            })
+            .collect()
+    }))
 }
 
 /// Correlations beyond this are reported: the record pins a combination of

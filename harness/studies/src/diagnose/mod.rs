@@ -105,6 +105,9 @@ pub enum DiagnoseError {
     Run(String),
     #[error("{0}")]
     Io(String),
+    /// The worker threads (`--threads`) could not be started.
+    #[error("cannot start the worker threads")]
+    Workers(#[source] rayon::ThreadPoolBuildError),
 }
 
 /// Options of a diagnosis.
