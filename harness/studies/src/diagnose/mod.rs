@@ -487,16 +487,7 @@ pub fn diagnose(
     options: &Options,
 ) -> Result<Report, DiagnoseError> {
     let mut timing = Timing::start();
-    for (flag, v) in [("--skip", options.skip), ("--max-delay", options.max_delay)] {
-        if let Some(v) = v {
-            if !(v >= 0.0 && v.is_finite()) {
-                return Err(DiagnoseError::Bad(format!(
-                    "{flag} {}: must be a finite number of seconds, 0 or more",
-                    harness_system::scenario::secs(v)
-                )));
-            }
-        }
-    }
+    check_seconds(options)?;
     // 1. Condition: the record and its replay; 2. the evidence, the model
     // class the record shows before any fit (a sub-harmonic answer also
     // sets the orbit's versions the model may start on); then the declared
@@ -582,27 +573,7 @@ pub fn diagnose(
         record: record_path.display().to_string(),
         channels: c.channels.clone(),
         driving: c.driving.clone(),
-        conditioning: Conditioning {
-            timestamps: c.timestamps.clone(),
-            stop: c.stop,
-            start: c.replay.overrides.start,
-            lead_in: c.lead_in,
-            periodic_share: c.periodic_share,
-            periodic_periods: c.periodic_periods,
-            skip: cx.at[0] - c.times[0],
-            skip_source: cal.declared.skip_source.clone(),
-            dominant_frequency: c.f_dom,
-            samples_per_period: 1.0 / (c.f_dom * condition::cx_dt(&c.times)),
-            max_delay: c.max_delay,
-            replay,
-            step_scenario: c.plain.experiment.step,
-            step: c.step,
-            step_convergence: c.convergence.clone(),
-            drive_denoised: c.denoised,
-            drive_noise_sigma: c.drive_sigma.clone(),
-            input_interpolation_loss: condition::interpolation_loss(c.f_dom, c.step),
-            orbit_starts: c.orbits.as_ref().map(|o| o.starts.clone()).unwrap_or_default(),
-        },
+        conditioning: conditioning(&c, cx, &cal.declared.skip_source, replay),
         noise_floor: cal.floor.fit,
         noise_floor_held_out: cal.floor.held_out,
         noise_floor_measured: (cal.floor.measured_fit, cal.floor.measured_held_out),
@@ -633,29 +604,81 @@ pub fn diagnose(
     };
     let tables = &c.replay.tables;
     report::write(&report, scenario_path, &c.out, tables, &c.channels)?;
+    plots(&report, &c, cx, &sim_before, &sim_after);
+    Ok(report)
+}
+
+/// `--skip` and `--max-delay`: finite seconds, 0 or more.
+fn check_seconds(options: &Options) -> Result<(), DiagnoseError> {
+    for (flag, v) in [("--skip", options.skip), ("--max-delay", options.max_delay)] {
+        if let Some(v) = v {
+            if !(v >= 0.0 && v.is_finite()) {
+                return Err(DiagnoseError::Bad(format!(
+                    "{flag} {}: must be a finite number of seconds, 0 or more",
+                    harness_system::scenario::secs(v)
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// What conditioning found and did (report.json `conditioning`), on the
+/// compared window `cx` after the start-up chosen by `skip_source`.
+fn conditioning(
+    c: &condition::Conditioned,
+    cx: &Context,
+    skip_source: &str,
+    replay: Vec<ReplayFigure>,
+) -> Conditioning {
+    Conditioning {
+        timestamps: c.timestamps.clone(),
+        stop: c.stop,
+        start: c.replay.overrides.start,
+        lead_in: c.lead_in,
+        periodic_share: c.periodic_share,
+        periodic_periods: c.periodic_periods,
+        skip: cx.at[0] - c.times[0],
+        skip_source: skip_source.to_string(),
+        dominant_frequency: c.f_dom,
+        samples_per_period: 1.0 / (c.f_dom * condition::cx_dt(&c.times)),
+        max_delay: c.max_delay,
+        replay,
+        step_scenario: c.plain.experiment.step,
+        step: c.step,
+        step_convergence: c.convergence.clone(),
+        drive_denoised: c.denoised,
+        drive_noise_sigma: c.drive_sigma.clone(),
+        input_interpolation_loss: condition::interpolation_loss(c.f_dom, c.step),
+        orbit_starts: c.orbits.as_ref().map(|o| o.starts.clone()).unwrap_or_default(),
+    }
+}
+
+/// measured_vs_simulated.png and residual_spectrum.png; a plot that cannot
+/// be drawn is said and skipped.
+fn plots(report: &Report, c: &condition::Conditioned, cx: &Context, sim_before: &[Vec<f64>], sim_after: &[Vec<f64>]) {
     if let Err(e) = report::plot(
         &c.out.join("measured_vs_simulated.png"),
-        &report,
+        report,
         &c.plain,
         &cx.at,
         &cx.meas,
-        &sim_before,
-        &sim_after,
+        sim_before,
+        sim_after,
     ) {
         eprintln!("harness: no diagnose plot: {e}");
     }
     if let Err(e) = report::plot_spectra(
         &c.out.join("residual_spectrum.png"),
-        &report,
+        report,
         &c.plain,
         &cx.at,
         &cx.meas,
-        &sim_before,
-        &sim_after,
+        sim_before,
+        sim_after,
     ) {
         eprintln!("harness: no residual spectrum plot: {e}");
     }
-    Ok(report)
 }
 
 /// The selection with the uncertainty of each of its parameters

@@ -345,6 +345,17 @@ pub fn classify(rec: &Record, s: &Scenario) -> Result<Roles, RecordError> {
             measured.push(name.clone());
         }
     }
+    check_driven(path, s, &src, &driving)?;
+    if measured.is_empty() {
+        return Err(error(path, 1, 0, "no measured column: every column drives a source, nothing is compared"));
+    }
+    let (window, stop) = window(rec, s)?;
+    Ok(Roles { driving, measured, window, stop })
+}
+
+/// Every source output the scenario connects is driven by a column of the
+/// record (one of the outputs its replay declares).
+fn check_driven(path: &Path, s: &Scenario, src: &[usize], driving: &[Driving]) -> Result<(), RecordError> {
     // Every connected source output must be driven.
     let mut missing = BTreeSet::new();
     for c in &s.connections {
@@ -365,9 +376,13 @@ pub fn classify(rec: &Record, s: &Scenario) -> Result<Roles, RecordError> {
             format!("the record lacks the source output(s) the scenario connects: {} (a record must drive every connected source with one of the outputs its replay declares)", missing.into_iter().collect::<Vec<_>>().join(", ")),
         ));
     }
-    if measured.is_empty() {
-        return Err(error(path, 1, 0, "no measured column: every column drives a source, nothing is compared"));
-    }
+    Ok(())
+}
+
+/// The record's samples inside the experiment, and the record's last time
+/// when it ends before the scenario's stop.
+fn window(rec: &Record, s: &Scenario) -> Result<(std::ops::Range<usize>, Option<f64>), RecordError> {
+    let path = &rec.path;
     let e = &s.experiment;
     let tol = 1e-9 * (1.0 + e.stop.abs());
     let first = rec.times[0];
@@ -396,7 +411,7 @@ pub fn classify(rec: &Record, s: &Scenario) -> Result<Roles, RecordError> {
             ),
         ));
     }
-    Ok(Roles { driving, measured, window: lo..hi, stop })
+    Ok((lo..hi, stop))
 }
 
 /// Rows added before the first and after the last sample.
