@@ -10,7 +10,7 @@ use harness_master::{Master, RunResult};
 use harness_system::scenario::{Overrides, Port, Scenario, StartValue};
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::sync::Mutex;
+use std::sync::{Mutex, PoisonError};
 
 /// The replay a scenario is loaded with: its overrides, and the versions
 /// of a periodic orbit the model may start on.
@@ -577,9 +577,10 @@ pub(super) fn restarted(
 
 /// Runs `n` tasks on `threads` workers (a rayon pool of their own, not the
 /// global one), each with its own loaded scenario; results in task order.
-/// A worker runs one task at a time on its scenario, whichever tasks it
-/// takes: each task's run sets every start value it needs, so that the
-/// results do not depend on which worker ran which.
+/// The tasks are handed out in their order (first in, first out), a worker
+/// taking the next when it is free; a worker runs one task at a time on its
+/// scenario, and each task's run sets every start value it needs, so that
+/// the results do not depend on which worker ran which.
 pub(super) fn parallel<T: Send>(
     scenario_path: &Path,
     replay: &Replay,
@@ -587,7 +588,6 @@ pub(super) fn parallel<T: Send>(
     n: usize,
     task: impl Fn(&mut Evaluator, usize) -> Result<T, DiagnoseError> + Sync,
 ) -> Result<Vec<Result<T, DiagnoseError>>, DiagnoseError> {
-    use rayon::prelude::*;
     let threads = threads.max(1).min(n.max(1));
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(DiagnoseError::Workers)?;
     // Each worker's scenario, loaded on it, at the worker's index.
@@ -595,18 +595,28 @@ pub(super) fn parallel<T: Send>(
         .broadcast(|_| Evaluator::load(scenario_path, replay).map(Mutex::new))
         .into_iter()
         .collect::<Result<Vec<Mutex<Evaluator>>, DiagnoseError>>()?;
-    Ok(pool.install(|| {
-        (0..n)
-            .into_par_iter()
-            .map(|k| {
+    let results: Vec<Mutex<Option<Result<T, DiagnoseError>>>> = (0..n).map(|_| Mutex::new(None)).collect();
+    // Neither lock is taken by two tasks at once (a worker's scenario by its
+    // own tasks, one after the other; a result by its task): a task that
+    // panicked left nothing another one reads.
+    pool.scope_fifo(|scope| {
+        for (k, result) in results.iter().enumerate() {
+            let (evaluators, task) = (&evaluators, &task);
+            scope.spawn_fifo(move |_| {
                 let worker = rayon::current_thread_index().expect("a task runs on the pool");
-                // Only this worker takes its lock: a task that panicked
-                // left nothing another one reads.
-                let mut ev = evaluators[worker].lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-                task(&mut ev, k)
-            })
-            .collect()
-    }))
+                let r = task(&mut lock(&evaluators[worker]), k);
+                *lock(result) = Some(r);
+            });
+        }
+    });
+    Ok(results
+        .into_iter()
+        .map(|r| r.into_inner().unwrap_or_else(PoisonError::into_inner).expect("every task ran"))
+        .collect())
+}
+
+fn lock<U>(m: &Mutex<U>) -> std::sync::MutexGuard<'_, U> {
+    m.lock().unwrap_or_else(PoisonError::into_inner)
 }
 
 /// Correlations beyond this are reported: the record pins a combination of
