@@ -9,7 +9,6 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 /// An axis with its ticks given: [`linear_ticks`] or [`log_ticks`] over a
-/// An axis with its ticks given: [`linear_ticks`] or [`log_ticks`] over a
 /// linear or logarithmic range. (plotters' own `WithKeyPoints` keeps the f64
 /// range's formatting marker, which rules out a right-hand axis.)
 pub struct Ticked<R: Ranged<ValueType = f64>> {

@@ -99,9 +99,9 @@ pub struct Conditioned {
 }
 
 /// Reads the record against the scenario and sets up its replay (no fit):
-/// the record read ([`Read`]), its compared columns ([`Columns`]), the
-/// lead-in ([`LeadIn`]), the replay's step, the replay's tables; then the
-/// step by convergence.
+/// the record read (`Read`), its compared columns (`Columns`), the lead-in
+/// (`LeadIn`), the replay's step, the replay's tables; then the step by
+/// convergence.
 pub fn condition(
     scenario_path: &Path,
     record_path: &Path,
