@@ -105,7 +105,7 @@ pub enum MasterError {
     Fmi(#[from] FmiError),
     /// An instance's FMU could not be loaded (extracted, its binary opened).
     #[error("{}: instances.{instance}.fmu: {source}", .scenario.display())]
-    Load { scenario: std::path::PathBuf, instance: String, source: LoadError },
+    Load { scenario: std::path::PathBuf, instance: String, source: Box<LoadError> },
     /// The observer could not take a row (results.csv could not be written).
     #[error("writing the results at t = {t} s: {source}")]
     Results { t: f64, source: std::io::Error },
@@ -201,7 +201,7 @@ impl<'s> Master<'s> {
             let fmu = spec.fmu.loaded().map_err(|source| MasterError::Load {
                 scenario: scenario.path.clone(),
                 instance: spec.name.clone(),
-                source,
+                source: Box::new(source),
             })?;
             Ok(fmu.instantiate(&spec.name, false)?)
         })

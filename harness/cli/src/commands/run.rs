@@ -240,7 +240,7 @@ fn load_binaries(s: &Scenario) -> Result<(), Failure> {
             failure::of_master(harness_master::MasterError::Load {
                 scenario: s.path.clone(),
                 instance: inst.name.clone(),
-                source,
+                source: Box::new(source),
             })
         })?;
     }

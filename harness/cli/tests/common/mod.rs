@@ -76,7 +76,7 @@ pub fn probe_command() -> Command {
 /// The body of `probe_child_entry`: does nothing in a normal test run.
 pub fn probe_child_entry() {
     if let Some(p) = std::env::var_os(harness_host::validate::PROBE_ENV) {
-        let _ = harness_host::validate::probe_child(Path::new(&p));
+        harness_host::validate::probe_child(Path::new(&p));
         std::process::exit(0);
     }
 }

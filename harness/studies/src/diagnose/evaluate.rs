@@ -10,8 +10,7 @@ use harness_master::{Master, RunResult};
 use harness_system::scenario::{Overrides, Port, Scenario, StartValue};
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
+use std::sync::{Mutex, PoisonError};
 
 /// The replay a scenario is loaded with: its overrides, and the versions
 /// of a periodic orbit the model may start on.
@@ -576,8 +575,12 @@ pub(super) fn restarted(
     (m, evaluations, restarts)
 }
 
-/// Runs `n` tasks on `threads` workers, each with its own loaded scenario;
-/// results in task order.
+/// Runs `n` tasks on `threads` workers (a rayon pool of their own, not the
+/// global one), each with its own loaded scenario; results in task order.
+/// The tasks are handed out in their order (first in, first out), a worker
+/// taking the next when it is free; a worker runs one task at a time on its
+/// scenario, and each task's run sets every start value it needs, so that
+/// the results do not depend on which worker ran which.
 pub(super) fn parallel<T: Send>(
     scenario_path: &Path,
     replay: &Replay,
@@ -585,37 +588,35 @@ pub(super) fn parallel<T: Send>(
     n: usize,
     task: impl Fn(&mut Evaluator, usize) -> Result<T, DiagnoseError> + Sync,
 ) -> Result<Vec<Result<T, DiagnoseError>>, DiagnoseError> {
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<(usize, Result<T, DiagnoseError>)>> = Mutex::new(Vec::new());
-    let load_error: Mutex<Option<DiagnoseError>> = Mutex::new(None);
     let threads = threads.max(1).min(n.max(1));
-    std::thread::scope(|scope| {
-        for _ in 0..threads {
-            scope.spawn(|| {
-                let mut ev = match Evaluator::load(scenario_path, replay) {
-                    Ok(ev) => ev,
-                    Err(e) => {
-                        *load_error.lock().expect("lock") = Some(e);
-                        return;
-                    }
-                };
-                loop {
-                    let k = next.fetch_add(1, Ordering::SeqCst);
-                    if k >= n {
-                        break;
-                    }
-                    let r = task(&mut ev, k);
-                    results.lock().expect("lock").push((k, r));
-                }
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(DiagnoseError::Workers)?;
+    // Each worker's scenario, loaded on it, at the worker's index.
+    let evaluators = pool
+        .broadcast(|_| Evaluator::load(scenario_path, replay).map(Mutex::new))
+        .into_iter()
+        .collect::<Result<Vec<Mutex<Evaluator>>, DiagnoseError>>()?;
+    let results: Vec<Mutex<Option<Result<T, DiagnoseError>>>> = (0..n).map(|_| Mutex::new(None)).collect();
+    // Neither lock is taken by two tasks at once (a worker's scenario by its
+    // own tasks, one after the other; a result by its task): a task that
+    // panicked left nothing another one reads.
+    pool.scope_fifo(|scope| {
+        for (k, result) in results.iter().enumerate() {
+            let (evaluators, task) = (&evaluators, &task);
+            scope.spawn_fifo(move |_| {
+                let worker = rayon::current_thread_index().expect("a task runs on the pool");
+                let r = task(&mut lock(&evaluators[worker]), k);
+                *lock(result) = Some(r);
             });
         }
     });
-    if let Some(e) = load_error.into_inner().expect("lock") {
-        return Err(e);
-    }
-    let mut results = results.into_inner().expect("lock");
-    results.sort_by_key(|r| r.0);
-    Ok(results.into_iter().map(|r| r.1).collect())
+    Ok(results
+        .into_iter()
+        .map(|r| r.into_inner().unwrap_or_else(PoisonError::into_inner).expect("every task ran"))
+        .collect())
+}
+
+fn lock<U>(m: &Mutex<U>) -> std::sync::MutexGuard<'_, U> {
+    m.lock().unwrap_or_else(PoisonError::into_inner)
 }
 
 /// Correlations beyond this are reported: the record pins a combination of

@@ -9,9 +9,12 @@ use std::path::Path;
 /// Why a plot could not be drawn.
 #[derive(Debug, thiserror::Error)]
 pub enum PlotError {
-    /// harness_results::plot's font or legend, in its words.
-    #[error("{0}")]
-    Results(String),
+    /// harness_results::plot's legend.
+    #[error(transparent)]
+    Results(#[from] harness_results::plot::PlotError),
+    /// harness_results::plot's font.
+    #[error(transparent)]
+    Font(#[from] harness_results::plot::FontError),
     #[error(transparent)]
     Draw(Box<dyn std::error::Error + Send + Sync>),
 }
@@ -96,7 +99,7 @@ where
                     .map_err(drawing)?
                     .label("Pareto front")
                     .legend(|(x, y)| Circle::new((x + 6, y), 5, RED.filled()));
-                harness_results::plot::draw_legend(&mut chart, 12).map_err(PlotError::Results)?;
+                harness_results::plot::draw_legend(&mut chart, 12)?;
             }
         }};
     }
@@ -112,7 +115,7 @@ where
 /// figure (the first MAX_PANELS), every finished variant a point. Returns
 /// the files written.
 pub fn figures_against_inputs(dir: &Path, t: &Table, log_inputs: &[String]) -> Result<Vec<String>, PlotError> {
-    harness_results::plot::register_font().map_err(PlotError::Results)?;
+    harness_results::plot::register_font()?;
     let figures: Vec<usize> = (0..t.columns.len()).filter(|&k| t.columns[k].role == Role::Figure).collect();
     let mut written = Vec::new();
     if figures.is_empty() {
@@ -157,7 +160,7 @@ pub fn figures_against_inputs(dir: &Path, t: &Table, log_inputs: &[String]) -> R
 
 /// DIR/pareto.png: every finished variant, the front in red, joined in order of x.
 pub fn pareto(path: &Path, t: &Table, xa: usize, ya: usize, front: &[usize], title: &str) -> Result<(), PlotError> {
-    harness_results::plot::register_font().map_err(PlotError::Results)?;
+    harness_results::plot::register_font()?;
     let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
     root.fill(&WHITE).map_err(drawing)?;
     let points: Vec<(f64, f64)> = t.ok_rows().filter_map(|r| Some((r[xa].number()?, r[ya].number()?))).collect();
