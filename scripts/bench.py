@@ -177,7 +177,7 @@ PROFILE_STEPS = 5000
 def profile_summary(scenario, stop):
     """Where the stepping loop's time goes: perf's samples of `harness run
     --algorithm jacobi` (call chains by DWARF unwinding), at least
-    PROFILE_STEPS steps long, in Master::run_to
+    PROFILE_STEPS steps long, in Master::run_observed
     and in the results writer thread, by the binary that was running: each
     FMU, the master (the harness binary), the shared libraries and the
     kernel (libm's sin/cos and libc's memmove are counted there, whoever
@@ -212,7 +212,7 @@ def profile_summary(scenario, stop):
         dso = Path(leaf.group(1)).name if leaf else "?"
         if comm == "results":
             what = "results writer"
-        elif any("Master::run_to" in f for f in frames):
+        elif any("::run_observed" in f for f in frames):
             what = ("master" if dso == "harness" else "kernel" if dso == "[kernel.kallsyms]"
                     else f"FMU {dso.removesuffix('.so')}" if FMU_LIBRARY.search(frames[0]) else dso)
         else:
