@@ -197,15 +197,31 @@ impl<'s> Master<'s> {
     /// Instantiates every FMU, sets start values and parameter connections,
     /// initializes, and fills the signal table at the start time.
     pub fn new(scenario: &'s Scenario) -> Result<Self, MasterError> {
-        Master::build(scenario, |spec| {
-            let fmu = spec.fmu.loaded().map_err(|source| MasterError::Load {
-                scenario: scenario.path.clone(),
-                instance: spec.name.clone(),
-                source: Box::new(source),
-            })?;
-            Ok(fmu.instantiate(&spec.name, false)?)
-        })
+        Master::build(scenario, |spec| Ok(loaded_fmu(scenario, spec)?.instantiate(&spec.name, false)?))
     }
+}
+
+/// Loads every instance's FMU (extracts it, opens its binary), as
+/// [`Master::new`] does, for a caller that refuses a scenario whose FMUs
+/// cannot be loaded before it writes or runs anything. Loaded once: the
+/// master then takes the same `Fmu`s.
+pub fn load_fmus(scenario: &Scenario) -> Result<(), MasterError> {
+    for spec in &scenario.instances {
+        loaded_fmu(scenario, spec)?;
+    }
+    Ok(())
+}
+
+/// The instance's FMU with its binary loaded, or the error naming its entry.
+fn loaded_fmu<'a>(
+    scenario: &Scenario,
+    spec: &'a harness_system::scenario::Instance,
+) -> Result<&'a harness_host::fmu::Fmu, MasterError> {
+    spec.fmu.loaded().map_err(|source| MasterError::Load {
+        scenario: scenario.path.clone(),
+        instance: spec.name.clone(),
+        source: Box::new(source),
+    })
 }
 
 impl<'s, S: Slave> Master<'s, S> {

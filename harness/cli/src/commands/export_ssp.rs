@@ -1,6 +1,6 @@
 //! `harness export-ssp`: a scenario written as an SSP 1.0 archive.
 
-use crate::failure::{bad, Failure};
+use crate::failure::{self, bad, Failure};
 use harness_master::Master;
 use harness_system::scenario::{Overrides, Scenario};
 use std::path::{Path, PathBuf};
@@ -28,6 +28,8 @@ fn export_ssp(scenario: &Path, out: &Path) -> Result<(), Failure> {
     let s = Scenario::load(scenario, &Overrides::default()).map_err(bad)?;
     // The parameter connections resolved as the master resolves them: by
     // initializing the system.
+    // An FMU that cannot be loaded is bad input, as when the scenario named it.
+    harness_master::load_fmus(&s).map_err(failure::of_master)?;
     let master = Master::new(&s).map_err(|e| {
         Failure::Failed(anyhow::anyhow!("initializing the scenario to resolve its parameter connections: {e}"))
     })?;

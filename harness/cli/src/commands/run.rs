@@ -186,8 +186,9 @@ pub fn run(
             "--reference runs the composed ODE without the master: it takes no --input-file and records at every step (no --output-interval)"
         )));
     }
+    // An FMU the master cannot load leaves no results folder behind.
     if !reference {
-        load_binaries(&s)?;
+        harness_master::load_fmus(&s).map_err(failure::of_master)?;
     }
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let csv = out.join("results.csv");
@@ -230,19 +231,4 @@ pub fn run(
     print!("{}", results::report(&s, &r, &figures));
     println!("results in {}", out.display());
     Ok((s, r))
-}
-
-/// Every instance's binary loaded before anything is written: an FMU the
-/// master cannot load leaves no results folder behind.
-fn load_binaries(s: &Scenario) -> Result<(), Failure> {
-    for inst in &s.instances {
-        inst.fmu.loaded().map_err(|source| {
-            failure::of_master(harness_master::MasterError::Load {
-                scenario: s.path.clone(),
-                instance: inst.name.clone(),
-                source: Box::new(source),
-            })
-        })?;
-    }
-    Ok(())
 }

@@ -42,6 +42,9 @@ pub struct Evaluator {
 impl Evaluator {
     pub fn load(path: &Path, replay: &Replay) -> Result<Evaluator, DiagnoseError> {
         let scenario = Scenario::load(path, &replay.overrides)?;
+        // An FMU that cannot be loaded is the input's fault, as when the
+        // scenario named it, not a failed simulation.
+        harness_master::load_fmus(&scenario).map_err(|e| DiagnoseError::Bad(e.to_string()))?;
         let original = scenario.instances.iter().map(|i| i.starts.clone()).collect();
         Ok(Evaluator { scenario, original, orbits: replay.orbits.clone() })
     }
