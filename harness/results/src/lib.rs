@@ -2,8 +2,9 @@
 //! [`read_rows`]), results.parquet ([`write_parquet`]), the figures beside
 //! the papers', the energy ledger, and summary.json; with the frequency
 //! weighting of the seat figures ([`weighting`]), the text of numbers
-//! ([`number_text`]) and the plots ([`plot`]).
+//! ([`number_text`]), the plots ([`plot`]) and report.html ([`html`]).
 
+pub mod html;
 pub mod number_text;
 mod parquet_file;
 pub mod plot;

@@ -2,8 +2,9 @@
 
 use super::run::{run, Format};
 use crate::failure::{bad, Failure};
+use harness_master::RunResult;
 use harness_results as results;
-use harness_system::scenario::Overrides;
+use harness_system::scenario::{Overrides, Scenario};
 use std::path::{Path, PathBuf};
 
 /// Run a scenario and variants of it, and set their figures side by side.
@@ -16,7 +17,7 @@ pub struct Args {
     /// (another design of the same system)
     #[arg(long = "variant", required = true)]
     pub variants: Vec<String>,
-    /// Folder for each variant's run, compare.json and compare.txt.
+    /// Folder for each variant's run, compare.json, compare.txt and report.html.
     #[arg(long, default_value = "out/compare")]
     pub out: PathBuf,
     /// Each run's signal files, as `run --format`: csv, parquet or csv,parquet.
@@ -30,8 +31,10 @@ pub fn main(a: Args) -> Result<(), Failure> {
 
 fn compare(scenario: &Path, variants: &[String], out: &Path, formats: &[Format]) -> Result<(), Failure> {
     let mut rows: Vec<(String, Vec<results::FigureValue>)> = Vec::new();
+    let mut runs: Vec<(String, Scenario, RunResult)> = Vec::new();
     let (base, r) = run(scenario, &out.join("base"), &Overrides::default(), false, formats)?;
     rows.push(("base".into(), results::figures(&base, &r)));
+    runs.push(("base".into(), base, r));
     let usage = "expected NAME:inst=FILE.fmu[,inst.var=value]... or NAME:scenario=FILE.toml[,inst.var=value]...";
     for v in variants {
         let (name, spec) = v.split_once(':').ok_or_else(|| bad(anyhow::anyhow!("--variant {v}: {usage}")))?;
@@ -54,6 +57,7 @@ fn compare(scenario: &Path, variants: &[String], out: &Path, formats: &[Format])
         }
         let (s, r) = run(&target, &out.join(name), &o, false, formats)?;
         rows.push((name.to_string(), results::figures(&s, &r)));
+        runs.push((name.to_string(), s, r));
     }
     // Side by side, figures matched by name (a variant scenario may report
     // figures the base does not, and lack some of its).
@@ -88,5 +92,22 @@ fn compare(scenario: &Path, variants: &[String], out: &Path, formats: &[Format])
         .into();
     std::fs::write(out.join("compare.json"), serde_json::to_string_pretty(&json)? + "\n")?;
     std::fs::write(out.join("compare.txt"), &table)?;
+    // The runs overlaid and their figures side by side.
+    let units: Vec<Vec<Option<String>>> = runs
+        .iter()
+        .map(|(_, s, _)| s.record.iter().map(|p| results::Column::of(s, p, &p.name).unit).collect())
+        .collect();
+    let reports: Vec<(String, results::html::RunReport)> = runs
+        .iter()
+        .zip(&rows)
+        .zip(&units)
+        .map(|(((name, s, r), (_, figures)), units)| {
+            (name.clone(), results::html::RunReport { scenario: s, result: r, figures, units })
+        })
+        .collect();
+    let name = scenario.file_stem().map_or("compare".into(), |n| n.to_string_lossy().into_owned());
+    let html = out.join("report.html");
+    results::html::write(&html, &results::html::compare_page(&name, &reports))?;
+    println!("comparison in {} (and compare.json, compare.txt)", html.display());
     Ok(())
 }

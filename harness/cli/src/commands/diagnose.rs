@@ -13,7 +13,7 @@ pub struct Args {
     /// The measured record (CSV: time, then instance.variable columns).
     #[arg(long)]
     pub measured: PathBuf,
-    /// Folder for report.json, report.md, calibrated.toml and the plot.
+    /// Folder for report.json, report.md, report.html, calibrated.toml and the plots.
     #[arg(long, default_value = "out/diagnose")]
     pub out: PathBuf,
     /// Also re-identify this parameter within bounds: inst.param=lo..hi.
@@ -52,7 +52,7 @@ pub fn main(a: Args) -> Result<(), Failure> {
     match diagnose::diagnose(&a.scenario, &a.measured, &a.out, &options) {
         Ok(r) => {
             print!("{}", diagnose::report::markdown(&r));
-            println!("report in {}", a.out.join("report.json").display());
+            println!("report in {} and {}", a.out.join("report.json").display(), a.out.join("report.html").display());
             Ok(())
         }
         Err(e @ diagnose::DiagnoseError::Run(_)) => Err(Failure::Failed(e.into())),

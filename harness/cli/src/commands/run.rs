@@ -16,7 +16,8 @@ pub struct Args {
     /// Scenario file, SSP 1.0 archive (ours or another tool's: docs/ssp.md),
     /// or an FMU to run alone with its DefaultExperiment.
     pub target: PathBuf,
-    /// Folder for results.csv, results.units.csv, summary.json and the plots.
+    /// Folder for results.csv, results.units.csv, summary.json, the plots
+    /// and report.html.
     #[arg(long, default_value = "out")]
     pub out: PathBuf,
     /// The recorded signals' files: csv (results.csv), parquet
@@ -236,7 +237,16 @@ pub fn run(
     {
         eprintln!("harness: no ledger plot: {e}");
     }
+    let html = out.join("report.html");
+    let page = results::html::run_page(&results::html::RunReport {
+        scenario: &s,
+        result: &csv_result,
+        figures: &figures,
+        units: &plot_units,
+    });
+    results::html::write(&html, &page)?;
     print!("{}", results::report(&s, &r, &figures));
     println!("results in {}", out.display());
+    println!("report in {}", html.display());
     Ok((s, r))
 }

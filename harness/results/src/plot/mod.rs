@@ -15,6 +15,7 @@ pub mod ticks;
 pub use axes::{padded, y_extent, Ticked};
 pub use error::{FontError, PlotError};
 pub use figure::{draw_legend_strip, figure, LegendEntry};
+pub(crate) use run::{groups_of, quantity};
 pub use run::{ledger, signals};
 pub use ticks::{linear_ticks, log_tick_text, log_ticks, TickFormat};
 

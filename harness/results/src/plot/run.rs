@@ -22,7 +22,7 @@ const WINDOW_PERIODS: f64 = 5.0;
 const COLOURS: [(RGBColor, &str); 4] = [(BLUE, "blue"), (RED, "red"), (GREEN, "green"), (MAGENTA, "magenta")];
 
 /// What a unit measures, for the y axis's description.
-fn quantity(unit: &str) -> &'static str {
+pub(crate) fn quantity(unit: &str) -> &'static str {
     match unit {
         "m" => "position",
         "m/s" => "velocity",
@@ -46,8 +46,15 @@ fn quantity(unit: &str) -> &'static str {
 
 /// The recorded columns that share a panel: one unit, peaks within
 /// [`SHARE_RATIO`], at most [`MAX_LINES`]; panels in the order of their
-/// first column.
+/// first column; at most [`MAX_PANELS`].
 fn panels_of(r: &RunResult, units: &[Option<String>]) -> Vec<(String, Vec<usize>)> {
+    let mut panels = groups_of(r, units);
+    panels.truncate(MAX_PANELS);
+    panels
+}
+
+/// The groups of [`panels_of`], all of them (report.html draws each).
+pub(crate) fn groups_of(r: &RunResult, units: &[Option<String>]) -> Vec<(String, Vec<usize>)> {
     let peaks: Vec<f64> = (0..r.columns.len())
         .map(|k| r.rows.iter().map(|row| row[k].abs()).filter(|v| v.is_finite()).fold(0.0f64, f64::max))
         .collect();
@@ -80,7 +87,6 @@ fn panels_of(r: &RunResult, units: &[Option<String>]) -> Vec<(String, Vec<usize>
         ks.sort_unstable();
     }
     panels.sort_by_key(|(_, ks)| ks[0]);
-    panels.truncate(MAX_PANELS);
     panels
 }
 

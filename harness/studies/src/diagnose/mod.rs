@@ -479,7 +479,8 @@ pub fn parse_uncertain(text: &str) -> Result<(String, f64, f64), DiagnoseError> 
     Ok((name.trim().to_string(), lo, hi))
 }
 
-/// Runs the loop and writes DIR/report.json, DIR/report.md, DIR/calibrated.toml.
+/// Runs the loop and writes DIR/report.json, DIR/report.md, DIR/calibrated.toml,
+/// the plots and DIR/report.html.
 pub fn diagnose(
     scenario_path: &Path,
     record_path: &Path,
@@ -605,6 +606,7 @@ pub fn diagnose(
     let tables = &c.replay.tables;
     report::write(&report, scenario_path, &c.out, tables, &c.channels)?;
     plots(&report, &c, cx, &sim_before, &sim_after);
+    report::write_html(&c.out.join("report.html"), &report, &c.plain, &cx.at, &cx.meas, &sim_before, &sim_after)?;
     Ok(report)
 }
 

@@ -5,6 +5,7 @@
 //! from the variants' records in plan order. See docs/sweeps.md.
 
 pub mod design;
+pub mod html;
 pub mod parquet_out;
 pub mod plan;
 pub mod plot;
@@ -282,8 +283,8 @@ pub fn pareto_front(t: &table::Table, obj: [(usize, bool); 2]) -> Vec<usize> {
         .collect()
 }
 
-/// DIR/table.csv, table.parquet, plots/, and with a Pareto request pareto.csv
-/// and plots/pareto.png. Every file is written whole (rename).
+/// DIR/table.csv, table.parquet, plots/, report.html, and with a Pareto
+/// request pareto.csv and plots/pareto.png. Every file is written whole (rename).
 pub fn collect_and_write(dir: &Path, plan: &plan::Plan) -> Result<table::Table, Error> {
     let t = table::collect(dir, plan);
     write_atomic(&dir.join("table.csv"), &table::csv_bytes(&t).map_err(Error::failed)?).map_err(Error::failed)?;
@@ -298,6 +299,7 @@ pub fn collect_and_write(dir: &Path, plan: &plan::Plan) -> Result<table::Table, 
     if let Err(e) = plot::figures_against_inputs(&plots, &t, &log) {
         eprintln!("harness: no sweep plots: {e}");
     }
+    let mut pareto = None;
     if let Some(p) = &plan.pareto {
         let obj = parse_pareto(p, &t).map_err(Error::bad)?;
         let front = pareto_front(&t, obj);
@@ -314,7 +316,10 @@ pub fn collect_and_write(dir: &Path, plan: &plan::Plan) -> Result<table::Table, 
         if let Err(e) = plot::pareto(&plots.join("pareto.png"), &t, obj[0].0, obj[1].0, &front, &title) {
             eprintln!("harness: no Pareto plot: {e}");
         }
+        pareto = Some((front, obj));
     }
+    let page = html::page(&t, plan, pareto.as_ref().map(|(f, o)| (f.as_slice(), *o)));
+    write_atomic(&dir.join("report.html"), harness_results::html::render(&page).as_bytes()).map_err(Error::failed)?;
     Ok(t)
 }
 
@@ -332,5 +337,6 @@ fn report(dir: &Path, t: &table::Table) -> String {
         s.push_str(&format!("  variant {index:04} {}: {}\n", r[1].text(), r[r.len() - 1].text()));
     }
     s.push_str(&format!("table in {} (and table.parquet, plots/)\n", dir.join("table.csv").display()));
+    s.push_str(&format!("report in {}\n", dir.join("report.html").display()));
     s
 }

@@ -2,10 +2,12 @@
 //! ([`markdown`]), DIR/calibrated.toml ([`calibrated_toml`]: the scenario
 //! replaying the record's driving columns, with each instance the selection
 //! sets on its re-packaged FMU, whose start values carry the selected
-//! parameters) and the plots ([`plot`], [`plot_spectra`]): measured against
-//! simulated before and after, and the residual's spectrum.
+//! parameters), the plots ([`plot`], [`plot_spectra`]): measured against
+//! simulated before and after, and the residual's spectrum, and
+//! DIR/report.html ([`write_html`]): all of it on one page, zoomable.
 
 mod calibrated;
+mod html;
 mod markdown;
 mod plots;
 
@@ -30,6 +32,22 @@ fn value(v: &StartValue) -> toml::Value {
         StartValue::Boolean(b) => toml::Value::Boolean(*b),
         StartValue::String(s) => toml::Value::String(s.clone()),
     }
+}
+
+/// Writes report.html: the verdict, the errors, the candidates, and the
+/// record with the models before and after, whole, in windows and as
+/// spectra ([`html::page`]).
+pub fn write_html(
+    path: &Path,
+    r: &Report,
+    s: &harness_system::scenario::Scenario,
+    at: &[f64],
+    meas: &[Vec<f64>],
+    before: &[Vec<f64>],
+    after: &[Vec<f64>],
+) -> Result<(), DiagnoseError> {
+    harness_results::html::write(path, &html::page(r, s, at, meas, before, after))
+        .map_err(|e| DiagnoseError::Io(e.to_string()))
 }
 
 /// Writes report.json, report.md and calibrated.toml.

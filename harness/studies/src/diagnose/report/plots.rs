@@ -44,7 +44,7 @@ pub struct Traces<'a> {
 }
 
 impl<'a> Traces<'a> {
-    fn of(
+    pub(super) fn of(
         r: &Report,
         s: &Scenario,
         at: &'a [f64],
