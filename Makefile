@@ -28,7 +28,7 @@ CROSS_RUSTC ?= /usr/bin/rustc
 # apt-get needs root: use sudo when not root.
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: help setup libclang tbb fonts cross-toolchain cross-runners wine-check qemu-check dist fmus demo demo-diagnose bench bench-diagnose bench-sweep studies test test-long fuzz-long clean distclean
+.PHONY: help setup libclang tbb fonts chromium report-assets cross-toolchain cross-runners wine-check qemu-check dist fmus demo demo-diagnose bench bench-diagnose bench-sweep studies test test-long fuzz-long clean distclean
 
 help:
 	@echo "make demo       build the FMUs (dist/) and run the demo (out/demo/)"
@@ -40,15 +40,15 @@ help:
 	@echo "make bench-sweep  a 64-variant sweep on 2 cores: serial, local parallel, Dask (overhead per task)"
 	@echo "make studies    the bundled design studies (harness sweep; about 70 s on 2 cores, out/studies/)"
 	@echo "make bench-diagnose  time the measured-data loop on 10 s records, full vocabulary, 2 threads and 1 (out/bench_diagnose/)"
-	@echo "make setup      install libclang, libtbb12, the plot font, the win64 and aarch64 cross-builds, wine64 and qemu-user if missing, create $(VENV) with $(REQUIREMENTS) and $(SWEEP_PACKAGE)"
+	@echo "make setup      install libclang, libtbb12, the plot font, the win64 and aarch64 cross-builds, wine64, qemu-user and chromium if missing, uPlot for report.html (npm ci), create $(VENV) with $(REQUIREMENTS) and $(SWEEP_PACKAGE)"
 	@echo "make dist       package every unit under fmus/ into $(DIST)/<unit>.fmu (FMI 2.0 CS and ME; linux64, win64, aarch64-linux) and $(DIST)/fmi3/<unit>.fmu (FMI 3.0 CS and ME)"
 	@echo "make wine-check every unit's win64 DLL under wine beside its linux64 binary, inputs driven, outputs compared"
 	@echo "make qemu-check every unit's aarch64-linux library under qemu-aarch64 beside its linux64 binary, the same way"
 	@echo "make fmus       dist, and build the harness"
 	@echo "make clean      remove $(DIST)/, $(OUT)/, Python caches and cargo's target/"
-	@echo "make distclean  clean, and remove $(VENV)"
+	@echo "make distclean  clean, and remove $(VENV) and $(REPORT_ASSETS)/node_modules"
 
-setup: libclang tbb fonts cross-toolchain cross-runners $(VENV_STAMP)
+setup: libclang tbb fonts cross-toolchain cross-runners chromium report-assets $(VENV_STAMP)
 
 # binaries/win64 and binaries/aarch64-linux: rustup's toolchain has no std
 # for x86_64-pc-windows-gnu nor aarch64-unknown-linux-gnu and cannot download
@@ -72,6 +72,28 @@ cross-runners:
 	else \
 		echo "cross: installing wine64, qemu-user"; \
 		$(SUDO) apt-get update && $(SUDO) apt-get install -y --no-install-recommends wine64 qemu-user; \
+	fi
+
+# report.html inlines uPlot, pinned in $(REPORT_ASSETS)/package.json and
+# package-lock.json; harness-results' build.rs reads it from node_modules.
+# npm ci reinstalls exactly the lock's version (npm comes with nodejs).
+REPORT_ASSETS := harness/results/report
+report-assets:
+	@if [ -f $(REPORT_ASSETS)/node_modules/uplot/dist/uPlot.iife.min.js ] && [ $(REPORT_ASSETS)/node_modules/.package-lock.json -nt $(REPORT_ASSETS)/package-lock.json ]; then \
+		echo "report: uPlot $$(sed -n 's/.*"version": "\(.*\)".*/\1/p' $(REPORT_ASSETS)/node_modules/uplot/package.json | head -1) found in $(REPORT_ASSETS)/node_modules"; \
+	else \
+		command -v npm >/dev/null || { echo "report: installing npm"; $(SUDO) apt-get update && $(SUDO) apt-get install -y --no-install-recommends npm; }; \
+		echo "report: npm ci --prefix $(REPORT_ASSETS) (uPlot, as package-lock.json pins it)"; \
+		npm ci --prefix $(REPORT_ASSETS) --no-audit --no-fund; \
+	fi
+
+# tests/test_html_report.py loads each kind of report.html in headless Chromium.
+chromium:
+	@if command -v chromium >/dev/null; then \
+		echo "chromium: $$(chromium --version 2>/dev/null) found"; \
+	else \
+		echo "chromium: installing chromium (the browser test of report.html)"; \
+		$(SUDO) apt-get update && $(SUDO) apt-get install -y --no-install-recommends chromium; \
 	fi
 
 # The harness's plots render text with a TrueType font (DejaVu Sans).
@@ -220,4 +242,4 @@ clean:
 	$(CARGO) clean
 
 distclean: clean
-	rm -rf $(VENV)
+	rm -rf $(VENV) $(REPORT_ASSETS)/node_modules

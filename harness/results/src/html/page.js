@@ -223,6 +223,18 @@
     });
     const axes = [axis(p.x, 2, "x"), axis(p.y, 3, "y")];
     const scales = { x: { time: false, distr: p.x.log ? 3 : 1 }, y: { distr: log ? 3 : 1 } };
+    // A scatter's points stand clear of the plot's edges.
+    if (p.series.some((s) => s.points)) {
+      scales.x.range = (u, lo, hi) => {
+        if (lo == null || !(hi >= lo)) return [lo, hi];
+        if (p.x.log && lo > 0) {
+          const f = Math.pow(hi / lo || 10, 0.05);
+          return [lo / f, hi * f];
+        }
+        const d = hi > lo ? 0.05 * (hi - lo) : Math.abs(lo) * 0.1 || 1;
+        return [lo - d, hi + d];
+      };
+    }
     if (p.y2) {
       const a = axis(p.y2, 1, "y2");
       a.grid = { show: false };
@@ -240,7 +252,7 @@
         // A line of few points (a Pareto front) shows them too.
         points:
           s.points || s.values.filter((v) => v != null).length <= 60
-            ? { show: true, size: s.points ? 7 : 8, stroke: s.colour, fill: s.colour }
+            ? { show: true, size: s.points ? 9 : 8, stroke: s.colour, fill: s.colour }
             : { show: false },
         value: (u, v) => value(v, s.unit),
       }))

@@ -259,6 +259,7 @@ pub fn compare_page(title: &str, runs: &[(String, RunReport)]) -> Page {
             + ".",
     });
     let first = &runs[0].1;
+    let mut plots = Vec::new();
     for (k, column) in first.result.columns.iter().enumerate() {
         let unit = first.units.get(k).cloned().flatten().unwrap_or_default();
         let traces: Vec<(Vec<f64>, Series)> = runs
@@ -274,8 +275,9 @@ pub fn compare_page(title: &str, runs: &[(String, RunReport)]) -> Page {
         }
         let mut p = Plot::overlay(column, Axis::new("time", "s"), Axis::new(axis_label(&unit), &unit), traces);
         p.group = "time".into();
-        sig.push(Block::Plot(p));
+        plots.push(p);
     }
+    sig.push(Block::Grid { plots });
     sections.push(sig);
     let mut energy = Section::new("Energy ledgers");
     let mut rows = Vec::new();

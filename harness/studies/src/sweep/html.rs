@@ -24,9 +24,12 @@ fn axis(t: &Table, k: usize) -> Axis {
 /// The most figures drawn against each input.
 const MAX_FIGURES: usize = 12;
 
-/// The page: `front` the rows on the Pareto front of columns `obj`
-/// (x, y) with their directions (true: more is better), when asked for.
-pub fn page(t: &Table, plan: &Plan, front: Option<(&[usize], [(usize, bool); 2])>) -> Page {
+/// A Pareto request's outcome: the rows on the front, and its two columns
+/// (x, y) with their directions (true: more is better).
+pub type Front<'a> = (&'a [usize], [(usize, bool); 2]);
+
+/// The page, with the Pareto front when one was asked for.
+pub fn page(t: &Table, plan: &Plan, front: Option<Front>) -> Page {
     let mut sections = Vec::new();
     let ok: Vec<usize> = (0..t.rows.len()).filter(|&k| t.rows[k][1] == Cell::Text("ok".into())).collect();
     let point = |k: usize, a: usize, b: usize| Some((t.rows[k][a].number()?, t.rows[k][b].number()?));
