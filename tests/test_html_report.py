@@ -163,6 +163,32 @@ def test_each_report_draws_in_chromium_without_a_console_error(reports, kind, tm
     assert sum(excess.values()) > 1000, excess
 
 
+def test_a_zoom_in_one_time_plot_zooms_every_one(reports, tmp_path):
+    """The run page's time plots zoom together: a zoom set on the first
+    (as a drag across it does) is every plot's x range."""
+    if CHROMIUM is None:
+        pytest.skip("chromium is not installed (make setup installs it: apt-get install chromium)")
+    html = (reports["run"] / "report.html").read_text()
+    probe = """<script>
+setTimeout(() => {
+  const ps = window.harnessReport.plots;
+  ps[0].setScale("x", { min: 0.1, max: 0.2 });
+  setTimeout(() => {
+    document.body.dataset.zoom = ps.map((u) => u.scales.x.min + "," + u.scales.x.max).join(";");
+  }, 50);
+}, 50);
+</script>
+</body>"""
+    page = tmp_path / "report.html"
+    page.write_text(html.replace("</body>", probe))
+    r = chromium(["--virtual-time-budget=5000", "--dump-dom", page.as_uri()])
+    zoom = re.search(r'data-zoom="([^"]*)"', r.stdout)
+    assert zoom, r.stderr[-3000:]
+    ranges = [tuple(map(float, z.split(","))) for z in zoom.group(1).split(";")]
+    assert len(ranges) == len(plots(model(reports["run"] / "report.html"))) > 1
+    assert all(lo == pytest.approx(0.1) and hi == pytest.approx(0.2) for lo, hi in ranges), ranges
+
+
 @pytest.mark.parametrize("kind", KINDS)
 def test_the_page_is_self_contained(reports, kind):
     html = (reports[kind] / "report.html").read_text()

@@ -272,6 +272,8 @@
           ctx.lineTo(x, u.bbox.top + u.bbox.height);
           ctx.stroke();
           ctx.fillStyle = "#333";
+          ctx.textAlign = "left";
+          ctx.textBaseline = "alphabetic";
           ctx.font = 12 * devicePixelRatio + "px sans-serif";
           ctx.fillText(p.mark[1], x + 4 * devicePixelRatio, u.bbox.top + 14 * devicePixelRatio);
           ctx.restore();
@@ -328,6 +330,8 @@
       for (const [u, area] of plots) u.setSize({ width: Math.max(300, area.clientWidth), height: u.height });
     }, 100);
   });
+  // The plots, for a look from the browser's console (and the tests).
+  window.harnessReport = { plots: plots.map((p) => p[0]) };
   // uPlot draws in a microtask queued by its constructor: this one runs after.
   Promise.resolve().then(() => {
     if (body.dataset.status.startsWith("error")) return;

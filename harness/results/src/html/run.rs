@@ -267,7 +267,10 @@ pub fn compare_page(title: &str, runs: &[(String, RunReport)]) -> Page {
             .enumerate()
             .filter_map(|(i, (name, rep))| {
                 let y = rep.result.column(column)?;
-                Some((rep.result.times.clone(), Series::line(name, &unit, PALETTE[i % PALETTE.len()], y)))
+                let mut s = Series::line(name, &unit, PALETTE[i % PALETTE.len()], y);
+                // The first runs drawn wider: a run on top of another leaves its edges seen.
+                s.width = (3.0 - 0.75 * i as f64).max(1.25);
+                Some((rep.result.times.clone(), s))
             })
             .collect();
         if traces.len() < 2 {
