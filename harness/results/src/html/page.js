@@ -228,8 +228,9 @@
       scales.x.range = (u, lo, hi) => {
         if (lo == null || !(hi >= lo)) return [lo, hi];
         if (p.x.log && lo > 0) {
+          // Out to whole decades, where a logarithmic axis's ticks are.
           const f = Math.pow(hi / lo || 10, 0.05);
-          return [lo / f, hi * f];
+          return [Math.pow(10, Math.floor(Math.log10(lo / f))), Math.pow(10, Math.ceil(Math.log10(hi * f)))];
         }
         const d = hi > lo ? 0.05 * (hi - lo) : Math.abs(lo) * 0.1 || 1;
         return [lo - d, hi + d];
