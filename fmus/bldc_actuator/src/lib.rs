@@ -45,6 +45,41 @@ pub fn commutation(phi: &[f64; 3]) -> [f64; 3] {
     c
 }
 
+/// Width of a commutation sector, rad electrical.
+const SECTOR: f64 = PI / 3.0;
+
+/// Lower bound of commutation sector `k`: sector k holds the electrical
+/// angles [lower(k), lower(k + 1)). The bounds are the 30 + 60 k degrees
+/// where a phase enters or leaves its ramp; both ends of a sector come from
+/// the same integer formula, so one sector's upper end is bit for bit the
+/// next one's lower end.
+fn sector_lower(k: i32) -> f64 {
+    k as f64 * SECTOR + PI / 6.0
+}
+
+/// The sector that holds `theta_e`, moved from the latched `k` (a few steps
+/// at most: the angle moves continuously between events).
+fn sector_of(theta_e: f64, mut k: i32) -> i32 {
+    if !theta_e.is_finite() {
+        return k;
+    }
+    if (theta_e - sector_lower(k)).abs() > 64.0 * SECTOR {
+        k = ((theta_e - PI / 6.0) / SECTOR).floor() as i32;
+    }
+    while sector_lower(k + 1) <= theta_e {
+        k += 1;
+    }
+    while theta_e < sector_lower(k) {
+        k -= 1;
+    }
+    k
+}
+
+/// The block commutation of sector `k`: that of the angle in its middle.
+pub fn sector_commutation(k: i32) -> [f64; 3] {
+    commutation(&shapes(sector_lower(k) + 0.5 * SECTOR))
+}
+
 #[derive(Clone)]
 pub struct Bldc {
     p: Int,
@@ -96,6 +131,7 @@ pub struct Bldc {
     travel_dot_seg: Real,
     t_seg: Real,
     t_comm: Real,
+    sector: Int,
 }
 
 /// Event indicators of the lever play (all constant 1 with backlash = 0).
@@ -109,7 +145,13 @@ const Z_RELEASE: usize = 2;
 const Z_SEGMENT: usize = 3;
 /// Motoring: f_cmd changes sign, the rotor changes wall.
 const Z_CMD_SIGN: usize = 4;
-const N_Z: usize = 5;
+/// Motoring: the electrical angle leaves the latched commutation sector
+/// below (or, when an input jump at a communication point left the sector
+/// behind, a hair after that point: re-synchronisation).
+const Z_SECTOR_LO: usize = 5;
+/// Motoring: the electrical angle leaves the latched sector above.
+const Z_SECTOR_HI: usize = 6;
+const N_Z: usize = 7;
 
 /// Where the rotor is and whether the lever drives it.
 #[derive(Debug, Clone, Copy)]
@@ -240,7 +282,7 @@ impl Bldc {
             // proportional loop with resistance and back-EMF feed-forward, limited to
             // +-v_bus/2 per phase leg.
             let i_ref_amp = if motoring { v[self.f_cmd] / v[self.k_f] } else { 0.0 };
-            let com = commutation(&phi);
+            let com = sector_commutation(v[self.sector]);
             let w_c = 2.0 * PI * v[self.f_bw];
             let mut vs = [0.0; 3];
             for k in 0..3 {
@@ -462,6 +504,7 @@ impl Model for Bldc {
             )
             .discrete(),
         );
+        let sector = d.add(Var::int_local("sector", 0, "Commutation sector of the electrical angle p theta, latched between events (sector k: [30 + 60 k, 90 + 60 k) degrees)"));
         d.event_indicators(N_Z);
         Bldc {
             p,
@@ -513,6 +556,7 @@ impl Model for Bldc {
             travel_dot_seg,
             t_seg,
             t_comm,
+            sector,
         }
     }
 
@@ -527,6 +571,8 @@ impl Model for Bldc {
         let a = pp * v[self.lambda] / v[self.r_e];
         v[self.k_f] = 2.0 * a;
         v[self.c_short] = 20.0 / 9.0 * a * a / v[self.r_s];
+        let theta_e = pp * v[self.travel] / v[self.r_e];
+        v[self.sector] = sector_of(theta_e, 0);
         Ok(())
     }
 
@@ -582,6 +628,20 @@ impl Model for Bldc {
 
     fn event_indicators(&self, t: f64, _x: &[f64], v: &Values, z: &mut [f64]) {
         z.iter_mut().for_each(|z| *z = 1.0);
+        if v[self.motoring] {
+            // The drive's commutation is latched per sector (README,
+            // "Commutation sectors"): the integrator stops where the angle
+            // leaves it, so that no step integrates across the switch.
+            let theta_e = v[self.p] as f64 * self.kinematics(t, v).theta;
+            let k = v[self.sector];
+            let (lo, hi) = (sector_lower(k), sector_lower(k + 1));
+            if lo <= theta_e && theta_e < hi {
+                z[Z_SECTOR_LO] = theta_e - lo;
+                z[Z_SECTOR_HI] = hi - theta_e;
+            } else {
+                z[Z_SECTOR_LO] = self.jumped(t, v);
+            }
+        }
         let b2 = self.half_play(v);
         if b2 == 0.0 {
             return;
@@ -607,10 +667,20 @@ impl Model for Bldc {
         }
     }
 
-    fn on_event(&self, t: f64, _x: &mut [f64], v: &mut Values) -> Result<(), ModelError> {
+    fn on_event(&self, t: f64, x: &mut [f64], v: &mut Values) -> Result<(), ModelError> {
+        self.on_play_event(t, x, v);
+        let theta_e = v[self.p] as f64 * self.kinematics(t, v).theta;
+        v[self.sector] = sector_of(theta_e, v[self.sector]);
+        Ok(())
+    }
+}
+
+impl Bldc {
+    /// The lever play's switches (README, "Lever play").
+    fn on_play_event(&self, t: f64, _x: &mut [f64], v: &mut Values) {
         let b2 = self.half_play(v);
         if b2 == 0.0 || v[self.motoring] {
-            return Ok(());
+            return;
         }
         let xd = v[self.travel_dot];
         let side = v[self.play_side];
@@ -622,7 +692,7 @@ impl Model for Bldc {
                 self.start_segment(t, x, v);
                 v[self.play_side] = 0;
             }
-            return Ok(());
+            return;
         }
         let lever = self.lever(t, v);
         if v[self.t_seg] < v[self.t_comm] {
@@ -644,7 +714,6 @@ impl Model for Bldc {
                 v[self.r_hold] = lever + b2;
             }
         }
-        Ok(())
     }
 }
 

@@ -325,13 +325,21 @@ fn zero_backlash_is_identical_to_the_unit_without_play() {
             && rel(e_mech, 0.10945847500397865) < 1e-12
             && rel(e_regen, 0.0653231741293006) < 1e-12
     );
-    // interpolated inputs, motoring and braking switched every 50 ms
+    // interpolated inputs, motoring and braking switched every 50 ms. Since
+    // the commutation is latched per sector (events where the angle leaves
+    // it, README "Commutation sectors"), these are that unit's numbers: the
+    // unit before integrated across the switches, with e_mech 0.04755806177710272
+    // and e_consumed 95.8564304887189. Run at rel_tol 1e-11 (which the unit
+    // before could not: its step size fell below the minimum at a switch),
+    // e_mech is 0.04755806142593515 and e_consumed 95.85643048229569: this
+    // run is 7.0e-8 J and 6.3e-8 J from it, within rel_tol 1e-8 of the
+    // energies' nominal 100 J (1e-6 J).
     let a = run(false, false, true);
     let last = &a[a.len() - 7..];
     let (f, e_mech, e_regen, e_consumed) = (last[0], last[3], last[4], last[5]);
     println!("interpolated, switching: f_act {f:.17e} N, e_mech {e_mech:.17e} J, e_regen {e_regen:.17e} J, e_consumed {e_consumed:.17e} J");
-    assert!(rel(f, 1.3343038796638431) < 1e-12 && rel(e_mech, 0.04755806177710272) < 1e-12);
-    assert!(rel(e_regen, 0.34580509257939396) < 1e-12 && rel(e_consumed, 95.8564304887189) < 1e-12);
+    assert!(rel(f, 1.3343038796638431) < 1e-12 && rel(e_mech, 0.04755813127282523) < 1e-12);
+    assert!(rel(e_regen, 0.3458050925795306) < 1e-12 && rel(e_consumed, 95.8564304191581) < 1e-12);
 }
 
 /// Braking, A = 20 mm > b/2 with b = 2 mm, 1.7 Hz: no force while the lever
