@@ -8,10 +8,27 @@ use fmu_builder::{
 };
 use std::f64::consts::PI;
 
+/// `x.rem_euclid(2 pi)`, bit for bit: std's is a software fmod, three of them
+/// per evaluation were a tenth of a seat run; for |x| < 2 pi (the seat's
+/// angles) fmod returns x itself, so the remainder is x or x + 2 pi.
+#[inline]
+fn reduce(x: f64) -> f64 {
+    let two_pi = 2.0 * PI;
+    if x.abs() < two_pi {
+        if x < 0.0 {
+            x + two_pi
+        } else {
+            x
+        }
+    } else {
+        x.rem_euclid(two_pi)
+    }
+}
+
 /// Normalised trapezoidal back-EMF shape of phase a (120 degrees flat top,
 /// 60 degree ramps, zero crossing at theta_e = 0 rising).
 pub fn trapezoid(theta_e: f64) -> f64 {
-    let t = theta_e.rem_euclid(2.0 * PI);
+    let t = reduce(theta_e);
     let s = PI / 6.0;
     if t < s {
         t / s
@@ -75,9 +92,15 @@ fn sector_of(theta_e: f64, mut k: i32) -> i32 {
     k
 }
 
-/// The block commutation of sector `k`: that of the angle in its middle.
+/// The block commutation of the six sectors of a period: sector k's is that
+/// of the angle in its middle, 60 (k + 1) degrees (`commutation` of
+/// `shapes` there; test `sector_table_is_the_commutation_of_the_middle`).
+const SECTOR_COMMUTATION: [[f64; 3]; 6] =
+    [[1.0, -1.0, 0.0], [1.0, 0.0, -1.0], [0.0, 1.0, -1.0], [-1.0, 1.0, 0.0], [-1.0, 0.0, 1.0], [0.0, -1.0, 1.0]];
+
+/// The block commutation of sector `k`.
 pub fn sector_commutation(k: i32) -> [f64; 3] {
-    commutation(&shapes(sector_lower(k) + 0.5 * SECTOR))
+    SECTOR_COMMUTATION[k.rem_euclid(6) as usize]
 }
 
 #[derive(Clone)]
@@ -308,7 +331,8 @@ impl Bldc {
         }
         let t_e = lam * pp * (phi[0] * i[0] + phi[1] * i[1] + phi[2] * i[2]);
         let n_cog = v[self.cog_order] as f64;
-        let t_cog = -v[self.t_cog] * (n_cog * theta).sin();
+        // Off by default: no sine then.
+        let t_cog = if v[self.t_cog] == 0.0 { 0.0 } else { -v[self.t_cog] * (n_cog * theta).sin() };
         // In the play the massless rotor touches nothing: no force on m1.
         let f_act = if kin.contact { (t_e + t_cog) / re } else { 0.0 };
         let p_terminal = vt[0] * i[0] + vt[1] * i[1] + vt[2] * i[2];
@@ -613,7 +637,8 @@ impl Model for Bldc {
         v[self.v_c] = pt.v[2];
         let w_mag = 0.5 * v[self.l_s] * (pt.i[0] * pt.i[0] + pt.i[1] * pt.i[1] + pt.i[2] * pt.i[2]);
         let n_cog = v[self.cog_order] as f64;
-        let w_cog = v[self.t_cog] / n_cog * (1.0 - (n_cog * pt.kin.theta).cos());
+        let w_cog =
+            if v[self.t_cog] == 0.0 { 0.0 } else { v[self.t_cog] / n_cog * (1.0 - (n_cog * pt.kin.theta).cos()) };
         v[self.e_magnetic] = w_mag;
         v[self.e_cogging] = w_cog;
         v[self.e_balance] = x[self.e_mech.index] + x[self.e_consumed.index]

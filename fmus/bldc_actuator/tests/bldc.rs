@@ -1,5 +1,5 @@
 //! bldc_actuator against closed forms.
-use bldc_actuator::{trapezoid, Bldc};
+use bldc_actuator::{commutation, sector_commutation, shapes, trapezoid, Bldc};
 use fmu_builder::Runner;
 use std::f64::consts::PI;
 
@@ -577,4 +577,41 @@ fn a_vanishing_play_tends_to_no_play() {
     assert!(worst < 1e-4);
     assert!(n_free <= 5);
     assert!((e1 / e0 - 1.0).abs() < 1e-6 && (m1 / m0 - 1.0).abs() < 1e-6);
+}
+
+/// The sector table is the block commutation of each sector's middle angle,
+/// 60 (k + 1) degrees electrical, over several periods both ways.
+#[test]
+fn sector_table_is_the_commutation_of_the_middle() {
+    for k in -18..18 {
+        let middle = (k + 1) as f64 * PI / 3.0;
+        assert_eq!(sector_commutation(k), commutation(&shapes(middle)), "sector {k}");
+    }
+}
+
+/// `trapezoid` reduces small angles without fmod: bit for bit the remainder
+/// std's `rem_euclid` gives, over 40 periods both ways and at the edges.
+#[test]
+fn trapezoid_reduces_as_rem_euclid() {
+    let direct = |theta: f64| {
+        let t = theta.rem_euclid(2.0 * PI);
+        let s = PI / 6.0;
+        if t < s {
+            t / s
+        } else if t < 5.0 * s {
+            1.0
+        } else if t < 7.0 * s {
+            1.0 - (t - 5.0 * s) / s
+        } else if t < 11.0 * s {
+            -1.0
+        } else {
+            -1.0 + (t - 11.0 * s) / s
+        }
+    };
+    let n = 200_001;
+    let edges = [0.0, -0.0, 2.0 * PI, -2.0 * PI, 2.0 * PI - 1e-15, -2.0 * PI + 1e-15, 1e-300, -1e-300];
+    let grid = (0..n).map(|i| -40.0 * PI + 80.0 * PI * i as f64 / (n - 1) as f64);
+    for theta in grid.chain(edges) {
+        assert_eq!(trapezoid(theta).to_bits(), direct(theta).to_bits(), "theta = {theta:e}");
+    }
 }
