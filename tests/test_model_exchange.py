@@ -314,7 +314,7 @@ def test_the_series_stack_refuses_model_exchange():
 
 
 # The event indicators each unit declares (its README, "Model Exchange").
-INDICATORS = {"power_electronics": 6, "suspension": 4, "bldc_actuator": 5}
+INDICATORS = {"power_electronics": 6, "suspension": 4, "bldc_actuator": 7}
 
 
 def test_the_archive_offers_both_kinds_and_validates(dist_fmu):
