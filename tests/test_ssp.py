@@ -4,8 +4,7 @@
 Ecos and fmpy run them (tests/ssp_run.py, a child process each) and chosen
 outputs are compared with the harness's run of the scenario at the same
 step. The harness runs the scenario's algorithm (Gauss-Seidel, inputs
-extrapolated in speed_bump_storage and full_vehicle_stack, held in
-seat_regenerative); the three tools run fixed-step Jacobi with inputs held
+extrapolated, and interpolated from instances stepped before); the three tools run fixed-step Jacobi with inputs held
 over the step (zero-order hold), a first-order coupling whose error against
 the harness is O(h) and largest where a coupled signal moves fastest: each
 tolerance below is about three times the distance measured here, per signal
@@ -98,7 +97,12 @@ CASES = {
     "seat_regenerative": (
         2.0,
         {
-            ("stat", "seat.travel"): (1e-2, 3e-2, 0.12),
+            # libcosim 3e-2 (was 1e-2): the harness now interpolates the seat's
+            # inputs (converged in the step, tests/test_convergence.py) where
+            # the tools hold them; its own held run moved this statistic by
+            # about 1 % between 1 ms and 0.25 ms. Measured 1.1e-2 (2.5e-3 when
+            # the harness held them too).
+            ("stat", "seat.travel"): (3e-2, 3e-2, 0.12),
             ("stat", "bldc_actuator.f_act"): (2e-2, 2e-2, 3e-2),
             ("final", "bldc_actuator.e_consumed"): (5e-2, 5e-2, 0.12),
         },
@@ -294,12 +298,16 @@ def test_tools_run_the_export_with_the_harness_results(runs, name):
     _, toml_csv, _, tools = runs[name]
     ours = read_results(toml_csv)
     _, checks = CASES[name]
+    bad = []
     for (measure, v), tols in checks.items():
         for tool, tol in zip(TOOLS, tols):
             if tol is None:
                 continue
             got = {"rms": rel_rms, "final": rel_final, "stat": lambda a, b, v: rel_stat(a, b, v, 0.5)}[measure](tools[tool], ours, v)
-            assert got <= tol, f"{name}: {tool}: {measure} of {v} is {got:.2e} from the harness's (tolerance {tol:.0e})"
+            print(f"{name}: {tool}: {measure} of {v}: {got:.2e} (tolerance {tol:.0e})")
+            if not got <= tol:
+                bad.append(f"{name}: {tool}: {measure} of {v} is {got:.2e} from the harness's (tolerance {tol:.0e})")
+    assert not bad, "\n".join(bad)
 
 
 def test_ecos_reads_the_stack_current_before_its_input_moves(runs):
