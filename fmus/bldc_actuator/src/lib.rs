@@ -8,10 +8,27 @@ use fmu_builder::{
 };
 use std::f64::consts::PI;
 
+/// `x.rem_euclid(2 pi)`, bit for bit: std's is a software fmod, three of them
+/// per evaluation were a tenth of a seat run; for |x| < 2 pi (the seat's
+/// angles) fmod returns x itself, so the remainder is x or x + 2 pi.
+#[inline]
+fn reduce(x: f64) -> f64 {
+    let two_pi = 2.0 * PI;
+    if x.abs() < two_pi {
+        if x < 0.0 {
+            x + two_pi
+        } else {
+            x
+        }
+    } else {
+        x.rem_euclid(two_pi)
+    }
+}
+
 /// Normalised trapezoidal back-EMF shape of phase a (120 degrees flat top,
 /// 60 degree ramps, zero crossing at theta_e = 0 rising).
 pub fn trapezoid(theta_e: f64) -> f64 {
-    let t = theta_e.rem_euclid(2.0 * PI);
+    let t = reduce(theta_e);
     let s = PI / 6.0;
     if t < s {
         t / s
@@ -43,6 +60,47 @@ pub fn commutation(phi: &[f64; 3]) -> [f64; 3] {
         }
     }
     c
+}
+
+/// Width of a commutation sector, rad electrical.
+const SECTOR: f64 = PI / 3.0;
+
+/// Lower bound of commutation sector `k`: sector k holds the electrical
+/// angles [lower(k), lower(k + 1)). The bounds are the 30 + 60 k degrees
+/// where a phase enters or leaves its ramp; both ends of a sector come from
+/// the same integer formula, so one sector's upper end is bit for bit the
+/// next one's lower end.
+fn sector_lower(k: i32) -> f64 {
+    k as f64 * SECTOR + PI / 6.0
+}
+
+/// The sector that holds `theta_e`, moved from the latched `k` (a few steps
+/// at most: the angle moves continuously between events).
+fn sector_of(theta_e: f64, mut k: i32) -> i32 {
+    if !theta_e.is_finite() {
+        return k;
+    }
+    if (theta_e - sector_lower(k)).abs() > 64.0 * SECTOR {
+        k = ((theta_e - PI / 6.0) / SECTOR).floor() as i32;
+    }
+    while sector_lower(k + 1) <= theta_e {
+        k += 1;
+    }
+    while theta_e < sector_lower(k) {
+        k -= 1;
+    }
+    k
+}
+
+/// The block commutation of the six sectors of a period: sector k's is that
+/// of the angle in its middle, 60 (k + 1) degrees (`commutation` of
+/// `shapes` there; test `sector_table_is_the_commutation_of_the_middle`).
+const SECTOR_COMMUTATION: [[f64; 3]; 6] =
+    [[1.0, -1.0, 0.0], [1.0, 0.0, -1.0], [0.0, 1.0, -1.0], [-1.0, 1.0, 0.0], [-1.0, 0.0, 1.0], [0.0, -1.0, 1.0]];
+
+/// The block commutation of sector `k`.
+pub fn sector_commutation(k: i32) -> [f64; 3] {
+    SECTOR_COMMUTATION[k.rem_euclid(6) as usize]
 }
 
 #[derive(Clone)]
@@ -96,6 +154,7 @@ pub struct Bldc {
     travel_dot_seg: Real,
     t_seg: Real,
     t_comm: Real,
+    sector: Int,
 }
 
 /// Event indicators of the lever play (all constant 1 with backlash = 0).
@@ -109,7 +168,13 @@ const Z_RELEASE: usize = 2;
 const Z_SEGMENT: usize = 3;
 /// Motoring: f_cmd changes sign, the rotor changes wall.
 const Z_CMD_SIGN: usize = 4;
-const N_Z: usize = 5;
+/// Motoring: the electrical angle leaves the latched commutation sector
+/// below (or, when an input jump at a communication point left the sector
+/// behind, a hair after that point: re-synchronisation).
+const Z_SECTOR_LO: usize = 5;
+/// Motoring: the electrical angle leaves the latched sector above.
+const Z_SECTOR_HI: usize = 6;
+const N_Z: usize = 7;
 
 /// Where the rotor is and whether the lever drives it.
 #[derive(Debug, Clone, Copy)]
@@ -240,7 +305,7 @@ impl Bldc {
             // proportional loop with resistance and back-EMF feed-forward, limited to
             // +-v_bus/2 per phase leg.
             let i_ref_amp = if motoring { v[self.f_cmd] / v[self.k_f] } else { 0.0 };
-            let com = commutation(&phi);
+            let com = sector_commutation(v[self.sector]);
             let w_c = 2.0 * PI * v[self.f_bw];
             let mut vs = [0.0; 3];
             for k in 0..3 {
@@ -266,7 +331,8 @@ impl Bldc {
         }
         let t_e = lam * pp * (phi[0] * i[0] + phi[1] * i[1] + phi[2] * i[2]);
         let n_cog = v[self.cog_order] as f64;
-        let t_cog = -v[self.t_cog] * (n_cog * theta).sin();
+        // Off by default: no sine then.
+        let t_cog = if v[self.t_cog] == 0.0 { 0.0 } else { -v[self.t_cog] * (n_cog * theta).sin() };
         // In the play the massless rotor touches nothing: no force on m1.
         let f_act = if kin.contact { (t_e + t_cog) / re } else { 0.0 };
         let p_terminal = vt[0] * i[0] + vt[1] * i[1] + vt[2] * i[2];
@@ -462,6 +528,7 @@ impl Model for Bldc {
             )
             .discrete(),
         );
+        let sector = d.add(Var::int_local("sector", 0, "Commutation sector of the electrical angle p theta, latched between events (sector k: [30 + 60 k, 90 + 60 k) degrees)"));
         d.event_indicators(N_Z);
         Bldc {
             p,
@@ -513,6 +580,7 @@ impl Model for Bldc {
             travel_dot_seg,
             t_seg,
             t_comm,
+            sector,
         }
     }
 
@@ -527,6 +595,8 @@ impl Model for Bldc {
         let a = pp * v[self.lambda] / v[self.r_e];
         v[self.k_f] = 2.0 * a;
         v[self.c_short] = 20.0 / 9.0 * a * a / v[self.r_s];
+        let theta_e = pp * v[self.travel] / v[self.r_e];
+        v[self.sector] = sector_of(theta_e, 0);
         Ok(())
     }
 
@@ -567,7 +637,8 @@ impl Model for Bldc {
         v[self.v_c] = pt.v[2];
         let w_mag = 0.5 * v[self.l_s] * (pt.i[0] * pt.i[0] + pt.i[1] * pt.i[1] + pt.i[2] * pt.i[2]);
         let n_cog = v[self.cog_order] as f64;
-        let w_cog = v[self.t_cog] / n_cog * (1.0 - (n_cog * pt.kin.theta).cos());
+        let w_cog =
+            if v[self.t_cog] == 0.0 { 0.0 } else { v[self.t_cog] / n_cog * (1.0 - (n_cog * pt.kin.theta).cos()) };
         v[self.e_magnetic] = w_mag;
         v[self.e_cogging] = w_cog;
         v[self.e_balance] = x[self.e_mech.index] + x[self.e_consumed.index]
@@ -582,6 +653,20 @@ impl Model for Bldc {
 
     fn event_indicators(&self, t: f64, _x: &[f64], v: &Values, z: &mut [f64]) {
         z.iter_mut().for_each(|z| *z = 1.0);
+        if v[self.motoring] {
+            // The drive's commutation is latched per sector (README,
+            // "Commutation sectors"): the integrator stops where the angle
+            // leaves it, so that no step integrates across the switch.
+            let theta_e = v[self.p] as f64 * self.kinematics(t, v).theta;
+            let k = v[self.sector];
+            let (lo, hi) = (sector_lower(k), sector_lower(k + 1));
+            if lo <= theta_e && theta_e < hi {
+                z[Z_SECTOR_LO] = theta_e - lo;
+                z[Z_SECTOR_HI] = hi - theta_e;
+            } else {
+                z[Z_SECTOR_LO] = self.jumped(t, v);
+            }
+        }
         let b2 = self.half_play(v);
         if b2 == 0.0 {
             return;
@@ -607,10 +692,20 @@ impl Model for Bldc {
         }
     }
 
-    fn on_event(&self, t: f64, _x: &mut [f64], v: &mut Values) -> Result<(), ModelError> {
+    fn on_event(&self, t: f64, x: &mut [f64], v: &mut Values) -> Result<(), ModelError> {
+        self.on_play_event(t, x, v);
+        let theta_e = v[self.p] as f64 * self.kinematics(t, v).theta;
+        v[self.sector] = sector_of(theta_e, v[self.sector]);
+        Ok(())
+    }
+}
+
+impl Bldc {
+    /// The lever play's switches (README, "Lever play").
+    fn on_play_event(&self, t: f64, _x: &mut [f64], v: &mut Values) {
         let b2 = self.half_play(v);
         if b2 == 0.0 || v[self.motoring] {
-            return Ok(());
+            return;
         }
         let xd = v[self.travel_dot];
         let side = v[self.play_side];
@@ -622,7 +717,7 @@ impl Model for Bldc {
                 self.start_segment(t, x, v);
                 v[self.play_side] = 0;
             }
-            return Ok(());
+            return;
         }
         let lever = self.lever(t, v);
         if v[self.t_seg] < v[self.t_comm] {
@@ -644,7 +739,6 @@ impl Model for Bldc {
                 v[self.r_hold] = lever + b2;
             }
         }
-        Ok(())
     }
 }
 

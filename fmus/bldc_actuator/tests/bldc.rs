@@ -1,5 +1,5 @@
 //! bldc_actuator against closed forms.
-use bldc_actuator::{trapezoid, Bldc};
+use bldc_actuator::{commutation, sector_commutation, shapes, trapezoid, Bldc};
 use fmu_builder::Runner;
 use std::f64::consts::PI;
 
@@ -325,13 +325,21 @@ fn zero_backlash_is_identical_to_the_unit_without_play() {
             && rel(e_mech, 0.10945847500397865) < 1e-12
             && rel(e_regen, 0.0653231741293006) < 1e-12
     );
-    // interpolated inputs, motoring and braking switched every 50 ms
+    // interpolated inputs, motoring and braking switched every 50 ms. Since
+    // the commutation is latched per sector (events where the angle leaves
+    // it, README "Commutation sectors"), these are that unit's numbers: the
+    // unit before integrated across the switches, with e_mech 0.04755806177710272
+    // and e_consumed 95.8564304887189. Run at rel_tol 1e-11 (which the unit
+    // before could not: its step size fell below the minimum at a switch),
+    // e_mech is 0.04755806142593515 and e_consumed 95.85643048229569: this
+    // run is 7.0e-8 J and 6.3e-8 J from it, within rel_tol 1e-8 of the
+    // energies' nominal 100 J (1e-6 J).
     let a = run(false, false, true);
     let last = &a[a.len() - 7..];
     let (f, e_mech, e_regen, e_consumed) = (last[0], last[3], last[4], last[5]);
     println!("interpolated, switching: f_act {f:.17e} N, e_mech {e_mech:.17e} J, e_regen {e_regen:.17e} J, e_consumed {e_consumed:.17e} J");
-    assert!(rel(f, 1.3343038796638431) < 1e-12 && rel(e_mech, 0.04755806177710272) < 1e-12);
-    assert!(rel(e_regen, 0.34580509257939396) < 1e-12 && rel(e_consumed, 95.8564304887189) < 1e-12);
+    assert!(rel(f, 1.3343038796638431) < 1e-12 && rel(e_mech, 0.04755813127282523) < 1e-12);
+    assert!(rel(e_regen, 0.3458050925795306) < 1e-12 && rel(e_consumed, 95.8564304191581) < 1e-12);
 }
 
 /// Braking, A = 20 mm > b/2 with b = 2 mm, 1.7 Hz: no force while the lever
@@ -569,4 +577,41 @@ fn a_vanishing_play_tends_to_no_play() {
     assert!(worst < 1e-4);
     assert!(n_free <= 5);
     assert!((e1 / e0 - 1.0).abs() < 1e-6 && (m1 / m0 - 1.0).abs() < 1e-6);
+}
+
+/// The sector table is the block commutation of each sector's middle angle,
+/// 60 (k + 1) degrees electrical, over several periods both ways.
+#[test]
+fn sector_table_is_the_commutation_of_the_middle() {
+    for k in -18..18 {
+        let middle = (k + 1) as f64 * PI / 3.0;
+        assert_eq!(sector_commutation(k), commutation(&shapes(middle)), "sector {k}");
+    }
+}
+
+/// `trapezoid` reduces small angles without fmod: bit for bit the remainder
+/// std's `rem_euclid` gives, over 40 periods both ways and at the edges.
+#[test]
+fn trapezoid_reduces_as_rem_euclid() {
+    let direct = |theta: f64| {
+        let t = theta.rem_euclid(2.0 * PI);
+        let s = PI / 6.0;
+        if t < s {
+            t / s
+        } else if t < 5.0 * s {
+            1.0
+        } else if t < 7.0 * s {
+            1.0 - (t - 5.0 * s) / s
+        } else if t < 11.0 * s {
+            -1.0
+        } else {
+            -1.0 + (t - 11.0 * s) / s
+        }
+    };
+    let n = 200_001;
+    let edges = [0.0, -0.0, 2.0 * PI, -2.0 * PI, 2.0 * PI - 1e-15, -2.0 * PI + 1e-15, 1e-300, -1e-300];
+    let grid = (0..n).map(|i| -40.0 * PI + 80.0 * PI * i as f64 / (n - 1) as f64);
+    for theta in grid.chain(edges) {
+        assert_eq!(trapezoid(theta).to_bits(), direct(theta).to_bits(), "theta = {theta:e}");
+    }
 }
