@@ -214,6 +214,27 @@ def test_cosimulation_stays_near_the_in_process_reference(tmp_path):
         assert err < tol, f"{c}: co-simulation vs reference relative RMS {err:.3e} > {tol}"
 
 
+def test_the_reference_runs_the_full_vehicle_with_series_stacks(tmp_path):
+    """full_vehicle_stack's series stacks compute their current per
+    communication step (piezo_stack refuses Model Exchange for it); the
+    reference holds their outputs between its communication points. Before,
+    it evaluated them at every stage, and did not reach 0.0005 s in a minute.
+    Now it runs, and the car agrees with the co-simulation to its coupling
+    error: the body and the struts within 1e-3 relative RMS over 0.2 s
+    (measured 3e-5 to 1.5e-4), the circuits within 0.1 (0.008 to 0.043)."""
+    path = SCENARIOS / "full_vehicle_stack.toml"
+    record = "full_vehicle.z_s,full_vehicle.defl_fl,full_vehicle.defl_rr,power_electronics_fl.v_p,power_electronics_rr.v_p,power_electronics_fl.e_harvested"
+    harness("run", path, "--stop", 0.2, "--algorithm", "jacobi", "--record", record, "--out", tmp_path / "cosim")
+    harness("run", path, "--stop", 0.2, "--reference", "--record", record, "--out", tmp_path / "ref")
+    a = read_results(tmp_path / "cosim" / "results.csv")
+    b = read_results(tmp_path / "ref" / "results.csv")
+    np.testing.assert_allclose(a["time"], b["time"], atol=1e-12)
+    for c in record.split(","):
+        err = np.sqrt(np.mean((a[c] - b[c]) ** 2)) / np.sqrt(np.mean(b[c] ** 2))
+        bound = 1e-3 if c.startswith("full_vehicle.") else 0.1
+        assert err < bound, f"{c}: co-simulation vs reference relative RMS {err:.3e} > {bound}"
+
+
 def test_a_swap_changes_only_the_swapped_instance(tmp_path):
     path = SCENARIOS / "speed_bump.toml"
     copy = tmp_path / "pe_copy.fmu"

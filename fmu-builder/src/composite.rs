@@ -12,8 +12,17 @@ use crate::declare::Kind;
 use crate::instance::{InstanceError, Interface, UnitInstance, MAX_EVENTS_PER_STEP};
 use crate::logger::Logger;
 use crate::model::{Model, ModelError};
-use crate::solver::{Advance, Integrator, Method, OdeSystem, SolverError, Tolerances};
+use crate::solver::{Advance, DormandPrince, Integrator, Method, OdeSystem, SolverError, Tolerances};
 use model_description::BaseType;
+
+/// The factor on every unit's tolerances in [`Composite::integrator`]. With
+/// the nominal floor on the absolute tolerances, 0.3 keeps the reference's
+/// error against a run 1000 times tighter at or below what the single
+/// tolerance pair of the tightest unit (rel 1e-8, abs 1e-14 on every state)
+/// gave before, on speed_bump and road_30kmh to 1 s (docs/performance.md,
+/// "Round 3: the reference and the diagnosis"), with 1.6 to 2 times fewer
+/// steps.
+pub const TIGHTER: f64 = 0.3;
 
 /// A unit behind a trait object, for composition.
 pub trait Unit: Send {
@@ -49,6 +58,12 @@ pub trait Unit: Send {
     fn set_states(&mut self, t: f64, x: &[f64]);
     /// Which outputs depend directly on which inputs (value references).
     fn feedthrough(&self, output_vr: u32, input_vr: u32) -> bool;
+    /// Why the unit's outputs have no meaning without communication steps,
+    /// if they have none ([`Model::model_exchange_refusal`]): the composite
+    /// then computes them at the communication points only.
+    fn model_exchange_refusal(&self) -> Option<String>;
+    /// The declared nominal of each state (FMI `nominal`), in state order.
+    fn state_nominals(&self) -> Vec<f64>;
 }
 
 /// Why the composite could not advance: the integrator's error, chattering
@@ -198,6 +213,20 @@ impl<M: Model> Unit for Composed<M> {
                 && d.depends_on.iter().any(|r| matches!(r, crate::declare::VarRef::Real(v) | crate::declare::VarRef::Integer(v) | crate::declare::VarRef::Boolean(v) if *v == input_vr))
         })
     }
+    fn model_exchange_refusal(&self) -> Option<String> {
+        self.inst.sim.model.model_exchange_refusal(&self.inst.sim.values)
+    }
+    fn state_nominals(&self) -> Vec<f64> {
+        let decls = &self.inst.definition.decls;
+        decls
+            .states
+            .iter()
+            .map(|&(var_pos, _)| match decls.variables[var_pos].kind {
+                Kind::Real { nominal: Some(n), .. } => n.abs(),
+                _ => 1.0,
+            })
+            .collect()
+    }
 }
 
 /// A connection inside the composite: (unit, type, vr) -> (unit, vr).
@@ -224,6 +253,18 @@ pub struct Composite {
     /// states, no inputs), whose outputs depend on time alone: the integrator
     /// evaluates at the same time many times (stages, Jacobian columns).
     source_time: Vec<Option<f64>>,
+    /// Per unit: its outputs are defined per communication step
+    /// ([`Unit::model_exchange_refusal`], piezo_stack's series mount, whose
+    /// current delivers over each step the charge its force input brought):
+    /// computed at the communication points ([`Composite::evaluate`]) and
+    /// held between them, while its states follow its inputs. Computed at
+    /// every stage instead, its "step" would be the distance between two
+    /// evaluations, and its current a correction with that time constant:
+    /// the integrator's step then falls without end.
+    sampled: Vec<bool>,
+    /// True while [`Composite::advance`] integrates between communication
+    /// points: the sampled units' outputs are then held.
+    inside_step: bool,
 }
 
 impl Composite {
@@ -247,7 +288,19 @@ impl Composite {
         let source_time = (0..units.len())
             .map(|u| (units[u].n_states() == 0 && !links.iter().any(|l| l.to == u)).then_some(f64::NAN))
             .collect();
-        Composite { units, links, order, offsets, event_offsets, n_states: n, n_events: ne, source_time }
+        let sampled = units.iter().map(|u| u.model_exchange_refusal().is_some()).collect();
+        Composite {
+            units,
+            links,
+            order,
+            offsets,
+            event_offsets,
+            n_states: n,
+            n_events: ne,
+            source_time,
+            sampled,
+            inside_step: false,
+        }
     }
 
     pub fn n_states(&self) -> usize {
@@ -267,7 +320,9 @@ impl Composite {
         self.units.iter().flat_map(|u| u.states().to_vec()).collect()
     }
 
-    /// Every unit's outputs at (t, x), inputs propagated along the links.
+    /// Every unit's outputs at (t, x), inputs propagated along the links
+    /// (a sampled unit's outputs only outside [`Composite::advance`]'s
+    /// integration: at the communication points).
     pub fn evaluate(&mut self, t: f64, x: &[f64]) {
         for k in 0..self.order.len() {
             let u = self.order[k].0;
@@ -295,23 +350,37 @@ impl Composite {
                     BaseType::String => {}
                 }
             }
+            if self.inside_step && self.sampled[u] {
+                continue;
+            }
             let r = self.slice(u);
             self.units[u].outputs(t, &x[r]);
         }
     }
 
-    /// The integrator for the composite: Dormand-Prince with the tightest
-    /// tolerances and the smallest maximum step of the units. A unit that asks
-    /// for TR-BDF2 on its own (the circuits) is not stiff in the coupled
+    /// The integrator for the composite: Dormand-Prince, each unit's states
+    /// held to that unit's own tolerances times [`TIGHTER`], a state's
+    /// absolute one at least the relative one times its declared nominal
+    /// (an energy ledger's integral, which starts at 0 J, is then not held
+    /// to 1e-10 J), under the smallest maximum step of the units. A unit that
+    /// asks for TR-BDF2 on its own (the circuits) is not stiff in the coupled
     /// system: its switching is event-located and its time constants are far
     /// above the step cap it declares; a second-order implicit method at the
     /// mechanical units' 1e-8 tolerance would take hundreds of times the steps.
     pub fn integrator(&self) -> Integrator {
-        let tol = self.units.iter().filter(|u| u.n_states() > 0).map(|u| u.tolerances()).fold(
-            Tolerances { rel: 1e-3, abs: 1.0, max_step: f64::INFINITY },
-            |a, b| Tolerances { rel: a.rel.min(b.rel), abs: a.abs.min(b.abs), max_step: a.max_step.min(b.max_step) },
-        );
-        Integrator::new(Method::DormandPrince, self.n_states, self.n_events, tol)
+        let mut per_state = Vec::with_capacity(self.n_states);
+        let mut tol = Tolerances { rel: 1e-3, abs: 1.0, max_step: f64::INFINITY };
+        for u in self.units.iter().filter(|u| u.n_states() > 0) {
+            let t = u.tolerances();
+            let (rel, abs) = (t.rel * TIGHTER, t.abs * TIGHTER);
+            for nom in u.state_nominals() {
+                per_state.push((rel, abs.max(rel * nom)));
+            }
+            tol = Tolerances { rel: tol.rel.min(rel), abs: tol.abs.min(abs), max_step: tol.max_step.min(t.max_step) };
+        }
+        Integrator::DormandPrince(
+            DormandPrince::new(self.n_states, self.n_events, tol).with_state_tolerances(&per_state),
+        )
     }
 
     /// Integrates from t to t_end with events; outputs are evaluated at t_end.
@@ -323,6 +392,27 @@ impl Composite {
         t_end: f64,
     ) -> Result<(), CompositeError> {
         let mut events = 0usize;
+        self.inside_step = true;
+        let advanced = self.advance_inside(integrator, t, x, t_end, &mut events);
+        self.inside_step = false;
+        advanced?;
+        *t = t_end;
+        self.evaluate(t_end, x);
+        for u in 0..self.units.len() {
+            let r = self.slice(u);
+            self.units[u].set_states(t_end, &x[r]);
+        }
+        Ok(())
+    }
+
+    fn advance_inside(
+        &mut self,
+        integrator: &mut Integrator,
+        t: &mut f64,
+        x: &mut [f64],
+        t_end: f64,
+        events: &mut usize,
+    ) -> Result<(), CompositeError> {
         while *t < t_end {
             let t_event = self
                 .units
@@ -343,8 +433,8 @@ impl Composite {
                 Advance::Reached => None,
             };
             if let Some(owner) = owner {
-                events += 1;
-                if events > MAX_EVENTS_PER_STEP {
+                *events += 1;
+                if *events > MAX_EVENTS_PER_STEP {
                     return Err(CompositeError::Chattering { t_end, t: *t });
                 }
                 self.evaluate(*t, x);
@@ -358,12 +448,6 @@ impl Composite {
                 }
                 integrator.restart();
             }
-        }
-        *t = t_end;
-        self.evaluate(t_end, x);
-        for u in 0..self.units.len() {
-            let r = self.slice(u);
-            self.units[u].set_states(t_end, &x[r]);
         }
         Ok(())
     }

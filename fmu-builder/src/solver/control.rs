@@ -43,6 +43,20 @@ pub(super) fn rms_norm(tol: &Tolerances, e: &[f64], a: &[f64], b: &[f64]) -> f64
     (sum / e.len() as f64).sqrt()
 }
 
+/// [`rms_norm`] with a tolerance per state: `tols[i]` is state i's
+/// (relative, absolute) pair, sanitized as [`sanitize`] does.
+pub(super) fn rms_norm_per_state(tols: &[(f64, f64)], e: &[f64], a: &[f64], b: &[f64]) -> f64 {
+    if e.is_empty() {
+        return 0.0;
+    }
+    let mut sum = 0.0;
+    for (((e, a), b), &(rel, abs)) in e.iter().zip(&a[..e.len()]).zip(&b[..e.len()]).zip(&tols[..e.len()]) {
+        let r = e / (abs + rel * a.abs().max(b.abs())).max(f64::MIN_POSITIVE);
+        sum += r * r;
+    }
+    (sum / e.len() as f64).sqrt()
+}
+
 pub(super) fn all_finite(v: &[f64]) -> bool {
     v.iter().all(|v| v.is_finite())
 }

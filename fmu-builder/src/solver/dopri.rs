@@ -106,6 +106,9 @@ pub struct DormandPrince {
     err: Vec<f64>,
     dense: Dense,
     events: Events,
+    /// Per state (relative, absolute) tolerance, when set by
+    /// [`DormandPrince::with_state_tolerances`]; empty: `tol` for every state.
+    state_tol: Vec<(f64, f64)>,
 }
 
 crate::clone_reusing!(DormandPrince {
@@ -121,7 +124,8 @@ crate::clone_reusing!(DormandPrince {
     y_new,
     err,
     dense,
-    events
+    events,
+    state_tol
 });
 
 impl DormandPrince {
@@ -142,7 +146,26 @@ impl DormandPrince {
             err: v(),
             dense: Dense { t0: 0.0, h: 1.0, r: [v(), v(), v(), v(), v()] },
             events: Events::new(n, n_events),
+            state_tol: Vec::new(),
         }
+    }
+
+    /// Holds state i to its own tolerances `tols[i]` = (relative, absolute)
+    /// in the error norm, instead of `tol`'s for all (whose `max_step` still
+    /// applies, and whose pair still sets the first step's guess). For a
+    /// system composed of units with tolerances of their own
+    /// (`composite::Composite::integrator`). `tols.len()` must be the number
+    /// of states.
+    pub fn with_state_tolerances(mut self, tols: &[(f64, f64)]) -> Self {
+        assert_eq!(tols.len(), self.n, "one tolerance pair per state");
+        self.state_tol = tols
+            .iter()
+            .map(|&(rel, abs)| {
+                let t = control::sanitize(Tolerances { rel, abs, max_step: f64::INFINITY });
+                (t.rel, t.abs)
+            })
+            .collect();
+        self
     }
 
     /// Integrates from `*t` to exactly `t_end`, or to the first located event.
@@ -281,7 +304,11 @@ impl DormandPrince {
         if !control::all_finite(y_new) || !control::all_finite(k7) {
             return f64::NAN;
         }
-        control::rms_norm(&self.tol, err, x, y_new)
+        if self.state_tol.is_empty() {
+            control::rms_norm(&self.tol, err, x, y_new)
+        } else {
+            control::rms_norm_per_state(&self.state_tol, err, x, y_new)
+        }
     }
 
     /// The continuous extension of the step just accepted (before x and k are
@@ -352,6 +379,46 @@ mod tests {
         assert_eq!(integ.advance(&mut s, &mut t, &mut x, t_end), Ok(Advance::Reached));
         assert_eq!(t, t_end);
         (x, integ)
+    }
+
+    /// Two decoupled oscillators, the second 1e6 times the first in size.
+    fn two_oscillators(_t: f64, x: &[f64], dx: &mut [f64]) {
+        dx[0] = x[1];
+        dx[1] = -x[0];
+        dx[2] = x[3];
+        dx[3] = -x[2];
+    }
+
+    fn run_per_state(tols: Option<&[(f64, f64)]>) -> (Vec<f64>, (u64, u64)) {
+        let mut s = sys(two_oscillators);
+        let mut integ = super::DormandPrince::new(4, 0, tol(1e-9, 1e-12));
+        if let Some(t) = tols {
+            integ = integ.with_state_tolerances(t);
+        }
+        let (mut x, mut t) = (vec![1.0, 0.0, 1e6, 0.0], 0.0);
+        assert_eq!(integ.advance(&mut s, &mut t, &mut x, 2.0 * PI), Ok(Advance::Reached));
+        (x, integ.counts())
+    }
+
+    #[test]
+    fn per_state_tolerances_hold_each_state_to_its_own() {
+        // The same pair on every state is the scalar tolerance, bit for bit.
+        let same = [(1e-9, 1e-12); 4];
+        assert_eq!(run_per_state(Some(&same)), run_per_state(None));
+        // The large oscillator loosened to 1e-5: fewer steps (the norm is an
+        // RMS, so the tight half still sets most of it: 134 -> 125), the
+        // small one still within its own tolerance of cos, sin after a
+        // period, the large one off by more than before (1.07e-9 against
+        // 7.5e-10 of its size).
+        let (x_tight, (steps_tight, _)) = run_per_state(None);
+        let loose = [(1e-9, 1e-12), (1e-9, 1e-12), (1e-5, 1e-3), (1e-5, 1e-3)];
+        let (x, (steps, _)) = run_per_state(Some(&loose));
+        assert!(steps < steps_tight, "{steps} steps against {steps_tight}");
+        let small = (x[0] - 1.0).abs().max(x[1].abs());
+        assert!(small < 1e-8, "small oscillator off by {small:e}");
+        let large = ((x[2] - 1e6).abs().max(x[3].abs())) / 1e6;
+        let large_tight = ((x_tight[2] - 1e6).abs().max(x_tight[3].abs())) / 1e6;
+        assert!(large > large_tight, "loosened {large:e}, tight {large_tight:e}");
     }
 
     #[test]
