@@ -40,8 +40,9 @@ HARNESS = ROOT / "target" / "release" / "harness"
 NS = 1_000_000_000
 
 
-# The in-process reference integrates the whole vehicle as one stiff ODE: on
-# full_vehicle_stack it takes minutes per 0.05 s, so it gets this long.
+# The in-process reference integrates the whole scenario as one ODE at the
+# units' tolerances (full_vehicle_stack: 1.7-2.7 s for 1 s on the shared
+# machine); a run past this is reported as n/a.
 REFERENCE_TIMEOUT = 120
 
 
@@ -238,7 +239,7 @@ def main():
         ap.error(f"--repeat {args.repeat}: at least 1 run")
     profiles = []
     print(f"{'scenario':<18} {'steps':>7} {'harness':>10} {'reference':>10} {'fmpy':>10} {'libcosim':>10}   "
-          f"{'fmpy/harness':>12} {'libcosim/harness':>16} {'harness/reference':>17}")
+          f"{'fmpy/harness':>12} {'libcosim/harness':>16} {'reference/harness':>17}")
     for name in args.scenario:
         scenario = ROOT / "scenarios" / f"{name}.toml"
         step = tomllib.loads(scenario.read_text())["experiment"]["step"]
@@ -260,7 +261,7 @@ def main():
         lc_ratio = f"{t_lc / t_h:16.1f}" if t_lc is not None else f"{'n/a':>16}"
         profiles.append(f"{name}:\n" + profile_summary(scenario, args.stop))
         ref = f"{t_ref:10.3f}" if t_ref is not None else f"{'>' + str(REFERENCE_TIMEOUT):>10}"
-        ref_ratio = f"{t_h / t_ref:17.2f}" if t_ref is not None else f"{'n/a':>17}"
+        ref_ratio = f"{t_ref / t_h:17.1f}" if t_ref is not None else f"{'n/a':>17}"
         print(f"{name:<18} {steps:>7} {t_h:10.3f} {ref} {t_py:10.3f} {lc}   {t_py / t_h:12.1f} {lc_ratio} {ref_ratio}")
         if args.repeat > 1:
             ran = {k: [t for t in v if t is not None] for k, v in runs.items()}
@@ -277,7 +278,7 @@ def main():
             diff = {c: abs(v - rows[-1, columns.index(c)]) / max(ranges[columns.index(c)], 1e-300) for c, v in last.items()}
             worst = max(diff, key=diff.get)
             print(f"  libcosim's last values against fmpy's: at most {100 * diff[worst]:.2g} % of the signal's range ({worst})")
-    print(f"times in seconds of the stepping loop, medians of {args.repeat} runs (the reference: one); ratios above 1 mean the harness is faster (last column: how many times the reference's time the harness takes)")
+    print(f"times in seconds of the stepping loop, medians of {args.repeat} runs (the reference: one); ratios above 1 mean the harness is faster (last column: how many times the co-simulation's time the reference takes; the aim is 10 or less)")
     print("\n".join(profiles))
 
 
