@@ -22,7 +22,16 @@ of one simulation), the verdict and the selected effect; then a table.
 
     python scripts/bench_diagnose.py [--quick] [--out DIR] [--harness BINARY]
 
---quick cuts the records to 2 s (a smoke run of the script, not a benchmark).
+Then a real record's case, on 2 threads: the 64 s shaker record of the
+lumped beam at 64 Hz (tests/test_real_records.py's harvester_record and
+beam_scenario: tests/truth.py's linear harvester sampled by its DAQ, 2 %
+noise, reversed polarity, a 0.3 V offset), diagnosed from the far-off
+nominal values of test_far_off_parameters_are_calibrated_and_the_polarity_found
+(five parameters 2-50 times off, in their boxes): a diagnosis that is
+nearly all calibration. The aim is 30 s on 2 cores.
+
+--quick cuts the records to 2 s, and the real record to 8 s (a smoke run of
+the script, not a benchmark).
 The harness binary is copied first, so that a rebuild during the run cannot
 mix two versions. Times are wall-clock and only as quiet as the machine.
 """
@@ -148,6 +157,28 @@ def where_the_time_went(r):
     print("  longest candidates: " + "; ".join(f"{c['effect']} on {c['instance']} {c['simulations']} simulations {c['seconds']:.1f} s" for c in worst))
 
 
+def real_record(out, duration):
+    """The 64 s shaker record, diagnosed from far-off values on 2 threads:
+    (seconds, report or None)."""
+    sys.path.insert(0, str(ROOT / "tests"))
+    from test_real_records import LUMPED_NOMINAL, LUMPED_TRUE, beam_scenario, harvester_record  # noqa: E402
+
+    record = out / f"shaker_{duration:g}s_record.csv"
+    harvester_record(record, seed=4, duration=duration)
+    scenario = beam_scenario(out / f"shaker_{duration:g}s.toml", LUMPED_NOMINAL, duration, uncertain=True)
+    print(f"\nshaker record, {duration:g} s at 64 Hz ({record}), five parameters 2-50 times off")
+    seconds, r = diagnose(scenario, record, out / "shaker_threads2", 2)
+    if r is not None:
+        cal = r["calibration"]
+        off = max(abs(cal["parameters"][f"piezo_beam.{k}"] / v - 1) for k, v in LUMPED_TRUE.items())
+        print(f"  diagnose --threads 2: {seconds:.1f} s (aim 30 s), {simulations(r)} simulations, verdict {r['verdict']}; "
+              f"calibration {cal['simulations']} simulations ({cal['starts']} starts, {cal['local_searches']} local searches), "
+              f"parameters within {100 * off:.2f} % of the truth; held-out error {r['error_before']['held_out']:.4f} -> "
+              f"{r['error_after']['held_out']:.4f} (floor {r['noise_floor_held_out']:.4f})")
+        where_the_time_went(r)
+    return seconds, r
+
+
 def main():
     global HARNESS
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -205,6 +236,7 @@ def main():
     print("wall times in seconds (diagnose: the whole command; one run: a plain `harness run` of the scenario diagnosed, "
           "as a process); sims: candidates' simulations plus the uncertain parameters' fit, from report.json; "
           "diag/run: the 2-thread diagnosis in units of one run")
+    real_record(out, 8.0 if a.quick else 64.0)
 
 
 if __name__ == "__main__":
