@@ -82,6 +82,9 @@ pub enum CompositeError {
 /// A unit of type `M` for composition.
 pub struct Composed<M: Model> {
     inst: UnitInstance<M>,
+    /// The value reference of each state, in state order (looked up once:
+    /// `outputs` writes the states into the values at every evaluation).
+    state_vrs: Vec<usize>,
 }
 
 impl<M: Model> Default for Composed<M> {
@@ -93,12 +96,16 @@ impl<M: Model> Default for Composed<M> {
 impl<M: Model> Composed<M> {
     pub fn new() -> Self {
         let definition = crate::runner::shared::<M>();
+        let decls = &definition.decls;
+        let state_vrs =
+            decls.states.iter().map(|&(var_pos, _)| decls.variables[var_pos].value_reference as usize).collect();
         Composed {
             inst: UnitInstance::new(
                 definition,
                 Logger::new(None, std::ptr::null_mut(), M::info().name, false),
                 Interface::CoSimulation,
             ),
+            state_vrs,
         }
     }
 }
@@ -173,11 +180,10 @@ impl<M: Model> Unit for Composed<M> {
         self.inst.sim.values.bools[vr as usize]
     }
     fn outputs(&mut self, t: f64, x: &[f64]) {
-        let decls = &self.inst.definition.decls;
         let sim = &mut self.inst.sim;
         // State variables are values too (a state may be a connected output).
-        for (i, &(var_pos, _)) in decls.states.iter().enumerate() {
-            sim.values.reals[decls.variables[var_pos].value_reference as usize] = x[i];
+        for (&vr, &xi) in self.state_vrs.iter().zip(x) {
+            sim.values.reals[vr] = xi;
         }
         sim.model.outputs(t, x, &mut sim.values);
     }
@@ -281,6 +287,8 @@ impl Composite {
             n += u.n_states();
             ne += u.n_events();
         }
+        // One more: unit u's states are offsets[u]..offsets[u + 1].
+        offsets.push(n);
         let order = order
             .iter()
             .map(|&u| (u, links.iter().enumerate().filter(|(_, l)| l.to == u).map(|(k, _)| k).collect()))
@@ -312,7 +320,7 @@ impl Composite {
     }
 
     fn slice(&self, u: usize) -> std::ops::Range<usize> {
-        self.offsets[u]..self.offsets[u] + self.units[u].n_states()
+        self.offsets[u]..self.offsets[u + 1]
     }
 
     /// The initial state vector, from the initialized units.
