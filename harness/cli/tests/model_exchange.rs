@@ -369,3 +369,188 @@ fn a_missing_kind_or_function_is_refused_naming_the_file_and_what_is_missing() {
     assert_eq!(d.interface, Interface::ModelExchange);
     assert!(d.with_interface(Interface::CoSimulation).is_err());
 }
+
+/// exp(M t) w0 for a small matrix M: scaling and squaring of the Taylor
+/// series (30 terms on M t / 2^12), to rounding for the norms used here.
+fn expm_apply(m: &[Vec<f64>], t: f64, w0: &[f64]) -> Vec<f64> {
+    let n = w0.len();
+    let mul = |a: &[Vec<f64>], b: &[Vec<f64>]| -> Vec<Vec<f64>> {
+        (0..n).map(|i| (0..n).map(|j| (0..n).map(|k| a[i][k] * b[k][j]).sum()).collect()).collect()
+    };
+    let s = 2f64.powi(12);
+    let a: Vec<Vec<f64>> = m.iter().map(|r| r.iter().map(|v| v * t / s).collect()).collect();
+    let mut e: Vec<Vec<f64>> = (0..n).map(|i| (0..n).map(|j| if i == j { 1.0 } else { 0.0 }).collect()).collect();
+    let mut term = e.clone();
+    for k in 1..30 {
+        term = mul(&term, &a).into_iter().map(|r| r.into_iter().map(|v| v / k as f64).collect()).collect();
+        for i in 0..n {
+            for j in 0..n {
+                e[i][j] += term[i][j];
+            }
+        }
+    }
+    for _ in 0..12 {
+        e = mul(&e, &e);
+    }
+    (0..n).map(|i| (0..n).map(|j| e[i][j] * w0[j]).sum()).collect()
+}
+
+/// Two Model Exchange Dahlquist units in a feedback through a linear map,
+/// `a.x -> b.u` and `b.x * -2 + 0.5 -> a.u`, with a's kick at 0.55 s (a
+/// time event of one instance):
+///   a' = -a - 2 b + 0.5,  b' = -3 b + a,  a(0) = 1, b(0) = 0, a += 1 at 0.55 s.
+/// The exact solution is exp(M t) of the affine system.
+fn feedback_exact(t: f64) -> (f64, f64) {
+    let m = vec![vec![-1.0, -2.0, 0.5], vec![1.0, -3.0, 0.0], vec![0.0, 0.0, 0.0]];
+    let tk = 0.55;
+    let w = if t < tk {
+        expm_apply(&m, t, &[1.0, 0.0, 1.0])
+    } else {
+        let mut w = expm_apply(&m, tk, &[1.0, 0.0, 1.0]);
+        w[0] += 1.0;
+        expm_apply(&m, t - tk, &w)
+    };
+    (w[0], w[1])
+}
+
+const FEEDBACK: &str = r#"
+connections = ["a.x -> b.u", "b.x * -2 + 0.5 -> a.u"]
+record = ["a.x", "b.x"]
+[experiment]
+start = 0.0
+stop = 2.0
+step = 0.1
+algorithm = "one-ode"
+[instances.a]
+fmu = "dahlquist_me.fmu"
+tolerance = 1e-10
+parameters = { k = 1.0, x0 = 1.0, t_kick = 0.55, kick = 1.0 }
+[instances.b]
+fmu = "dahlquist_me.fmu"
+tolerance = 1e-10
+parameters = { k = 3.0, x0 = 0.0 }
+"#;
+
+#[test]
+fn one_ode_couples_model_exchange_units_as_their_exact_joint_solution() {
+    let dir = tempfile::tempdir().unwrap();
+    me_fmu("dahlquist_me", dir.path(), &[]);
+    let p = write(&dir.path().join("feedback.toml"), FEEDBACK);
+    let s = Scenario::load(&p, &Overrides::default()).unwrap();
+    let r = Master::new(&s).unwrap().run(|_| {}).unwrap();
+    let (a, b) = (col(&r, "a.x"), col(&r, "b.x"));
+    let mut worst = 0.0f64;
+    for (i, &t) in r.times.iter().enumerate() {
+        let (ea, eb) = feedback_exact(t);
+        worst = worst.max((a[i] - ea).abs()).max((b[i] - eb).abs());
+    }
+    let (steps, _, events) = r.one_ode.expect("the one-ODE counts");
+    eprintln!("one ODE, two Dahlquist units in feedback: largest error {worst:.3e}, {steps} steps, {events} events");
+    // The kick is a's time event, handled once by the joint integration.
+    assert_eq!(events, 1);
+    assert!(worst < 1e-8, "one ODE off the exact joint solution by {worst:e}");
+
+    // The same scenario co-simulated (inputs held over 0.1 s) is off by the
+    // coupling error: what the one ODE removes.
+    let o = Overrides { algorithm: Some(harness_system::scenario::Algorithm::GaussSeidel), ..Overrides::default() };
+    let s = Scenario::load(&p, &o).unwrap();
+    let r = Master::new(&s).unwrap().run(|_| {}).unwrap();
+    let b_cs = col(&r, "b.x");
+    let cs = r.times.iter().enumerate().map(|(i, &t)| (b_cs[i] - feedback_exact(t).1).abs()).fold(0.0, f64::max);
+    eprintln!("the same co-simulated (Gauss-Seidel, 0.1 s): largest error of b {cs:.3e}");
+    assert!(cs > 1e-3, "{cs:e}");
+}
+
+/// The bouncing ball feeding a Dahlquist unit, `ball.h -> dq.u`, in one
+/// ODE: each bounce (a state event of the ball) stops the joint
+/// integration, and dq integrates the ball's exact height,
+/// x(t) = int_0^t e^{-k (t - s)} h(s) ds.
+#[test]
+fn one_ode_stops_at_every_state_event_of_one_instance() {
+    let dir = tempfile::tempdir().unwrap();
+    me_fmu("ball", dir.path(), &[]);
+    me_fmu("dahlquist_me", dir.path(), &[]);
+    let p = write(
+        &dir.path().join("ball_dq.toml"),
+        r#"
+connections = ["ball.h -> dq.u"]
+record = ["ball.h", "ball.bounces", "dq.x"]
+[experiment]
+start = 0.0
+stop = 2.0
+step = 0.1
+algorithm = "one-ode"
+[instances.ball]
+fmu = "ball.fmu"
+tolerance = 1e-10
+[instances.dq]
+fmu = "dahlquist_me.fmu"
+parameters = { k = 2.0, x0 = 0.0 }
+"#,
+    );
+    let s = Scenario::load(&p, &Overrides::default()).unwrap();
+    let r = Master::new(&s).unwrap().run(|_| {}).unwrap();
+    let (g, e, h0, k) = (9.81, 0.7, 1.0, 2.0);
+    let (h, nb, x) = (col(&r, "ball.h"), col(&r, "ball.bounces"), col(&r, "dq.x"));
+    // x by Simpson's rule between the bounces (h is a parabola there).
+    let truth = |t: f64| {
+        let (_, _, _, bounces) = ball(t, g, e, h0);
+        let mut edges = vec![0.0];
+        edges.extend(bounces.iter().copied().filter(|&b| b < t));
+        edges.push(t);
+        let mut sum = 0.0;
+        for w in edges.windows(2) {
+            let (a, b, m) = (w[0], w[1], 2000);
+            let dt = (b - a) / m as f64;
+            let f = |s: f64| (-k * (t - s)).exp() * ball(s.min(b - 1e-15).max(a), g, e, h0).0.max(0.0);
+            let mut part = f(a) + f(b);
+            for i in 1..m {
+                part += if i % 2 == 1 { 4.0 } else { 2.0 } * f(a + i as f64 * dt);
+            }
+            sum += part * dt / 3.0;
+        }
+        sum
+    };
+    let (mut worst_h, mut worst_x) = (0.0f64, 0.0f64);
+    for (i, &t) in r.times.iter().enumerate() {
+        let (hc, _, nc, _) = ball(t, g, e, h0);
+        assert_eq!(nb[i] as i32, nc, "bounces at t = {t}");
+        worst_h = worst_h.max((h[i] - hc).abs());
+        worst_x = worst_x.max((x[i] - truth(t)).abs());
+    }
+    let (_, _, events) = r.one_ode.expect("the one-ODE counts");
+    let bounces = ball(2.0, g, e, h0).2;
+    eprintln!("ball -> dq in one ODE: {events} events for {bounces} bounces, |h - exact| {worst_h:.3e}, |x - exact| {worst_x:.3e}");
+    assert_eq!(events, bounces as u64, "one joint event per bounce");
+    assert!(bounces >= 4);
+    assert!(worst_h < 1e-8, "{worst_h:e}");
+    assert!(worst_x < 1e-8, "{worst_x:e}");
+}
+
+#[test]
+fn one_ode_refuses_a_loop_through_direct_feedthrough_and_co_simulation_instances() {
+    let dir = tempfile::tempdir().unwrap();
+    // Dahlquist's x declared to depend directly on u: a.x -> b.u -> b.x -> a.u
+    // closes a loop through direct feedthrough.
+    let xml = std::fs::read_to_string(common::c_fmus().join("dahlquist_me.xml"))
+        .unwrap()
+        .replace(r#"<Unknown index="1" dependencies=""/>"#, r#"<Unknown index="1" dependencies="6"/>"#);
+    common::c_fmu("dahlquist_me", dir.path(), &[], Some(&xml));
+    let p = write(&dir.path().join("loop.toml"), FEEDBACK);
+    let s = Scenario::load(&p, &Overrides::default()).unwrap();
+    let e = Master::new(&s).err().expect("refused").to_string();
+    assert!(e.contains("loop.toml: algebraic loop through direct feedthrough"), "{e}");
+    assert!(e.contains("(instances a, b)") || e.contains("(instances b, a)"), "{e}");
+
+    // A Co-Simulation-only FMU, and an instance told to co-simulate.
+    let dir = tempfile::tempdir().unwrap();
+    common::c_fmu("dahlquist", dir.path(), &[], None);
+    let text =
+        "[experiment]\nstop = 1.0\nstep = 0.1\nalgorithm = \"one-ode\"\n[instances.dq]\nfmu = \"dahlquist.fmu\"\n";
+    let p = write(&dir.path().join("cs.toml"), text);
+    let e = Scenario::load(&p, &Overrides::default()).err().expect("refused").to_string();
+    assert!(e.contains("cs.toml: instances.dq.fmu:") && e.contains("not a Model Exchange FMU"), "{e}");
+    let p = write(&dir.path().join("told.toml"), &format!("{text}interface = \"co-simulation\"\n"));
+    let e = Scenario::load(&p, &Overrides::default()).err().expect("refused").to_string();
+    assert!(e.contains("told.toml: instances.dq.interface:") && e.contains("cannot join it"), "{e}");
+}

@@ -7,10 +7,11 @@ use crate::energy::BondPort;
 use crate::graph::{loops_of, CouplingGraph};
 use crate::loops::{AlgebraicLoop, Propagate, Watched};
 use crate::node::Node;
+use crate::one_ode::OneOde;
 use crate::slave::Slave;
 use crate::values::Signals;
 use crate::{LedgerSlots, Master, MasterError};
-use harness_system::scenario::{Instance, Port, Scenario};
+use harness_system::scenario::{Algorithm, Instance, Port, Scenario};
 use model_description::{BaseType, Causality};
 use std::collections::HashMap;
 
@@ -40,9 +41,22 @@ impl<'s, S: Slave> Master<'s, S> {
         make: impl FnMut(&Instance) -> Result<S, MasterError>,
     ) -> Result<Self, MasterError> {
         let graph = CouplingGraph::of(scenario);
+        let one_ode = scenario.experiment.algorithm == Algorithm::OneOde;
+        if one_ode {
+            refuse_loops_in_one_ode(scenario, &graph)?;
+        }
         refuse_stateless_loops(scenario, &graph)?;
         let (slot, sig) = signal_slots(scenario)?;
         let mut nodes = make_nodes(scenario, &graph, &slot, make)?;
+        if one_ode {
+            if let Some(n) = nodes.iter_mut().find_map(|n| n.inst.joint().is_none().then_some(&n.name)) {
+                return Err(MasterError::Coupling(format!(
+                    "{}: instances.{}: experiment.algorithm = \"one-ode\" integrates Model Exchange instances, and this one is not",
+                    scenario.path.display(),
+                    n
+                )));
+            }
+        }
         let observed = observe(scenario, &mut nodes);
         let gs_order = graph.gauss_seidel.clone();
         let position: Vec<usize> = (0..nodes.len())
@@ -64,6 +78,7 @@ impl<'s, S: Slave> Master<'s, S> {
             loop_max_iterations: 0,
             discarded_by: None,
             parameter_values: Vec::new(),
+            one_ode: None,
             scenario,
             nodes,
             gs_order,
@@ -77,8 +92,25 @@ impl<'s, S: Slave> Master<'s, S> {
             ledger_slots: observed.ledgers,
         };
         m.initialize()?;
+        if one_ode {
+            m.one_ode = Some(OneOde::new(&mut m.nodes, scenario.experiment.start));
+        }
         Ok(m)
     }
+}
+
+/// The one ODE evaluates the instances in direct-feedthrough order at every
+/// right-hand side: a loop through direct feedthrough has no such order.
+fn refuse_loops_in_one_ode(scenario: &Scenario, graph: &CouplingGraph) -> Result<(), MasterError> {
+    let Some((cycle, members)) = graph.loops.first() else { return Ok(()) };
+    let names: Vec<&str> = members.iter().map(|&i| scenario.instances[i].name.as_str()).collect();
+    Err(MasterError::Coupling(format!(
+        "{}: algebraic loop through direct feedthrough: {cycle} (instances {}). experiment.algorithm = \"one-ode\" evaluates \
+         the instances in direct-feedthrough order at every right-hand side and does not solve a loop: break it (an output in it \
+         that does not need to depend directly on its input), or co-simulate with another algorithm",
+        scenario.path.display(),
+        names.join(", ")
+    )))
 }
 
 /// A loop is solved by fixed-point iteration from saved states: every FMU
@@ -177,7 +209,10 @@ fn observe<S: Slave>(scenario: &Scenario, nodes: &mut [Node<S>]) -> Observed {
         .map(|b| {
             [&b.a.effort, &b.a.flow, &b.b.effort, &b.b.flow].map(|p| {
                 let obs = observe(p, nodes);
-                let input = (p.causality == Causality::Input)
+                // One ODE: an input is its source's value at every point,
+                // not held: both ends vary over the step like outputs.
+                let held = scenario.experiment.algorithm != Algorithm::OneOde;
+                let input = (held && p.causality == Causality::Input)
                     .then(|| {
                         nodes[p.instance].inputs.real.vr.iter().position(|&vr| vr == p.vr).map(|k| (p.instance, k))
                     })

@@ -180,6 +180,9 @@ enum Phase {
     Setup,
     /// Continuous-Time Mode between steps.
     Continuous,
+    /// In Event Mode for the one-ODE coupling ([`Joint`]): inputs, discrete
+    /// ones included, pass through.
+    Event,
 }
 
 /// A Model Exchange instance stepped by the harness's integrator (FMI 2.0's
@@ -397,7 +400,7 @@ impl<F: ModelExchangeFmu> crate::Slave for Integrating<F> {
     }
 
     fn set_real(&mut self, vr: &[u32], values: &[f64]) -> Result<(), FmiError> {
-        if self.phase == Phase::Setup {
+        if self.phase != Phase::Continuous {
             return self.inst.set_real(vr, values);
         }
         self.inputs_changed = true;
@@ -429,7 +432,7 @@ impl<F: ModelExchangeFmu> crate::Slave for Integrating<F> {
     }
 
     fn set_integer(&mut self, vr: &[u32], values: &[i32]) -> Result<(), FmiError> {
-        if self.phase == Phase::Setup {
+        if self.phase != Phase::Continuous {
             return self.inst.set_integer(vr, values);
         }
         self.scratch_int.resize(vr.len(), 0);
@@ -447,7 +450,7 @@ impl<F: ModelExchangeFmu> crate::Slave for Integrating<F> {
     }
 
     fn set_boolean(&mut self, vr: &[u32], values: &[bool]) -> Result<(), FmiError> {
-        if self.phase == Phase::Setup {
+        if self.phase != Phase::Continuous {
             return self.inst.set_boolean(vr, values);
         }
         self.scratch_bool.resize(vr.len(), false);
@@ -464,7 +467,7 @@ impl<F: ModelExchangeFmu> crate::Slave for Integrating<F> {
     }
 
     fn set_string(&mut self, vr: &[u32], values: &[&str]) -> Result<(), FmiError> {
-        if self.phase == Phase::Setup {
+        if self.phase != Phase::Continuous {
             return self.inst.set_string(vr, values);
         }
         let current = self.inst.get_string(vr)?;
@@ -509,6 +512,10 @@ impl<F: ModelExchangeFmu> crate::Slave for Integrating<F> {
 
     fn terminate(&mut self) -> Result<(), FmiError> {
         self.inst.terminate()
+    }
+
+    fn joint(&mut self) -> Option<&mut dyn Joint> {
+        Some(self)
     }
 }
 
@@ -560,6 +567,106 @@ impl<F: ModelExchangeFmu> Integrating<F> {
                 self.event(|_| Ok(()))?;
                 integrator.restart();
             }
+        }
+        Ok(())
+    }
+}
+
+/// What the one-ODE coupling (`one_ode.rs`) does with a Model Exchange
+/// instance: its continuous states and indicators become a slice of the
+/// master's, and the master's integrator and event iteration drive it
+/// through these calls (the instance's own integrator stays unused).
+pub trait Joint {
+    /// Number of continuous states and of event indicators.
+    fn sizes(&self) -> (usize, usize);
+    /// The relative tolerance this instance asks for (see the module doc).
+    fn tolerance(&self) -> f64;
+    /// The states and their nominals as the last event iteration left them.
+    fn states(&self) -> (&[f64], &[f64]);
+    /// The next time event (nextEventTime) the last event iteration gave.
+    fn next_event(&self) -> Option<f64>;
+    /// fmi2SetTime and fmi2SetContinuousStates (`x`: this instance's slice).
+    fn set_point(&mut self, t: f64, x: &[f64]) -> Result<(), FmiError>;
+    fn derivatives(&mut self, dx: &mut [f64]) -> Result<(), FmiError>;
+    fn event_indicators(&mut self, z: &mut [f64]) -> Result<(), FmiError>;
+    /// fmi2CompletedIntegratorStep: whether the FMU asks for Event Mode
+    /// (terminateSimulation is an error naming the time).
+    fn completed_step(&mut self, t: f64) -> Result<bool, FmiError>;
+    fn enter_event_mode(&mut self) -> Result<(), FmiError>;
+    /// One fmi2NewDiscreteStates: whether another pass is needed
+    /// (terminateSimulation is an error naming the time).
+    fn new_discrete_states(&mut self, t: f64) -> Result<bool, FmiError>;
+    /// fmi2EnterContinuousTimeMode; the states and nominals read back.
+    fn enter_continuous_time_mode(&mut self) -> Result<(), FmiError>;
+}
+
+impl<F: ModelExchangeFmu> Joint for Integrating<F> {
+    fn sizes(&self) -> (usize, usize) {
+        (self.n, self.nz)
+    }
+    fn tolerance(&self) -> f64 {
+        self.rel_tol
+    }
+    fn states(&self) -> (&[f64], &[f64]) {
+        (&self.x[..self.n], &self.nominals)
+    }
+    fn next_event(&self) -> Option<f64> {
+        self.next_event
+    }
+    #[inline]
+    fn set_point(&mut self, t: f64, x: &[f64]) -> Result<(), FmiError> {
+        self.inst.set_time(t)?;
+        if self.n > 0 {
+            self.inst.set_continuous_states(x)?;
+        }
+        Ok(())
+    }
+    #[inline]
+    fn derivatives(&mut self, dx: &mut [f64]) -> Result<(), FmiError> {
+        if self.n == 0 {
+            return Ok(());
+        }
+        self.inst.get_derivatives(dx)
+    }
+    #[inline]
+    fn event_indicators(&mut self, z: &mut [f64]) -> Result<(), FmiError> {
+        if self.nz == 0 {
+            return Ok(());
+        }
+        self.inst.get_event_indicators(z)
+    }
+    fn completed_step(&mut self, t: f64) -> Result<bool, FmiError> {
+        let (event, terminate) = self.inst.completed_integrator_step(true)?;
+        if terminate {
+            return Err(self.error(
+                "fmi2CompletedIntegratorStep",
+                format!("the FMU asked to terminate the simulation (terminateSimulation) at t = {t} s"),
+            ));
+        }
+        Ok(event)
+    }
+    fn enter_event_mode(&mut self) -> Result<(), FmiError> {
+        self.inst.enter_event_mode()?;
+        self.phase = Phase::Event;
+        Ok(())
+    }
+    fn new_discrete_states(&mut self, t: f64) -> Result<bool, FmiError> {
+        let info = self.inst.new_discrete_states()?;
+        if info.terminate_simulation {
+            return Err(self.error(
+                "fmi2NewDiscreteStates",
+                format!("the FMU asked to terminate the simulation (terminateSimulation) at t = {t} s"),
+            ));
+        }
+        self.next_event = info.next_event_time;
+        Ok(info.new_discrete_states_needed)
+    }
+    fn enter_continuous_time_mode(&mut self) -> Result<(), FmiError> {
+        self.inst.enter_continuous_time_mode()?;
+        self.phase = Phase::Continuous;
+        if self.n > 0 {
+            self.inst.get_continuous_states(&mut self.x[..self.n])?;
+            self.inst.get_nominals_of_continuous_states(&mut self.nominals)?;
         }
         Ok(())
     }

@@ -88,6 +88,7 @@ mod integrating;
 mod loops;
 mod node;
 mod observer;
+mod one_ode;
 mod result;
 mod run;
 mod slave;
@@ -136,6 +137,8 @@ enum Coupling {
     Jacobi,
     /// In order, each from the newest values (the adaptive step couples so too).
     GaussSeidel,
+    /// Every instance's states in one ODE (`one_ode.rs`).
+    OneOde,
 }
 
 impl Coupling {
@@ -143,6 +146,7 @@ impl Coupling {
         match algorithm {
             Algorithm::Jacobi => Coupling::Jacobi,
             Algorithm::GaussSeidel | Algorithm::Adaptive => Coupling::GaussSeidel,
+            Algorithm::OneOde => Coupling::OneOde,
         }
     }
 }
@@ -175,6 +179,8 @@ pub struct Master<'s, S: Slave = Unit> {
     discarded_by: Option<usize>,
     /// The value each parameter connection set, in the scenario's order.
     parameter_values: Vec<StartValue>,
+    /// The joint integration of `algorithm = "one-ode"`.
+    one_ode: Option<one_ode::OneOde>,
 }
 
 /// Reads one variable of one instance and sets it as another's (a parameter
@@ -410,6 +416,11 @@ impl<'s, S: Slave> Master<'s, S> {
         let stepped = match coupling {
             Coupling::Jacobi => self.step_jacobi(t, h, h_prev)?,
             Coupling::GaussSeidel => self.step_gauss_seidel(t, h, h_prev)?,
+            Coupling::OneOde => {
+                // Ends with every instance at t+h and the signals propagated.
+                self.step_one_ode(t, h)?;
+                return Ok(StepResult::Ok);
+            }
         };
         if stepped == StepResult::Discard {
             return Ok(StepResult::Discard);

@@ -32,6 +32,10 @@ pub struct RunResult {
     pub loop_solves: u64,
     pub loop_iterations: u64,
     pub loop_max_iterations: u64,
+    /// `algorithm = "one-ode"`: the joint integrator's accepted and
+    /// rejected steps, and the joint events (state and time events of any
+    /// instance) it handled; none for the other algorithms.
+    pub one_ode: Option<(u64, u64, u64)>,
 }
 
 impl RunResult {

@@ -204,6 +204,7 @@ impl<'s, S: Slave> Master<'s, S> {
         result.loop_solves = self.loop_solves;
         result.loop_iterations = self.loop_iterations;
         result.loop_max_iterations = self.loop_max_iterations;
+        result.one_ode = self.one_ode.as_ref().map(|o| o.counts());
     }
 
     /// A discarded step that cannot be retried: some FMU cannot restore its state.

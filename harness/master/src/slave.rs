@@ -4,7 +4,7 @@
 //! harness's integrator ([`Integrating`]); a test may give the master
 //! slaves of its own ([`crate::Master::with_slaves`]).
 
-use crate::integrating::Integrating;
+use crate::integrating::{Integrating, Joint};
 use harness_host::fmu::{FmiError, FmuState, FmuState3, Instance, Instance3, StepResult};
 
 /// The FMI 2.0 Co-Simulation calls the master makes, with FMI's meaning.
@@ -32,6 +32,11 @@ pub trait Slave: Send {
     fn update_state(&mut self, state: &mut Self::State) -> Result<(), FmiError>;
     fn set_state(&mut self, state: &Self::State) -> Result<(), FmiError>;
     fn terminate(&mut self) -> Result<(), FmiError>;
+    /// The Model Exchange instance under this slave, for the one-ODE
+    /// coupling (`one_ode.rs`); none for a Co-Simulation one.
+    fn joint(&mut self) -> Option<&mut dyn Joint> {
+        None
+    }
 }
 
 impl Slave for Instance {
@@ -289,5 +294,12 @@ impl Slave for Unit {
     }
     fn terminate(&mut self) -> Result<(), FmiError> {
         each!(self, s => Slave::terminate(s))
+    }
+    fn joint(&mut self) -> Option<&mut dyn Joint> {
+        match self {
+            Unit::CoSimulation(_) | Unit::CoSimulation3(_) => None,
+            Unit::ModelExchange(s) => Some(&mut **s),
+            Unit::ModelExchange3(s) => Some(&mut **s),
+        }
     }
 }

@@ -10,11 +10,15 @@ pub enum Algorithm {
     GaussSeidel,
     Jacobi,
     Adaptive,
+    /// Every instance as Model Exchange, their continuous states in one ODE
+    /// integrated by the master (harness-master's `one_ode.rs`): no
+    /// communication step inside, the step is the recording grid.
+    OneOde,
 }
 
 impl Algorithm {
     /// The names a scenario file and the command line give them.
-    pub const NAMES: [&str; 3] = ["gauss-seidel", "jacobi", "adaptive"];
+    pub const NAMES: [&str; 4] = ["gauss-seidel", "jacobi", "adaptive", "one-ode"];
 }
 
 /// A name that is none of [`Algorithm::NAMES`].
@@ -29,6 +33,7 @@ impl std::str::FromStr for Algorithm {
             "gauss-seidel" => Ok(Algorithm::GaussSeidel),
             "jacobi" => Ok(Algorithm::Jacobi),
             "adaptive" => Ok(Algorithm::Adaptive),
+            "one-ode" => Ok(Algorithm::OneOde),
             _ => Err(UnknownAlgorithm(s.to_string())),
         }
     }

@@ -168,13 +168,37 @@ fn instances(path: &Path, file: &ScenarioFile) -> Result<Vec<Instance>, Scenario
         let fmu_path = dir.join(&spec.fmu);
         // The description only: the master loads the binary (Described::loaded).
         let fmu = Described::read(&fmu_path).map_err(|e| err(path, &entry, e.to_string()))?;
+        let one_ode = file.experiment.algorithm == super::Algorithm::OneOde;
         let fmu = match &spec.interface {
+            // One ODE: every instance is Model Exchange.
+            None if one_ode => {
+                if fmu.description.model_exchange.is_none() {
+                    return Err(err(
+                        path,
+                        &entry,
+                        format!(
+                            "{}: not a Model Exchange FMU (modelDescription.xml has no <ModelExchange> element); \
+                             experiment.algorithm = \"one-ode\" integrates every instance as Model Exchange",
+                            fmu_path.display()
+                        ),
+                    ));
+                }
+                fmu.with_interface(Interface::ModelExchange).map_err(|e| err(path, &entry, e.to_string()))?
+            }
             None => Described::read_runnable(&fmu_path).map_err(|e| err(path, &entry, e.to_string()))?,
             Some(text) => {
                 let entry = format!("instances.{name}.interface");
                 let interface = Interface::parse(text).ok_or_else(|| {
                     err(path, &entry, format!("\"{text}\" is not an interface (co-simulation, model-exchange)"))
                 })?;
+                if one_ode && interface != Interface::ModelExchange {
+                    return Err(err(
+                        path,
+                        &entry,
+                        "experiment.algorithm = \"one-ode\" integrates every instance's states in one ODE, as Model Exchange; \
+                         a Co-Simulation instance cannot join it (leave out interface, or choose another algorithm)",
+                    ));
+                }
                 fmu.with_interface(interface).map_err(|e| err(path, &entry, e.to_string()))?
             }
         };
