@@ -214,3 +214,41 @@ fn fmi3_archives_without_what_they_need_are_refused_naming_it() {
     assert!(matches!(Fmu::load(&none), Err(LoadError::NoInterface { .. })));
     assert!(load_err(&none).contains("fmiVersion=\"3.0\""), "{}", load_err(&none));
 }
+
+/// `harness validate` on FMI 3.0 archives: the description's consistency
+/// (value references, ModelStructure, derivatives), the binaries of the
+/// platform tuples read for their FMI 3.0 functions; the probe, which
+/// drives FMI 2.0 instances, is said not to run. A description with a
+/// duplicated value reference, a derivative naming no variable and an
+/// Output that is a parameter is refused naming each.
+#[test]
+fn validate_checks_fmi3_archives() {
+    use harness_host::validate::{validate_with, Probe};
+    let dir = tempfile::tempdir().unwrap();
+    let fmu = common::c_fmu3("dahlquist3", dir.path(), &[]);
+    let r = validate_with(&fmu, Probe::Skip);
+    assert!(r.ok(), "{r}");
+    let text = r.to_string();
+    assert!(text.contains("the FMI 3.0 description is consistent"), "{text}");
+    assert!(text.contains("binaries/x86_64-linux/dahlquist3.so exports all"), "{text}");
+    assert!(text.contains("dynamic probe not run"), "{text}");
+    // The arrays and types the harness leaves out are said.
+    assert!(text.contains("vector") && text.contains("left out"), "{text}");
+
+    let xml = std::fs::read_to_string(common::c_fmus().join("dahlquist3.xml"))
+        .unwrap()
+        .replace(r#"name="x0" valueReference="2""#, r#"name="x0" valueReference="1""#)
+        .replace(r#"name="h_int" valueReference="3""#, r#"name="h_int" valueReference="3" derivative="99""#)
+        .replace(r#"<Output valueReference="4" dependencies=""/>"#, r#"<Output valueReference="3" dependencies=""/>"#);
+    let bad = dir.path().join("bad3.fmu");
+    let lib = std::fs::read(common::compile("dahlquist3", dir.path(), &[])).unwrap();
+    common::zip(&bad, &[("modelDescription.xml", xml.into_bytes()), ("binaries/x86_64-linux/dahlquist3.so", lib)]);
+    let r = validate_with(&bad, Probe::Skip);
+    let errors: Vec<String> = r.errors().map(|f| f.message.clone()).collect();
+    let has = |s: &str| errors.iter().any(|e| e.contains(s));
+    assert!(has("valueReference 1 is used by \"k\" and \"x0\""), "{r}");
+    assert!(has("\"h_int\": derivative=\"99\" is not the valueReference of a variable"), "{r}");
+    assert!(has("ModelStructure/Output lists \"h_int\", which is not of causality output"), "{r}");
+    assert!(has("the output \"steps\" is not listed in ModelStructure/Output"), "{r}");
+    assert!(!r.ok());
+}

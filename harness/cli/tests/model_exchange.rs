@@ -12,6 +12,7 @@ mod common;
 use harness_host::fmu::{Described, Fmu, Interface, LoadError};
 use harness_master::Master;
 use harness_system::scenario::{Overrides, Scenario};
+use model_description::Severity;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -553,4 +554,50 @@ fn one_ode_refuses_a_loop_through_direct_feedthrough_and_co_simulation_instances
     let p = write(&dir.path().join("told.toml"), &format!("{text}interface = \"co-simulation\"\n"));
     let e = Scenario::load(&p, &Overrides::default()).err().expect("refused").to_string();
     assert!(e.contains("told.toml: instances.dq.interface:") && e.contains("cannot join it"), "{e}");
+}
+
+#[test]
+fn probe_child_entry() {
+    common::probe_child_entry();
+}
+
+fn validate_me(fmu: &Path) -> harness_host::validate::Report {
+    harness_host::validate::validate_with(fmu, harness_host::validate::Probe::Command(common::probe_command()))
+}
+
+fn errors(r: &harness_host::validate::Report) -> String {
+    r.errors().map(|f| format!("[{}] {}", f.check, f.message)).collect::<Vec<_>>().join("\n")
+}
+
+/// `harness validate` on Model Exchange archives: the ball passes the
+/// static checks and the Model Exchange probe (its functions, the event
+/// iteration, states, derivatives and indicators finite, Euler steps with
+/// fmi2CompletedIntegratorStep); a Derivatives entry that is no derivative
+/// and a binary without fmi2GetDerivatives are errors naming them.
+#[test]
+fn validate_checks_model_exchange_archives() {
+    let dir = tempfile::tempdir().unwrap();
+    let r = validate_me(&me_fmu("ball", dir.path(), &[]));
+    assert!(r.ok(), "{r}");
+    for step in [
+        "probe: Model Exchange: symbols",
+        "probe: Model Exchange: initialization and event iteration",
+        "probe: Model Exchange: states, derivatives and indicators",
+        "probe: Model Exchange: integration steps",
+    ] {
+        assert!(r.findings.iter().any(|f| f.check == step && f.severity == Severity::Info), "no {step}:\n{r}");
+    }
+    assert!(r.to_string().contains("2 states (ModelStructure/Derivatives), 1 event indicators"), "{r}");
+
+    // Derivatives lists h itself (index 1), not der(h).
+    let xml = std::fs::read_to_string(common::c_fmus().join("ball.xml"))
+        .unwrap()
+        .replace(r#"<Unknown index="2" dependencies="3"/>"#, r#"<Unknown index="1" dependencies="3"/>"#);
+    let broken = tempfile::tempdir().unwrap();
+    let r = validate_me(&common::c_fmu("ball", broken.path(), &[], Some(&xml)));
+    assert!(!r.ok(), "{r}");
+    assert!(errors(&r).contains("[rules]") && errors(&r).contains("Derivatives"), "{r}");
+
+    let r = validate_me(&me_fmu("dahlquist_me", dir.path(), &["OMIT_GET_DERIVATIVES"]));
+    assert!(errors(&r).contains("fmi2GetDerivatives"), "{r}");
 }

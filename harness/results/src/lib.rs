@@ -217,10 +217,22 @@ struct Summary<'a> {
     steps: u64,
     rejected: u64,
     retried: u64,
+    /// `algorithm = "one-ode"`: the joint integrator's accepted and rejected
+    /// steps and the joint events it handled.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    one_ode: Option<OneOdeJson>,
     wall_seconds: f64,
     /// The unit of each column of results.csv, in its order (`null`: none).
     #[serde(skip_serializing_if = "Option::is_none")]
     units: Option<Units<'a>>,
+}
+
+/// summary.json's `one_ode`.
+#[derive(Serialize)]
+struct OneOdeJson {
+    steps: u64,
+    rejected: u64,
+    events: u64,
 }
 
 /// The columns' units as a JSON object in the columns' order.
@@ -278,6 +290,7 @@ pub fn write_summary(
         steps: r.steps,
         rejected: r.rejected,
         retried: r.retried,
+        one_ode: r.one_ode.map(|(steps, rejected, events)| OneOdeJson { steps, rejected, events }),
         wall_seconds: r.wall_seconds,
         units: columns.map(Units),
     };

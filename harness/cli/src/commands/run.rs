@@ -42,7 +42,9 @@ pub struct Args {
     /// steps (default 2000000; also experiment.max_steps).
     #[arg(long, value_name = "N", allow_negative_numbers = true, value_parser = max_steps)]
     pub max_steps: Option<u64>,
-    /// Master algorithm (default: the scenario's experiment.algorithm, else gauss-seidel).
+    /// Master algorithm (default: the scenario's experiment.algorithm, else
+    /// gauss-seidel); one-ode: every instance as Model Exchange, their
+    /// states integrated together as one ODE.
     #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(Algorithm::NAMES).map(|s| s.parse::<Algorithm>().expect("one of the names")))]
     pub algorithm: Option<Algorithm>,
     /// Record these instead of the scenario's list: inst.var,... (a single

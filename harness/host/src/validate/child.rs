@@ -4,7 +4,7 @@
 
 use super::{Finding, Line, Severity, MARK, PROBE_SET_ENV};
 use crate::assignment::{Assignment, AssignmentError};
-use crate::fmu::{self, FmiError, Fmu, Instance, StepResult, MANDATORY_FUNCTIONS, PLATFORM};
+use crate::fmu::{self, FmiError, Fmu, Instance, Interface, StepResult, MANDATORY_FUNCTIONS, PLATFORM};
 use crate::value::{self, Given, StartValue, ValueError};
 use model_description::{CoSimulation, ModelDescription, ScalarVariable, VariableKind};
 use std::io::Write;
@@ -97,6 +97,11 @@ pub fn probe_child(path: &Path) {
 
 fn probe_steps(path: &Path, out: &mut Out) {
     out.step("load");
+    match fmu::Described::read(path) {
+        // A Model Exchange FMU only.
+        Ok(d) if d.interface == Interface::ModelExchange => return probe_model_exchange(path, out),
+        _ => {}
+    }
     let fmu = match Fmu::load(path) {
         Ok(f) => f,
         Err(e) => return out.error(e.to_string()),
@@ -133,6 +138,144 @@ fn probe_steps(path: &Path, out: &mut Out) {
     out.ok(
         "fmi2FreeInstance works; freeing an instance twice is not probed: it is undefined behaviour in FMI 2.0 and could crash a third-party FMU",
     );
+    if md.model_exchange.is_some() {
+        probe_model_exchange(path, out);
+    }
+}
+
+/// The Model Exchange kind of the archive: its functions, a wrong GUID,
+/// initialization and the first event iteration, the states, derivatives,
+/// nominals and indicators finite (and the nominals positive), ten explicit
+/// Euler steps over the DefaultExperiment's first step with
+/// fmi2CompletedIntegratorStep after each (and the event iteration where the
+/// FMU asks for it), terminate.
+fn probe_model_exchange(path: &Path, out: &mut Out) {
+    out.step("Model Exchange: load");
+    let fmu = match Fmu::load_as(path, Interface::ModelExchange) {
+        Ok(f) => f,
+        Err(e) => return out.error(e.to_string()),
+    };
+    out.ok(format!("binaries/{PLATFORM}/{}.so loads as Model Exchange", fmu.model_identifier()));
+    out.step("Model Exchange: symbols");
+    let missing = fmu.missing_functions(fmu::MODEL_EXCHANGE_MANDATORY_FUNCTIONS);
+    if missing.is_empty() {
+        out.ok(format!(
+            "all {} mandatory FMI 2.0 functions (common and Model Exchange) are exported",
+            fmu::MODEL_EXCHANGE_MANDATORY_FUNCTIONS.len()
+        ));
+    } else {
+        out.error(format!(
+            "{} of the mandatory FMI 2.0 Model Exchange functions are not exported: {}",
+            missing.len(),
+            missing.join(", ")
+        ));
+    }
+    out.step("Model Exchange: wrong GUID");
+    wrong_guid(&fmu, out);
+    let md = fmu.description.clone();
+    let x = Experiment::of(&md);
+    let n = md.model_structure.derivatives.as_ref().map_or(0, |d| d.unknowns.len());
+    let nz = md.number_of_event_indicators.unwrap_or(0) as usize;
+    out.step("Model Exchange: initialization and event iteration");
+    let mut inst = match fmu.instantiate("probe_model_exchange", false) {
+        Ok(i) => i,
+        Err(e) => return out.error(format!("fmi2Instantiate (fmi2ModelExchange) failed: {e}")),
+    };
+    let init = (|| -> Result<(), FmiError> {
+        inst.setup_experiment(x.tolerance, x.start, x.stop)?;
+        inst.enter_initialization_mode()?;
+        inst.exit_initialization_mode()?;
+        event_iteration(&mut inst)?;
+        inst.enter_continuous_time_mode()
+    })();
+    if let Err(e) = init {
+        return out.error(format!("initialization, the event iteration or fmi2EnterContinuousTimeMode failed: {e}"));
+    }
+    out.ok("initialized; the event iteration settles; Continuous-Time Mode entered");
+    out.step("Model Exchange: states, derivatives and indicators");
+    let (mut xs, mut dx, mut nominals, mut z) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; nz]);
+    let read = (|| -> Result<(), FmiError> {
+        if n > 0 {
+            inst.get_continuous_states(&mut xs)?;
+            inst.get_nominals_of_continuous_states(&mut nominals)?;
+            inst.get_derivatives(&mut dx)?;
+        }
+        if nz > 0 {
+            inst.get_event_indicators(&mut z)?;
+        }
+        Ok(())
+    })();
+    if let Err(e) = read {
+        return out.error(e.to_string());
+    }
+    let bad = |v: &[f64]| v.iter().position(|x| !x.is_finite());
+    if let Some(i) = bad(&xs).or(bad(&dx)).or(bad(&z)) {
+        return out.error(format!("a state, derivative or event indicator is not finite (entry {i})"));
+    }
+    if let Some(i) = nominals.iter().position(|v| !(*v > 0.0 && v.is_finite())) {
+        out.error(format!("the nominal of state {i} is {}; nominals are positive", nominals[i]));
+    }
+    out.ok(format!("{n} states (ModelStructure/Derivatives), {nz} event indicators, all finite"));
+    out.step("Model Exchange: integration steps");
+    let dt = x.h / 10.0;
+    let mut t = x.start;
+    let mut events = 0;
+    for _ in 0..10 {
+        let stepped = (|| -> Result<bool, FmiError> {
+            for (xi, di) in xs.iter_mut().zip(&dx) {
+                *xi += dt * di;
+            }
+            t += dt;
+            inst.set_time(t)?;
+            if n > 0 {
+                inst.set_continuous_states(&xs)?;
+            }
+            let (enter, terminate) = inst.completed_integrator_step(true)?;
+            if enter {
+                inst.enter_event_mode()?;
+                event_iteration(&mut inst)?;
+                inst.enter_continuous_time_mode()?;
+                if n > 0 {
+                    inst.get_continuous_states(&mut xs)?;
+                }
+            }
+            if n > 0 {
+                inst.get_derivatives(&mut dx)?;
+            }
+            Ok(enter && !terminate)
+        })();
+        match stepped {
+            Ok(e) => events += e as u32,
+            Err(e) => return out.error(format!("at t = {t} s: {e}")),
+        }
+        if let Some(i) = bad(&xs).or(bad(&dx)) {
+            return out.error(format!("at t = {t} s a state or derivative is not finite (entry {i})"));
+        }
+    }
+    out.ok(format!(
+        "10 Euler steps to t = {t} s with fmi2CompletedIntegratorStep ({events} events asked for), all finite"
+    ));
+    out.step("Model Exchange: terminate");
+    match inst.terminate() {
+        Ok(()) => out.ok("fmi2Terminate works"),
+        Err(e) => out.error(e.to_string()),
+    }
+}
+
+/// fmi2NewDiscreteStates until no new discrete states are needed (at most 100 passes).
+fn event_iteration(inst: &mut Instance) -> Result<(), FmiError> {
+    for _ in 0..100 {
+        let info = inst.new_discrete_states()?;
+        if !info.new_discrete_states_needed || info.terminate_simulation {
+            return Ok(());
+        }
+    }
+    Err(FmiError {
+        instance: inst.name().to_string(),
+        function: "fmi2NewDiscreteStates",
+        status: fmu::Status::Error,
+        message: "the event iteration did not settle in 100 passes".into(),
+    })
 }
 
 /// The mandatory functions, fmi2GetVersion and fmi2GetTypesPlatform.

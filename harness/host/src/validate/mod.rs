@@ -53,6 +53,7 @@ use std::time::Duration;
 mod child;
 mod parent;
 mod statics;
+mod statics3;
 
 pub use child::probe_child;
 /// A finding's severity: [`Severity::Info`] for a check passed.
@@ -145,10 +146,9 @@ pub fn validate_with(path: &Path, probe: Probe) -> Report {
 /// and mode-switch items by name or by number) before initialization.
 pub fn validate_set(path: &Path, probe: Probe, set: &[String]) -> Report {
     let mut report = Report::new(path);
-    if statics::static_checks(path, &mut report) {
-        parent::run_probe(path, probe, set, &mut report);
-    } else {
-        report.push(Severity::Info, "probe", "dynamic probe skipped: the FMU cannot be loaded (see the errors above)");
+    match statics::static_checks(path, &mut report) {
+        Ok(()) => parent::run_probe(path, probe, set, &mut report),
+        Err(why) => report.push(Severity::Info, "probe", why),
     }
     report
 }

@@ -48,13 +48,16 @@ fn foreign_machine(platform: &str) -> Option<(object::BinaryFormat, object::Arch
     Some((format, machine))
 }
 
-/// Returns whether the probe can run (a description and a linux64 binary).
-pub(super) fn static_checks(path: &Path, r: &mut Report) -> bool {
+/// Whether the probe can run (an FMI 2.0 description and a linux64
+/// binary); if not, why it is skipped.
+pub(super) fn static_checks(path: &Path, r: &mut Report) -> Result<(), String> {
+    const CANNOT: &str = "dynamic probe skipped: the FMU cannot be loaded (see the errors above)";
+    let cannot = || CANNOT.to_string();
     let mut archive = match archive::open_archive(path) {
         Ok(a) => a,
         Err(e) => {
             r.push(Severity::Error, "file", e.to_string());
-            return false;
+            return Err(cannot());
         }
     };
     let mut names = Vec::new();
@@ -70,7 +73,7 @@ pub(super) fn static_checks(path: &Path, r: &mut Report) -> bool {
     let mut layout_ok = true;
     if let Err(e) = archive::check_sizes(path, &mut archive) {
         r.push(Severity::Error, "zip", e.to_string());
-        return false;
+        return Err(cannot());
     }
     for (name, _) in &names {
         if let Some(problem) = archive::entry_path_problem(name) {
@@ -89,11 +92,22 @@ pub(super) fn static_checks(path: &Path, r: &mut Report) -> bool {
         r.push(Severity::Info, "zip", format!("{} entries, all with relative paths inside the archive", names.len()));
     }
 
-    let md = match archive::read_description(path, &mut archive) {
-        Ok(md) => md,
+    let text = match archive::read_description_text(path, &mut archive) {
+        Ok(t) => t,
         Err(e) => {
             r.push(Severity::Error, "description", e.to_string());
-            return false;
+            return Err(cannot());
+        }
+    };
+    if model_description::fmi3::fmi_version(&text).is_some_and(|v| v.starts_with('3')) {
+        return fmi3_checks(path, &text, &names, &mut archive, r);
+    }
+    let md = match model_description::from_str(&text) {
+        Ok(md) => md,
+        Err(e) => {
+            let e = fmu::LoadError::Description { path: path.to_path_buf(), message: e.to_string() };
+            r.push(Severity::Error, "description", e.to_string());
+            return Err(cannot());
         }
     };
     r.push(
@@ -108,26 +122,142 @@ pub(super) fn static_checks(path: &Path, r: &mut Report) -> bool {
     if violations.is_empty() {
         r.push(Severity::Info, "rules", "the FMI 2.0 rule check finds nothing");
     }
-    let Some(cs) = &md.co_simulation else {
-        r.push(Severity::Error, "description", "no <CoSimulation> element: not a Co-Simulation FMU");
-        return false;
-    };
-    let id = cs.model_identifier.clone();
+    // The kinds, each with its binary and the functions it needs.
+    let mut kinds: Vec<Kind> = Vec::new();
+    if let Some(cs) = &md.co_simulation {
+        kinds.push(Kind {
+            element: "CoSimulation",
+            label: "FMI 2.0 Co-Simulation",
+            id: cs.model_identifier.clone(),
+            functions: MANDATORY_FUNCTIONS,
+        });
+    }
+    if let Some(me) = &md.model_exchange {
+        kinds.push(Kind {
+            element: "ModelExchange",
+            label: "FMI 2.0 Model Exchange",
+            id: me.model_identifier.clone(),
+            functions: fmu::MODEL_EXCHANGE_MANDATORY_FUNCTIONS,
+        });
+    }
+    if kinds.is_empty() {
+        r.push(Severity::Error, "description", "neither <CoSimulation> nor <ModelExchange>: no interface to run");
+        return Err(cannot());
+    }
+    let described: Vec<&str> = kinds.iter().map(|k| k.element).collect();
+    r.push(Severity::Info, "description", format!("FMI 2.0: {}", described.join(" and ")));
     let blocking = fmu::blocking_problems(&md);
     for v in &blocking {
         r.push(Severity::Error, "harness", format!("the harness cannot run this FMU: {}: {}", v.subject, v.message));
     }
-    let runnable = binary_checks(&names, &id, r);
+    let runnable = kinds_binaries(&names, &kinds, &mut archive, PLATFORM, r);
+    if runnable && layout_ok && blocking.is_empty() {
+        Ok(())
+    } else {
+        Err(cannot())
+    }
+}
+
+/// One interface of an archive: its element, modelIdentifier and the
+/// functions an importer of that kind needs.
+struct Kind {
+    element: &'static str,
+    /// "FMI 2.0 Co-Simulation", ...
+    label: &'static str,
+    id: String,
+    functions: &'static [&'static str],
+}
+
+/// The binaries of every kind: the harness's own platform (`platform`)
+/// present, each foreign one read for its exports. Whether every kind has
+/// its binary on `platform`.
+fn kinds_binaries<R: std::io::Read + std::io::Seek>(
+    names: &[(String, bool)],
+    kinds: &[Kind],
+    archive: &mut zip::ZipArchive<R>,
+    platform: &str,
+    r: &mut Report,
+) -> bool {
+    let mut runnable = true;
+    let mut seen: Vec<&str> = Vec::new();
+    for k in kinds {
+        if seen.contains(&k.id.as_str()) {
+            continue;
+        }
+        seen.push(&k.id);
+        runnable &= binary_checks(names, &k.id, k.element, platform, r);
+    }
     let folders: std::collections::BTreeSet<&str> =
         names.iter().filter_map(|(n, _)| n.strip_prefix("binaries/")?.split_once('/').map(|(p, _)| p)).collect();
-    for platform in folders {
-        let Some((format, machine)) = foreign_machine(platform) else { continue };
-        let entry = format!("binaries/{platform}/{id}.{}", fmu::binary_extension(platform));
-        if names.iter().any(|(n, dir)| *n == entry && !dir) {
-            foreign_exports(&mut archive, &entry, platform, format, machine, r);
+    for folder in folders {
+        let Some((format, machine)) = foreign_machine(folder) else { continue };
+        for k in kinds {
+            let entry = format!("binaries/{folder}/{}.{}", k.id, fmu::binary_extension(folder));
+            if names.iter().any(|(n, dir)| *n == entry && !dir) {
+                foreign_exports(archive, &entry, folder, format, machine, k, r);
+            }
         }
     }
-    runnable && layout_ok && blocking.is_empty()
+    runnable
+}
+
+/// The FMI 3.0 archive: the description's consistency (`statics3.rs`), the
+/// harness's view of it, the binaries. The dynamic probe drives FMI 2.0
+/// instances and is not run.
+fn fmi3_checks<R: std::io::Read + std::io::Seek>(
+    path: &Path,
+    text: &str,
+    names: &[(String, bool)],
+    archive: &mut zip::ZipArchive<R>,
+    r: &mut Report,
+) -> Result<(), String> {
+    const SKIPPED: &str =
+        "dynamic probe not run: it drives FMI 2.0 instances (an FMI 3.0 archive gets the static checks)";
+    let md = match model_description::fmi3::from_str(text) {
+        Ok(md) => md,
+        Err(e) => {
+            r.push(Severity::Error, "description", format!("{}: {e}", path.display()));
+            return Err(SKIPPED.into());
+        }
+    };
+    r.push(
+        Severity::Info,
+        "description",
+        format!("modelDescription.xml at the root reads (FMI {}, model \"{}\")", md.fmi_version, md.model_name),
+    );
+    super::statics3::check(&md, r);
+    for note in fmu::view3::view(&md).notes {
+        r.push(Severity::Warning, "harness", format!("{}: {}", note.subject, note.message));
+    }
+    let mut kinds: Vec<Kind> = Vec::new();
+    if let Some(cs) = &md.co_simulation {
+        kinds.push(Kind {
+            element: "CoSimulation",
+            label: "FMI 3.0 Co-Simulation",
+            id: cs.model_identifier.clone(),
+            functions: fmu::REQUIRED_FMI3_FUNCTIONS,
+        });
+    }
+    if let Some(me) = &md.model_exchange {
+        kinds.push(Kind {
+            element: "ModelExchange",
+            label: "FMI 3.0 Model Exchange",
+            id: me.model_identifier.clone(),
+            functions: fmu::REQUIRED_FMI3_MODEL_EXCHANGE_FUNCTIONS,
+        });
+    }
+    if !kinds.is_empty() {
+        kinds_binaries(names, &kinds, archive, fmu::PLATFORM3, r);
+    }
+    // No probe loads the harness's own platform's binary: read it as the others.
+    for k in &kinds {
+        let entry = format!("binaries/{}/{}.so", fmu::PLATFORM3, k.id);
+        if names.iter().any(|(n, dir)| *n == entry && !dir) {
+            let (format, machine) = (object::BinaryFormat::Elf, object::Architecture::X86_64);
+            foreign_exports(archive, &entry, fmu::PLATFORM3, format, machine, k, r);
+        }
+    }
+    Err(SKIPPED.into())
 }
 
 /// A binary for another machine, read without loading it (the harness runs
@@ -141,6 +271,7 @@ fn foreign_exports<R: std::io::Read + std::io::Seek>(
     platform: &str,
     format: object::BinaryFormat,
     machine: object::Architecture,
+    kind_of: &Kind,
     r: &mut Report,
 ) {
     use object::{Object, ObjectKind};
@@ -188,12 +319,12 @@ fn foreign_exports<R: std::io::Read + std::io::Seek>(
         }
     };
     let names: std::collections::HashSet<&[u8]> = exports.iter().map(|e| e.name()).collect();
-    let missing: Vec<&str> = MANDATORY_FUNCTIONS.iter().copied().filter(|f| !names.contains(f.as_bytes())).collect();
+    let missing: Vec<&str> = kind_of.functions.iter().copied().filter(|f| !names.contains(f.as_bytes())).collect();
     if missing.is_empty() {
         r.push(
             Severity::Info,
             "binary",
-            format!("{entry} exports all {} FMI 2.0 Co-Simulation functions", MANDATORY_FUNCTIONS.len()),
+            format!("{entry} exports all {} {} functions", kind_of.functions.len(), kind_of.label),
         );
     } else {
         r.push(
@@ -204,7 +335,7 @@ fn foreign_exports<R: std::io::Read + std::io::Seek>(
     }
 }
 
-fn binary_checks(names: &[(String, bool)], id: &str, r: &mut Report) -> bool {
+fn binary_checks(names: &[(String, bool)], id: &str, element: &str, own: &str, r: &mut Report) -> bool {
     // platform -> files directly in binaries/<platform>/
     let mut platforms: std::collections::BTreeMap<String, Vec<String>> = Default::default();
     for (name, is_dir) in names {
@@ -245,7 +376,7 @@ fn binary_checks(names: &[(String, bool)], id: &str, r: &mut Report) -> bool {
             continue;
         }
         let expected = format!("{id}.{}", fmu::binary_extension(platform));
-        if !files.contains(&expected) && platform != PLATFORM {
+        if !files.contains(&expected) && platform != own {
             r.push(
                 Severity::Warning,
                 "binary",
@@ -257,13 +388,9 @@ fn binary_checks(names: &[(String, bool)], id: &str, r: &mut Report) -> bool {
         }
     }
     let list: Vec<&str> = platforms.keys().map(String::as_str).collect();
-    match platforms.get(PLATFORM) {
+    match platforms.get(own) {
         None => {
-            r.push(
-                Severity::Error,
-                "binary",
-                format!("no binaries/{PLATFORM} folder: binary for {} only", list.join(", ")),
-            );
+            r.push(Severity::Error, "binary", format!("no binaries/{own} folder: binary for {} only", list.join(", ")));
             false
         }
         Some(files) if !files.contains(&format!("{id}.so")) => {
@@ -271,7 +398,7 @@ fn binary_checks(names: &[(String, bool)], id: &str, r: &mut Report) -> bool {
                 Severity::Error,
                 "binary",
                 format!(
-                    "no binaries/{PLATFORM}/{id}.so (the CoSimulation modelIdentifier is \"{id}\"; binaries/{PLATFORM} has: {})",
+                    "no binaries/{own}/{id}.so (the {element} modelIdentifier is \"{id}\"; binaries/{own} has: {})",
                     if files.is_empty() { "nothing".into() } else { files.join(", ") }
                 ),
             );
@@ -281,7 +408,7 @@ fn binary_checks(names: &[(String, bool)], id: &str, r: &mut Report) -> bool {
             r.push(
                 Severity::Info,
                 "binary",
-                format!("binaries/{PLATFORM}/{id}.so present (platforms: {})", list.join(", ")),
+                format!("binaries/{own}/{id}.so present (platforms: {})", list.join(", ")),
             );
             true
         }
