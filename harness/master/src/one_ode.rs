@@ -232,10 +232,10 @@ impl OneOde {
     fn read_states<S: Slave>(&mut self, nodes: &mut [Node<S>]) {
         for (node, s) in nodes.iter_mut().zip(&self.layout) {
             let (x, nominals) = member(node).states();
-            for i in 0..s.n {
+            for (i, &xi) in x.iter().enumerate().take(s.n) {
                 let k = s.x0 + i;
                 self.scale[k] = usable(nominals.get(i).copied().unwrap_or(1.0));
-                self.y[k] = x[i] / self.scale[k];
+                self.y[k] = xi / self.scale[k];
             }
         }
     }
