@@ -181,15 +181,34 @@ fn probe_model_exchange(path: &Path, out: &mut Out) {
         Ok(i) => i,
         Err(e) => return out.error(format!("fmi2Instantiate (fmi2ModelExchange) failed: {e}")),
     };
-    let init = (|| -> Result<(), FmiError> {
+    // --set: these values, as for Co-Simulation.
+    let asked = match asked_values(&md) {
+        Ok(a) => a,
+        Err(e) => return out.error(e.to_string()),
+    };
+    let setup = (|| -> Result<(), FmiError> {
         inst.setup_experiment(x.tolerance, x.start, x.stop)?;
-        inst.enter_initialization_mode()?;
-        inst.exit_initialization_mode()?;
+        for (v, value) in &asked {
+            value.set(&mut inst, v.value_reference)?;
+        }
+        inst.enter_initialization_mode()
+    })();
+    if let Err(e) = setup {
+        return out.error(format!("fmi2SetupExperiment, a --set value or fmi2EnterInitializationMode failed: {e}"));
+    }
+    if let Err(e) = inst.exit_initialization_mode() {
+        // An FMU may refuse Model Exchange at some parameters (ours:
+        // piezo_stack's series mount); what it says is reported.
+        return out.warn(format!(
+            "fmi2ExitInitializationMode refuses Model Exchange at these parameters (the probe of this kind stops; give others with --set): {e}"
+        ));
+    }
+    let init = (|| -> Result<(), FmiError> {
         event_iteration(&mut inst)?;
         inst.enter_continuous_time_mode()
     })();
     if let Err(e) = init {
-        return out.error(format!("initialization, the event iteration or fmi2EnterContinuousTimeMode failed: {e}"));
+        return out.error(format!("the event iteration or fmi2EnterContinuousTimeMode failed: {e}"));
     }
     out.ok("initialized; the event iteration settles; Continuous-Time Mode entered");
     out.step("Model Exchange: states, derivatives and indicators");

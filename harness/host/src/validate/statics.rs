@@ -191,10 +191,11 @@ fn kinds_binaries<R: std::io::Read + std::io::Seek>(
         names.iter().filter_map(|(n, _)| n.strip_prefix("binaries/")?.split_once('/').map(|(p, _)| p)).collect();
     for folder in folders {
         let Some((format, machine)) = foreign_machine(folder) else { continue };
-        for k in kinds {
-            let entry = format!("binaries/{folder}/{}.{}", k.id, fmu::binary_extension(folder));
+        for id in &seen {
+            let entry = format!("binaries/{folder}/{id}.{}", fmu::binary_extension(folder));
+            let of_it: Vec<&Kind> = kinds.iter().filter(|k| k.id == *id).collect();
             if names.iter().any(|(n, dir)| *n == entry && !dir) {
-                foreign_exports(archive, &entry, folder, format, machine, k, r);
+                foreign_exports(archive, &entry, folder, format, machine, &of_it, r);
             }
         }
     }
@@ -250,11 +251,14 @@ fn fmi3_checks<R: std::io::Read + std::io::Seek>(
         kinds_binaries(names, &kinds, archive, fmu::PLATFORM3, r);
     }
     // No probe loads the harness's own platform's binary: read it as the others.
-    for k in &kinds {
-        let entry = format!("binaries/{}/{}.so", fmu::PLATFORM3, k.id);
+    let mut ids: Vec<&str> = kinds.iter().map(|k| k.id.as_str()).collect();
+    ids.dedup();
+    for id in ids {
+        let entry = format!("binaries/{}/{id}.so", fmu::PLATFORM3);
+        let of_it: Vec<&Kind> = kinds.iter().filter(|k| k.id == id).collect();
         if names.iter().any(|(n, dir)| *n == entry && !dir) {
             let (format, machine) = (object::BinaryFormat::Elf, object::Architecture::X86_64);
-            foreign_exports(archive, &entry, fmu::PLATFORM3, format, machine, k, r);
+            foreign_exports(archive, &entry, fmu::PLATFORM3, format, machine, &of_it, r);
         }
     }
     Err(SKIPPED.into())
@@ -271,7 +275,7 @@ fn foreign_exports<R: std::io::Read + std::io::Seek>(
     platform: &str,
     format: object::BinaryFormat,
     machine: object::Architecture,
-    kind_of: &Kind,
+    kinds: &[&Kind],
     r: &mut Report,
 ) {
     use object::{Object, ObjectKind};
@@ -319,14 +323,24 @@ fn foreign_exports<R: std::io::Read + std::io::Seek>(
         }
     };
     let names: std::collections::HashSet<&[u8]> = exports.iter().map(|e| e.name()).collect();
-    let missing: Vec<&str> = kind_of.functions.iter().copied().filter(|f| !names.contains(f.as_bytes())).collect();
-    if missing.is_empty() {
-        r.push(
-            Severity::Info,
-            "binary",
-            format!("{entry} exports all {} {} functions", kind_of.functions.len(), kind_of.label),
-        );
-    } else {
+    // Each kind the binary serves: complete, or its missing functions (once each).
+    let mut missing: Vec<&str> = Vec::new();
+    for k in kinds {
+        let of_kind: Vec<&str> = k.functions.iter().copied().filter(|f| !names.contains(f.as_bytes())).collect();
+        if of_kind.is_empty() {
+            r.push(
+                Severity::Info,
+                "binary",
+                format!("{entry} exports all {} {} functions", k.functions.len(), k.label),
+            );
+        }
+        for f in of_kind {
+            if !missing.contains(&f) {
+                missing.push(f);
+            }
+        }
+    }
+    if !missing.is_empty() {
         r.push(
             Severity::Error,
             "binary",
