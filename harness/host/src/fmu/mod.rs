@@ -163,37 +163,45 @@ fn read_any<R: std::io::Read + std::io::Seek>(
     }
 }
 
-/// The functions every FMI 2.0 FMU must export (section 2.1.x: common
-/// functions and functions for Co-Simulation). `harness validate` reports
-/// any that is missing.
-pub const MANDATORY_FUNCTIONS: &[&str] = &[
-    // Common to ME and CS.
-    "fmi2GetTypesPlatform",
-    "fmi2GetVersion",
-    "fmi2SetDebugLogging",
-    "fmi2Instantiate",
-    "fmi2FreeInstance",
-    "fmi2SetupExperiment",
-    "fmi2EnterInitializationMode",
-    "fmi2ExitInitializationMode",
-    "fmi2Terminate",
-    "fmi2Reset",
-    "fmi2GetReal",
-    "fmi2GetInteger",
-    "fmi2GetBoolean",
-    "fmi2GetString",
-    "fmi2SetReal",
-    "fmi2SetInteger",
-    "fmi2SetBoolean",
-    "fmi2SetString",
-    "fmi2GetFMUstate",
-    "fmi2SetFMUstate",
-    "fmi2FreeFMUstate",
-    "fmi2SerializedFMUstateSize",
-    "fmi2SerializeFMUstate",
-    "fmi2DeSerializeFMUstate",
-    "fmi2GetDirectionalDerivative",
-    // Co-Simulation.
+/// A list of FMI 2.0 function names that starts with the functions common to
+/// Model Exchange and Co-Simulation (section 2.1), followed by the given ones.
+macro_rules! common_functions_and {
+    ($($name:literal),* $(,)?) => {
+        &[
+        "fmi2GetTypesPlatform",
+        "fmi2GetVersion",
+        "fmi2SetDebugLogging",
+        "fmi2Instantiate",
+        "fmi2FreeInstance",
+        "fmi2SetupExperiment",
+        "fmi2EnterInitializationMode",
+        "fmi2ExitInitializationMode",
+        "fmi2Terminate",
+        "fmi2Reset",
+        "fmi2GetReal",
+        "fmi2GetInteger",
+        "fmi2GetBoolean",
+        "fmi2GetString",
+        "fmi2SetReal",
+        "fmi2SetInteger",
+        "fmi2SetBoolean",
+        "fmi2SetString",
+        "fmi2GetFMUstate",
+        "fmi2SetFMUstate",
+        "fmi2FreeFMUstate",
+        "fmi2SerializedFMUstateSize",
+        "fmi2SerializeFMUstate",
+        "fmi2DeSerializeFMUstate",
+        "fmi2GetDirectionalDerivative",
+            $($name),*
+        ]
+    };
+}
+
+/// The functions every FMI 2.0 Co-Simulation FMU must export: the common
+/// functions and those for Co-Simulation. `harness validate` reports any that
+/// is missing.
+pub const MANDATORY_FUNCTIONS: &[&str] = common_functions_and![
     "fmi2SetRealInputDerivatives",
     "fmi2GetRealOutputDerivatives",
     "fmi2DoStep",
@@ -205,36 +213,10 @@ pub const MANDATORY_FUNCTIONS: &[&str] = &[
     "fmi2GetStringStatus",
 ];
 
-/// Every function FMI 2.0 makes mandatory for a Model Exchange FMU (the
-/// common functions and those for Model Exchange). `harness validate`
-/// reports any that is missing from a Model Exchange binary.
-pub const MODEL_EXCHANGE_MANDATORY_FUNCTIONS: &[&str] = &[
-    "fmi2GetTypesPlatform",
-    "fmi2GetVersion",
-    "fmi2SetDebugLogging",
-    "fmi2Instantiate",
-    "fmi2FreeInstance",
-    "fmi2SetupExperiment",
-    "fmi2EnterInitializationMode",
-    "fmi2ExitInitializationMode",
-    "fmi2Terminate",
-    "fmi2Reset",
-    "fmi2GetReal",
-    "fmi2GetInteger",
-    "fmi2GetBoolean",
-    "fmi2GetString",
-    "fmi2SetReal",
-    "fmi2SetInteger",
-    "fmi2SetBoolean",
-    "fmi2SetString",
-    "fmi2GetFMUstate",
-    "fmi2SetFMUstate",
-    "fmi2FreeFMUstate",
-    "fmi2SerializedFMUstateSize",
-    "fmi2SerializeFMUstate",
-    "fmi2DeSerializeFMUstate",
-    "fmi2GetDirectionalDerivative",
-    // Model Exchange.
+/// Every function FMI 2.0 makes mandatory for a Model Exchange FMU: the
+/// common functions and those for Model Exchange. `harness validate` reports
+/// any that is missing from a Model Exchange binary.
+pub const MODEL_EXCHANGE_MANDATORY_FUNCTIONS: &[&str] = common_functions_and![
     "fmi2EnterEventMode",
     "fmi2NewDiscreteStates",
     "fmi2EnterContinuousTimeMode",
