@@ -306,9 +306,28 @@ impl PowerElectronics {
     /// there (a held i_p changing sign) makes the integrator re-evaluate the
     /// signs with the new input, so the condition must still produce a
     /// crossing; located a hair after the communication point.
+    ///
+    /// `t_comm` is the last time the outputs were computed while no such
+    /// condition held (`outputs`, [`Self::pending`]). In Model Exchange and
+    /// in the in-process composite the outputs are computed at every
+    /// evaluation, at the same (t, x) as the indicators: were `t_comm` taken
+    /// there too, the indicator would be +1e-12 instead of negative once the
+    /// bridge current reaches 0, and the bridge would never leave conduction.
     fn jumped(&self, t: f64, v: &Values) -> f64 {
         let tc = v[self.t_comm];
         tc + 1e-12 * tc.abs().max(1.0) - t
+    }
+
+    /// True when a switching condition already holds at (x, inputs): the
+    /// bridge conducts with no current to give, or (sshi) the source current
+    /// has left the sign of the last inversion. Its indicator is then
+    /// [`Self::jumped`].
+    fn pending(&self, x: &[f64], v: &Values) -> bool {
+        let top = self.top(v);
+        let bridge = top != Topology::Resistive && v[self.bridge] != 0 && self.flows(x, v).i_d <= 0.0;
+        let (ip, sign) = (v[self.i_p], v[self.ip_sign] as f64);
+        let sshi = top == Topology::Sshi && ip * sign <= 0.0 && !(ip == 0.0 && sign == 0.0);
+        bridge || sshi
     }
 
     /// Connects c_p to c_rect through the bridge conserving charge: the event
@@ -510,7 +529,7 @@ impl Model for PowerElectronics {
             Var::local(
                 "t_comm",
                 "s",
-                "Time of the last communication point (for switching caused by an input jump there)",
+                "Time the outputs were last computed with no switching condition already holding (the last communication point in Co-Simulation; for switching caused by an input jump there)",
             )
             .discrete(),
         );
@@ -608,7 +627,11 @@ impl Model for PowerElectronics {
     }
 
     fn outputs(&self, t: f64, x: &[f64], v: &mut Values) {
-        v[self.t_comm] = t;
+        // Not while a condition holds: its indicator must fall below 0
+        // after the last time it did not (see `jumped`).
+        if !self.pending(x, v) {
+            v[self.t_comm] = t;
+        }
         let f = self.flows(x, v);
         let vp = x[self.v_p.index];
         let (vr, vo) = match self.top(v) {
