@@ -214,6 +214,28 @@ def test_cosimulation_stays_near_the_in_process_reference(tmp_path):
         assert err < tol, f"{c}: co-simulation vs reference relative RMS {err:.3e} > {tol}"
 
 
+def test_the_reference_starts_the_seat_from_its_connected_inputs(tmp_path):
+    """The seat starts at rest relative to the floor, springs relaxed
+    (fmus/seat/README.md): every mass at the floor's x_floor and v_floor as
+    connected at the start. seat_passive's band-random floor starts at
+    y = -49 mm, 0.146 m/s: the reference must start there (travel 0, v1 =
+    road.y_dot) as the co-simulation does. Before, it initialized the seat
+    with its inputs at their defaults (0): travel 49 mm at t = 0, decaying
+    over about 1 s, and a travel peak to peak of 65 mm against 34 mm over 60 s."""
+    path = SCENARIOS / "seat_passive.toml"
+    record = "road.y,road.y_dot,seat.v1,seat.travel"
+    harness("run", path, "--stop", 2.0, "--record", record, "--out", tmp_path / "cosim")
+    harness("run", path, "--stop", 2.0, "--reference", "--record", record, "--out", tmp_path / "ref")
+    a = read_results(tmp_path / "cosim" / "results.csv")
+    b = read_results(tmp_path / "ref" / "results.csv")
+    assert abs(b["road.y"][0]) > 0.01, "the floor must start away from 0, or this proves nothing"
+    assert abs(b["seat.travel"][0]) < 1e-12, f"reference travel at t = 0: {b['seat.travel'][0]} m"
+    assert abs(b["seat.v1"][0] - b["road.y_dot"][0]) < 1e-12
+    for c in ["seat.travel", "seat.v1"]:
+        err = np.sqrt(np.mean((a[c] - b[c]) ** 2)) / np.sqrt(np.mean(b[c] ** 2))
+        assert err < 1e-2, f"{c}: co-simulation vs reference relative RMS {err:.3e}"
+
+
 def test_the_reference_runs_the_full_vehicle_with_series_stacks(tmp_path):
     """full_vehicle_stack's series stacks compute their current per
     communication step (piezo_stack refuses Model Exchange for it); the

@@ -114,6 +114,33 @@ pub fn run(s: &Scenario) -> Result<RunResult, ReferenceError> {
                     }
                 }
             }
+            // The connected inputs from the units already initialized, as the
+            // co-simulation master sets them before leaving initialization
+            // mode: a unit whose initial state follows its inputs (the seat
+            // starts at rest at x_floor, v_floor) starts where it does there.
+            // Without this, seat_passive's seat started at 0 with the floor at
+            // -49 mm, and its travel's peak to peak was 65 mm, not 34 mm.
+            for c in s.connections.iter().filter(|c| c.to.instance == i && initialized[c.from.instance]) {
+                let f = c.from.instance;
+                let (fvr, tvr) = (lookup(&units, s, &c.from)?, lookup(&units, s, &c.to)?);
+                let x = units[f].states().to_vec();
+                units[f].outputs(s.experiment.start, &x);
+                match c.from.ty {
+                    BaseType::Real => {
+                        let v = units[f].real(fvr);
+                        units[i].set_real(tvr, v)?;
+                    }
+                    BaseType::Integer => {
+                        let v = units[f].integer(fvr);
+                        units[i].set_integer(tvr, v)?;
+                    }
+                    BaseType::Boolean => {
+                        let v = units[f].boolean(fvr);
+                        units[i].set_boolean(tvr, v)?;
+                    }
+                    BaseType::String => {}
+                }
+            }
             units[i]
                 .initialize(s.experiment.start)
                 .map_err(|source| ReferenceError::Unit { instance: s.instances[i].name.clone(), source })?;
