@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+import pytest
+
 from test_harness import SCENARIOS, harness, read_results
 
 SCENARIO = SCENARIOS / "speed_bump_storage.toml"
@@ -19,11 +21,17 @@ SCENARIO = SCENARIOS / "speed_bump_storage.toml"
 UVLO_RISE, UVLO_FALL, V_OUT_SET = 5.05, 4.04, 3.3
 
 
-def test_the_demo_charges_leaves_uvlo_raises_pgood_and_lights_the_led(tmp_path):
+# The co-simulation (the demo), the in-process reference and the one-ODE
+# master (Model Exchange): the same circuit rules hold in each. Before the
+# bridge's turn-off indicator was fixed for Model Exchange and the composite
+# (fmus/power_electronics/README.md, "Framework notes"), the bridge never left
+# conduction in the last two: no UVLO exit, no LED, -1.4e-7 J harvested.
+@pytest.mark.parametrize("how", [[], ["--reference"], ["--algorithm", "one-ode"]], ids=["cosim", "reference", "one_ode"])
+def test_the_demo_charges_leaves_uvlo_raises_pgood_and_lights_the_led(tmp_path, how):
     pe = tomllib.loads(SCENARIO.read_text())["instances"]["power_electronics"]["parameters"]
     v_f, p_led = pe["v_f"], pe["load_power"]
     assert pe["load_on_time"] == pe["load_period"], "the demo's LED is always enabled"
-    harness("run", SCENARIO, "--out", tmp_path)
+    harness("run", SCENARIO, *how, "--out", tmp_path)
     r = read_results(tmp_path / "results.csv")
     t = r["time"]
     vp, vr, vo = r["power_electronics.v_p"], r["power_electronics.v_rect"], r["power_electronics.v_out"]
