@@ -50,12 +50,9 @@ pub const PLATFORM: &str = "linux64";
 /// The platform folder (FMI 3.0's platform tuple) it loads FMI 3.0 binaries from.
 pub const PLATFORM3: &str = "x86_64-linux";
 
-/// The FMI 3.0 Co-Simulation functions [`Fmu::load_as`] requires (those
-/// `Instance3` calls on every FMU; fmi3Get/SetInt64 too when the FMU has
-/// Int64 or Enumeration variables, the FMU state functions when it claims
-/// canGetAndSetFMUState).
-pub const REQUIRED_FMI3_FUNCTIONS: &[&str] = &[
-    "fmi3InstantiateCoSimulation",
+/// The FMI 3.0 functions `Instance3` calls on every FMU, of either kind but
+/// for its fmi3Instantiate*.
+const CALLED_COMMON_FMI3_FUNCTIONS: &[&str] = &[
     "fmi3FreeInstance",
     "fmi3EnterInitializationMode",
     "fmi3ExitInitializationMode",
@@ -68,35 +65,30 @@ pub const REQUIRED_FMI3_FUNCTIONS: &[&str] = &[
     "fmi3SetBoolean",
     "fmi3GetString",
     "fmi3SetString",
-    "fmi3DoStep",
 ];
 
-/// The FMI 3.0 Model Exchange functions [`Fmu::load_as`] requires.
-pub const REQUIRED_FMI3_MODEL_EXCHANGE_FUNCTIONS: &[&str] = &[
-    "fmi3InstantiateModelExchange",
-    "fmi3FreeInstance",
-    "fmi3EnterInitializationMode",
-    "fmi3ExitInitializationMode",
-    "fmi3Terminate",
-    "fmi3GetFloat64",
-    "fmi3SetFloat64",
-    "fmi3GetInt32",
-    "fmi3SetInt32",
-    "fmi3GetBoolean",
-    "fmi3SetBoolean",
-    "fmi3GetString",
-    "fmi3SetString",
-    "fmi3EnterEventMode",
-    "fmi3UpdateDiscreteStates",
-    "fmi3EnterContinuousTimeMode",
-    "fmi3CompletedIntegratorStep",
-    "fmi3SetTime",
-    "fmi3SetContinuousStates",
-    "fmi3GetContinuousStateDerivatives",
-    "fmi3GetEventIndicators",
-    "fmi3GetContinuousStates",
-    "fmi3GetNominalsOfContinuousStates",
-];
+/// The FMI 3.0 functions [`Fmu::load_as`] requires of an FMU of this kind
+/// (fmi3Get/SetInt64 too when the FMU has Int64 or Enumeration variables,
+/// the FMU state functions when it claims canGetAndSetFMUState).
+pub fn required_fmi3_functions(interface: Interface) -> Vec<&'static str> {
+    let kind: &[&str] = match interface {
+        Interface::CoSimulation => &["fmi3InstantiateCoSimulation", "fmi3DoStep"],
+        Interface::ModelExchange => &[
+            "fmi3InstantiateModelExchange",
+            "fmi3EnterEventMode",
+            "fmi3UpdateDiscreteStates",
+            "fmi3EnterContinuousTimeMode",
+            "fmi3CompletedIntegratorStep",
+            "fmi3SetTime",
+            "fmi3SetContinuousStates",
+            "fmi3GetContinuousStateDerivatives",
+            "fmi3GetEventIndicators",
+            "fmi3GetContinuousStates",
+            "fmi3GetNominalsOfContinuousStates",
+        ],
+    };
+    [CALLED_COMMON_FMI3_FUNCTIONS, kind].concat()
+}
 
 /// The FMI version of an archive's description.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -163,45 +155,41 @@ fn read_any<R: std::io::Read + std::io::Seek>(
     }
 }
 
-/// A list of FMI 2.0 function names that starts with the functions common to
-/// Model Exchange and Co-Simulation (section 2.1), followed by the given ones.
-macro_rules! common_functions_and {
-    ($($name:literal),* $(,)?) => {
-        &[
-        "fmi2GetTypesPlatform",
-        "fmi2GetVersion",
-        "fmi2SetDebugLogging",
-        "fmi2Instantiate",
-        "fmi2FreeInstance",
-        "fmi2SetupExperiment",
-        "fmi2EnterInitializationMode",
-        "fmi2ExitInitializationMode",
-        "fmi2Terminate",
-        "fmi2Reset",
-        "fmi2GetReal",
-        "fmi2GetInteger",
-        "fmi2GetBoolean",
-        "fmi2GetString",
-        "fmi2SetReal",
-        "fmi2SetInteger",
-        "fmi2SetBoolean",
-        "fmi2SetString",
-        "fmi2GetFMUstate",
-        "fmi2SetFMUstate",
-        "fmi2FreeFMUstate",
-        "fmi2SerializedFMUstateSize",
-        "fmi2SerializeFMUstate",
-        "fmi2DeSerializeFMUstate",
-        "fmi2GetDirectionalDerivative",
-            $($name),*
-        ]
-    };
-}
+/// The functions common to Model Exchange and Co-Simulation (FMI 2.0 section
+/// 2.1) that the harness calls on every FMU it loads.
+const CALLED_COMMON_FUNCTIONS: &[&str] = &[
+    "fmi2SetDebugLogging",
+    "fmi2Instantiate",
+    "fmi2FreeInstance",
+    "fmi2SetupExperiment",
+    "fmi2EnterInitializationMode",
+    "fmi2ExitInitializationMode",
+    "fmi2Terminate",
+    "fmi2Reset",
+    "fmi2GetReal",
+    "fmi2GetInteger",
+    "fmi2GetBoolean",
+    "fmi2GetString",
+    "fmi2SetReal",
+    "fmi2SetInteger",
+    "fmi2SetBoolean",
+    "fmi2SetString",
+];
 
-/// The functions every FMI 2.0 Co-Simulation FMU must export: the common
-/// functions and those for Co-Simulation. `harness validate` reports any that
-/// is missing.
-pub const MANDATORY_FUNCTIONS: &[&str] = common_functions_and![
+/// The common functions the harness calls only for a capability the
+/// description claims (FMU state, serialization, directional derivatives).
+const CAPABILITY_FUNCTIONS: &[&str] = &[
+    "fmi2GetFMUstate",
+    "fmi2SetFMUstate",
+    "fmi2FreeFMUstate",
+    "fmi2SerializedFMUstateSize",
+    "fmi2SerializeFMUstate",
+    "fmi2DeSerializeFMUstate",
+    "fmi2GetDirectionalDerivative",
+];
+
+/// The functions for Co-Simulation (section 4.2).
+const CO_SIMULATION_FUNCTIONS: &[&str] = &[
     "fmi2SetRealInputDerivatives",
     "fmi2GetRealOutputDerivatives",
     "fmi2DoStep",
@@ -213,10 +201,9 @@ pub const MANDATORY_FUNCTIONS: &[&str] = common_functions_and![
     "fmi2GetStringStatus",
 ];
 
-/// Every function FMI 2.0 makes mandatory for a Model Exchange FMU: the
-/// common functions and those for Model Exchange. `harness validate` reports
-/// any that is missing from a Model Exchange binary.
-pub const MODEL_EXCHANGE_MANDATORY_FUNCTIONS: &[&str] = common_functions_and![
+/// The functions for Model Exchange (section 3.2); the harness's integration
+/// (harness-master's `integrating.rs`) calls every one of them.
+const MODEL_EXCHANGE_FUNCTIONS: &[&str] = &[
     "fmi2EnterEventMode",
     "fmi2NewDiscreteStates",
     "fmi2EnterContinuousTimeMode",
@@ -229,60 +216,28 @@ pub const MODEL_EXCHANGE_MANDATORY_FUNCTIONS: &[&str] = common_functions_and![
     "fmi2GetNominalsOfContinuousStates",
 ];
 
-/// The functions [`Fmu::load`] requires of a Co-Simulation FMU: those the harness calls on every
-/// FMU. Functions for optional capabilities are required only when the
-/// description claims the capability (see [`Fmu::load`]).
-pub const REQUIRED_FUNCTIONS: &[&str] = &[
-    "fmi2SetDebugLogging",
-    "fmi2Instantiate",
-    "fmi2FreeInstance",
-    "fmi2SetupExperiment",
-    "fmi2EnterInitializationMode",
-    "fmi2ExitInitializationMode",
-    "fmi2Terminate",
-    "fmi2Reset",
-    "fmi2GetReal",
-    "fmi2GetInteger",
-    "fmi2GetBoolean",
-    "fmi2GetString",
-    "fmi2SetReal",
-    "fmi2SetInteger",
-    "fmi2SetBoolean",
-    "fmi2SetString",
-    "fmi2DoStep",
-];
+/// Every function FMI 2.0 makes mandatory for an FMU of this kind: the common
+/// functions and those of the kind. `harness validate` reports any that is
+/// missing.
+pub fn mandatory_functions(interface: Interface) -> Vec<&'static str> {
+    let kind = match interface {
+        Interface::CoSimulation => CO_SIMULATION_FUNCTIONS,
+        Interface::ModelExchange => MODEL_EXCHANGE_FUNCTIONS,
+    };
+    [&["fmi2GetTypesPlatform", "fmi2GetVersion"], CALLED_COMMON_FUNCTIONS, CAPABILITY_FUNCTIONS, kind].concat()
+}
 
-/// The functions [`Fmu::load_as`] requires of a Model Exchange FMU: the
-/// common ones the harness calls, and those its integration calls
-/// (harness-master's `integrating.rs`).
-pub const REQUIRED_MODEL_EXCHANGE_FUNCTIONS: &[&str] = &[
-    "fmi2SetDebugLogging",
-    "fmi2Instantiate",
-    "fmi2FreeInstance",
-    "fmi2SetupExperiment",
-    "fmi2EnterInitializationMode",
-    "fmi2ExitInitializationMode",
-    "fmi2Terminate",
-    "fmi2Reset",
-    "fmi2GetReal",
-    "fmi2GetInteger",
-    "fmi2GetBoolean",
-    "fmi2GetString",
-    "fmi2SetReal",
-    "fmi2SetInteger",
-    "fmi2SetBoolean",
-    "fmi2SetString",
-    "fmi2EnterEventMode",
-    "fmi2NewDiscreteStates",
-    "fmi2EnterContinuousTimeMode",
-    "fmi2CompletedIntegratorStep",
-    "fmi2SetTime",
-    "fmi2SetContinuousStates",
-    "fmi2GetDerivatives",
-    "fmi2GetEventIndicators",
-    "fmi2GetContinuousStates",
-    "fmi2GetNominalsOfContinuousStates",
-];
+/// The functions [`Fmu::load`] and [`Fmu::load_as`] require of an FMU of this
+/// kind: those the harness calls on every FMU. Functions for optional
+/// capabilities are required only when the description claims the
+/// capability (see [`Fmu::load`]).
+pub fn required_functions(interface: Interface) -> Vec<&'static str> {
+    let kind = match interface {
+        Interface::CoSimulation => &["fmi2DoStep"][..],
+        Interface::ModelExchange => MODEL_EXCHANGE_FUNCTIONS,
+    };
+    [CALLED_COMMON_FUNCTIONS, kind].concat()
+}
 
 /// The kind of an FMU's interface (FMI 2.0 section 3 and 4): which element
 /// of the description, which modelIdentifier, which functions.
@@ -845,7 +800,7 @@ impl Fmu {
     /// Loads an FMU: unzips it into a temporary directory, reads and checks
     /// the description, loads `binaries/linux64/<modelIdentifier>.so` and
     /// checks that it exports the functions the harness calls
-    /// ([`REQUIRED_FUNCTIONS`]) and those of the capabilities the
+    /// ([`required_functions`]) and those of the capabilities the
     /// description claims (canGetAndSetFMUstate: get/set/free FMU state;
     /// canSerializeFMUstate: the three serialization functions;
     /// canInterpolateInputs: fmi2SetRealInputDerivatives;
@@ -862,7 +817,7 @@ impl Fmu {
     /// Loads an FMU as `interface`: as [`Fmu::load`] does for
     /// Co-Simulation; for Model Exchange, the binary named by the
     /// `<ModelExchange>` modelIdentifier, which must export
-    /// [`REQUIRED_MODEL_EXCHANGE_FUNCTIONS`].
+    /// [`required_functions`].
     pub fn load_as(path: &Path, interface: Interface) -> Result<Fmu, LoadError> {
         let p = || path.to_path_buf();
         let mut archive = open_archive(path)?;
@@ -905,10 +860,7 @@ impl Fmu {
         })?;
 
         let flag = |v: Option<bool>| v.unwrap_or(false);
-        let mut needed: Vec<&str> = match interface {
-            Interface::CoSimulation => REQUIRED_FUNCTIONS.to_vec(),
-            Interface::ModelExchange => REQUIRED_MODEL_EXCHANGE_FUNCTIONS.to_vec(),
-        };
+        let mut needed = required_functions(interface);
         if flag(cs.can_get_and_set_fmu_state) {
             needed.extend(["fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate"]);
         }
@@ -945,10 +897,7 @@ impl Fmu {
             library: library.to_path_buf(),
             reason: e.to_string(),
         })?;
-        let mut needed: Vec<&str> = match interface {
-            Interface::CoSimulation => REQUIRED_FMI3_FUNCTIONS.to_vec(),
-            Interface::ModelExchange => REQUIRED_FMI3_MODEL_EXCHANGE_FUNCTIONS.to_vec(),
-        };
+        let mut needed = required_fmi3_functions(interface);
         if !int64.is_empty() {
             needed.extend(["fmi3GetInt64", "fmi3SetInt64"]);
         }

@@ -4,7 +4,7 @@
 
 use super::{Finding, Line, Severity, MARK, PROBE_SET_ENV};
 use crate::assignment::{Assignment, AssignmentError};
-use crate::fmu::{self, FmiError, Fmu, Instance, Interface, StepResult, MANDATORY_FUNCTIONS, PLATFORM};
+use crate::fmu::{self, FmiError, Fmu, Instance, Interface, StepResult, PLATFORM};
 use crate::value::{self, Given, StartValue, ValueError};
 use model_description::{CoSimulation, ModelDescription, ScalarVariable, VariableKind};
 use std::io::Write;
@@ -157,12 +157,10 @@ fn probe_model_exchange(path: &Path, out: &mut Out) {
     };
     out.ok(format!("binaries/{PLATFORM}/{}.so loads as Model Exchange", fmu.model_identifier()));
     out.step("Model Exchange: symbols");
-    let missing = fmu.missing_functions(fmu::MODEL_EXCHANGE_MANDATORY_FUNCTIONS);
+    let mandatory = fmu::mandatory_functions(Interface::ModelExchange);
+    let missing = fmu.missing_functions(&mandatory);
     if missing.is_empty() {
-        out.ok(format!(
-            "all {} mandatory FMI 2.0 functions (common and Model Exchange) are exported",
-            fmu::MODEL_EXCHANGE_MANDATORY_FUNCTIONS.len()
-        ));
+        out.ok(format!("all {} mandatory FMI 2.0 functions (common and Model Exchange) are exported", mandatory.len()));
     } else {
         out.error(format!(
             "{} of the mandatory FMI 2.0 Model Exchange functions are not exported: {}",
@@ -299,12 +297,10 @@ fn event_iteration(inst: &mut Instance) -> Result<(), FmiError> {
 
 /// The mandatory functions, fmi2GetVersion and fmi2GetTypesPlatform.
 fn symbols(fmu: &Fmu, out: &Out) {
-    let missing = fmu.missing_functions(MANDATORY_FUNCTIONS);
+    let mandatory = fmu::mandatory_functions(Interface::CoSimulation);
+    let missing = fmu.missing_functions(&mandatory);
     if missing.is_empty() {
-        out.ok(format!(
-            "all {} mandatory FMI 2.0 functions (common and Co-Simulation) are exported",
-            MANDATORY_FUNCTIONS.len()
-        ));
+        out.ok(format!("all {} mandatory FMI 2.0 functions (common and Co-Simulation) are exported", mandatory.len()));
     } else {
         out.error(format!(
             "{} of the mandatory FMI 2.0 functions are not exported (the standard requires all, even unsupported ones returning fmi2Error): {}",

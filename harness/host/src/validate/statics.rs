@@ -4,7 +4,7 @@
 
 use super::{Report, Severity};
 use crate::archive;
-use crate::fmu::{self, MANDATORY_FUNCTIONS, PLATFORM};
+use crate::fmu::{self, Interface, PLATFORM};
 use std::path::Path;
 
 /// The platform folders FMI 2.0 names (x86 only: "32" is 32-bit x86, "64" 64-bit x86).
@@ -129,7 +129,7 @@ pub(super) fn static_checks(path: &Path, r: &mut Report) -> Result<(), String> {
             element: "CoSimulation",
             label: "FMI 2.0 Co-Simulation",
             id: cs.model_identifier.clone(),
-            functions: MANDATORY_FUNCTIONS,
+            functions: fmu::mandatory_functions(Interface::CoSimulation),
         });
     }
     if let Some(me) = &md.model_exchange {
@@ -137,7 +137,7 @@ pub(super) fn static_checks(path: &Path, r: &mut Report) -> Result<(), String> {
             element: "ModelExchange",
             label: "FMI 2.0 Model Exchange",
             id: me.model_identifier.clone(),
-            functions: fmu::MODEL_EXCHANGE_MANDATORY_FUNCTIONS,
+            functions: fmu::mandatory_functions(Interface::ModelExchange),
         });
     }
     if kinds.is_empty() {
@@ -165,7 +165,7 @@ struct Kind {
     /// "FMI 2.0 Co-Simulation", ...
     label: &'static str,
     id: String,
-    functions: &'static [&'static str],
+    functions: Vec<&'static str>,
 }
 
 /// The binaries of every kind: the harness's own platform (`platform`)
@@ -236,7 +236,7 @@ fn fmi3_checks<R: std::io::Read + std::io::Seek>(
             element: "CoSimulation",
             label: "FMI 3.0 Co-Simulation",
             id: cs.model_identifier.clone(),
-            functions: fmu::REQUIRED_FMI3_FUNCTIONS,
+            functions: fmu::required_fmi3_functions(Interface::CoSimulation),
         });
     }
     if let Some(me) = &md.model_exchange {
@@ -244,7 +244,7 @@ fn fmi3_checks<R: std::io::Read + std::io::Seek>(
             element: "ModelExchange",
             label: "FMI 3.0 Model Exchange",
             id: me.model_identifier.clone(),
-            functions: fmu::REQUIRED_FMI3_MODEL_EXCHANGE_FUNCTIONS,
+            functions: fmu::required_fmi3_functions(Interface::ModelExchange),
         });
     }
     if !kinds.is_empty() {
@@ -268,7 +268,7 @@ fn fmi3_checks<R: std::io::Read + std::io::Seek>(
 /// on x86_64 Linux): it must be a shared library of the platform's file
 /// format and machine (a PE DLL for Windows, an ELF shared object for Linux),
 /// and its export table must name every mandatory FMI 2.0 function
-/// ([`MANDATORY_FUNCTIONS`]), as an importer on that platform requires.
+/// ([`fmu::mandatory_functions`]), as an importer on that platform requires.
 fn foreign_exports<R: std::io::Read + std::io::Seek>(
     archive: &mut zip::ZipArchive<R>,
     entry: &str,
