@@ -16,7 +16,7 @@ use crate::declare::{Decl, Declarations, Kind, Real};
 use crate::describe::{self, FrameworkVars};
 use crate::logger::{Category, Logger};
 use crate::model::ModelError;
-use crate::model::{Model, SpacedUnit};
+use crate::model::{ExactStep, InputLines, Model, SpacedUnit};
 use crate::solver::linear::{LinearStep, LinearSystem, NotLinear, Probe};
 use crate::solver::{Advance, Integrator, OdeSystem, SolverError, Tolerances};
 use crate::values::Values;
@@ -536,6 +536,10 @@ pub struct UnitInstance<M: Model> {
     /// Start values of a calibrated description (see `calibration`), applied
     /// at instantiation and again by fmi2Reset.
     pub calibration: Vec<crate::calibration::Start>,
+    /// Whether the unit's own closed-form step ([`Model::exact_step`]) is
+    /// asked before the integrator; always true in an FMU, false only where a
+    /// test compares it with the integrator (`Runner::set_exact_steps`).
+    pub exact_steps: bool,
 }
 
 /// The unit's ODE with its inputs interpolated at the solver's times.
@@ -786,6 +790,7 @@ impl<M: Model> UnitInstance<M> {
             tolerance: None,
             string_buffer: Vec::new(),
             calibration: Vec::new(),
+            exact_steps: true,
         }
     }
 
@@ -1134,6 +1139,7 @@ impl<M: Model> UnitInstance<M> {
     /// the master's step: the exact stepper keys its matrices on it.
     fn integrate(&mut self, t_end: f64, h: f64) -> Result<(), InstanceError> {
         let definition = self.definition;
+        let exact_steps = self.exact_steps;
         let sim = &mut self.sim;
         let mut events = 0usize;
         while sim.t < t_end {
@@ -1153,8 +1159,35 @@ impl<M: Model> UnitInstance<M> {
                 i.restart();
             }
             let target = t_event.unwrap_or(t_end);
-            let hit = match sim.integrator.as_mut() {
-                Some(integrator) => {
+            let own = if exact_steps {
+                apply_inputs(&sim.inputs, &definition.real_inputs, &mut sim.values, sim.t);
+                let lines = InputLines {
+                    value: &sim.inputs.value,
+                    slope: &sim.inputs.slope,
+                    t_set: &sim.inputs.t_set,
+                    slot: &definition.input_slot,
+                    values: &sim.values,
+                };
+                sim.model.exact_step(sim.t, target, &mut sim.x, &sim.values, &lines)
+            } else {
+                ExactStep::Declined
+            };
+            if own != ExactStep::Declined {
+                // The states moved without the integrator.
+                if let Some(i) = sim.integrator.as_mut() {
+                    i.restart();
+                }
+            }
+            let hit = match (own, sim.integrator.as_mut()) {
+                (ExactStep::Reached, _) => {
+                    sim.t = target;
+                    Advance::Reached
+                }
+                (ExactStep::Event { t, indicator }, _) => {
+                    sim.t = t.clamp(sim.t, target);
+                    Advance::Event { indicator }
+                }
+                (ExactStep::Declined, Some(integrator)) => {
                     let mut ode = Ode {
                         model: &*sim.model,
                         values: &mut sim.values,
@@ -1169,7 +1202,7 @@ impl<M: Model> UnitInstance<M> {
                         e => InstanceError::Solver(e),
                     })?
                 }
-                None => {
+                (ExactStep::Declined, None) => {
                     sim.t = target;
                     Advance::Reached
                 }
@@ -1809,6 +1842,7 @@ pub mod serial {
                 tolerance: inst.tolerance,
                 string_buffer: Vec::new(),
                 calibration: Vec::new(),
+                exact_steps: inst.exact_steps,
             };
             if tmp.sim.interface == Interface::CoSimulation {
                 tmp.sim.integrator = tmp.new_integrator();

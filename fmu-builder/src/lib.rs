@@ -49,7 +49,7 @@ pub use declare::{
     Var, VarRef,
 };
 pub use fmi_sys;
-pub use model::{Model, ModelError, ModelInfo};
+pub use model::{ExactStep, InputLines, Model, ModelError, ModelInfo};
 pub use model_description::Signature;
 pub use runner::Runner;
 pub use solver::Method;

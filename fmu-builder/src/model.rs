@@ -96,6 +96,24 @@ pub trait Model: Clone + Send + Sync + 'static {
         false
     }
 
+    /// A step the unit takes itself, in closed form, in place of its
+    /// integrator (Co-Simulation only: `fmi2DoStep`): from `t` towards
+    /// `t_end`, with `x` the states at `t` and `v` the values there (inputs
+    /// at `t`), each Real input on its line over the step (`lines`). The
+    /// unit either leaves `x` untouched and returns [`ExactStep::Declined`]
+    /// (the integrator takes the step, as without this method), or moves `x`
+    /// to `t_end` ([`ExactStep::Reached`]), or to the first time an
+    /// indicator crosses zero by the integrators' rule (`solver`, "Details":
+    /// on the side after the crossing, where the indicator already has its
+    /// new sign), [`ExactStep::Event`]: the framework calls `on_event` there
+    /// and asks again for the rest of the step. It is asked at every part of
+    /// a step without a time event in it, so it must locate every indicator
+    /// that can cross in its part (or decline). Declined by default. Tests
+    /// compare it with the integrator through `Runner::set_exact_steps`.
+    fn exact_step(&self, _t: f64, _t_end: f64, _x: &mut [f64], _v: &Values, _lines: &InputLines) -> ExactStep {
+        ExactStep::Declined
+    }
+
     /// Largest internal step of the integrator [s] for these parameters
     /// (`f64::INFINITY`, the default: none). Read when the integrator is made,
     /// at the end of initialization, so it may depend on parameters, not on
@@ -120,6 +138,51 @@ pub trait Model: Clone + Send + Sync + 'static {
     /// initialization (e.g. a stack stiff enough to lock the suspension).
     fn warnings(&self, _v: &Values) -> Vec<String> {
         Vec::new()
+    }
+}
+
+/// What [`Model::exact_step`] did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ExactStep {
+    /// Not taken, nothing changed: the integrator takes the step.
+    Declined,
+    /// The states are at `t_end`.
+    Reached,
+    /// The states are at `t` (after the start, at most `t_end`), where
+    /// `indicator` crossed zero.
+    Event { t: f64, indicator: usize },
+}
+
+/// The Real inputs over a step, as the framework gives them to
+/// `derivatives`: held, or on the line of their value and slope
+/// (fmi2SetRealInputDerivatives).
+pub struct InputLines<'a> {
+    pub(crate) value: &'a [f64],
+    pub(crate) slope: &'a [f64],
+    pub(crate) t_set: &'a [f64],
+    /// Real value reference -> position in the three above.
+    pub(crate) slot: &'a [Option<usize>],
+    /// The values, for the held inputs.
+    pub(crate) values: &'a Values,
+}
+
+impl InputLines<'_> {
+    fn slot_of(&self, r: Real) -> Option<usize> {
+        self.slot.get(r.0 as usize).copied().flatten()
+    }
+
+    /// The slope of input `r` over the step: 0 when it is held (or `r` is
+    /// not an input).
+    pub fn slope(&self, r: Real) -> f64 {
+        self.slot_of(r).map_or(0.0, |s| self.slope[s])
+    }
+
+    /// Input `r` at time `t`, bit for bit what `derivatives` sees there.
+    pub fn at(&self, r: Real, t: f64) -> f64 {
+        match self.slot_of(r) {
+            Some(s) if self.slope[s] != 0.0 => self.value[s] + self.slope[s] * (t - self.t_set[s]),
+            _ => self.values[r],
+        }
     }
 }
 

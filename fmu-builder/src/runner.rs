@@ -132,6 +132,16 @@ impl<M: Model> Runner<M> {
         Ok(self.inst.do_step(t, h)?)
     }
 
+    /// Whether the unit's own closed-form step (`Model::exact_step`) is
+    /// asked before the integrator (true, as in the FMU): false makes the
+    /// integrator take every step, to compare the two.
+    pub fn set_exact_steps(&mut self, on: bool) {
+        self.inst.exact_steps = on;
+        if let Some(i) = self.inst.sim.integrator.as_mut() {
+            i.restart();
+        }
+    }
+
     pub fn time(&self) -> f64 {
         self.inst.sim.t
     }

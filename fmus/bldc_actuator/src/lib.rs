@@ -3,10 +3,12 @@
 //! Equations, sources and departures from the paper: README.md.
 
 use fmu_builder::{
-    BondDomain, Bool, Declarations, Int, Method, Model, ModelError, ModelInfo, Real, Search, Signature, State, Values,
-    Var,
+    BondDomain, Bool, Declarations, ExactStep, InputLines, Int, Method, Model, ModelError, ModelInfo, Real, Search,
+    Signature, State, Values, Var,
 };
 use std::f64::consts::PI;
+
+mod electrical;
 
 /// `x.rem_euclid(2 pi)`, bit for bit: std's is a software fmod, three of them
 /// per evaluation were a tenth of a seat run; for |x| < 2 pi (the seat's
@@ -270,6 +272,29 @@ impl Bldc {
     fn jumped(&self, t: f64, v: &Values) -> f64 {
         let tc = v[self.t_comm];
         tc + 1e-12 * tc.abs().max(1.0) - t
+    }
+
+    /// True when a condition holds whose indicator is [`Self::jumped`]: in
+    /// motoring, the electrical angle outside the latched sector; at a wall
+    /// of the play, the lever no longer pushing. `t_comm` is the last time
+    /// the outputs were computed while none held (`outputs`). In Model
+    /// Exchange and in the in-process composite the outputs are computed at
+    /// every evaluation, at the same (t, x) as the indicators: were `t_comm`
+    /// taken there too, the indicator would be +1e-12 instead of negative
+    /// once the condition holds, and the sector (or the release) would never
+    /// change. (The lever's segment, the other user of `t_comm`, is taken
+    /// after each output evaluation there: the lever is `travel` itself.)
+    fn pending(&self, t: f64, v: &Values) -> bool {
+        if v[self.motoring] {
+            let theta_e = v[self.p] as f64 * self.kinematics(t, v).theta;
+            let k = v[self.sector];
+            if !(sector_lower(k) <= theta_e && theta_e < sector_lower(k + 1)) {
+                return true;
+            }
+            return false;
+        }
+        let side = v[self.play_side];
+        self.half_play(v) > 0.0 && side != 0 && side as f64 * v[self.travel_dot] <= 0.0
     }
 
     /// Starts a segment of the lever in the play at (t, lever).
@@ -611,7 +636,11 @@ impl Model for Bldc {
     }
 
     fn outputs(&self, t: f64, x: &[f64], v: &mut Values) {
-        v[self.t_comm] = t;
+        // Not while a condition holds whose indicator is `jumped`: it must
+        // fall below 0 after the last time the condition did not hold.
+        if !self.pending(t, v) {
+            v[self.t_comm] = t;
+        }
         let b2 = self.half_play(v);
         if b2 > 0.0 && v[self.motoring] {
             // Keep the play's state on the rotor's motoring position, so that
@@ -692,6 +721,10 @@ impl Model for Bldc {
         }
     }
 
+    fn exact_step(&self, t0: f64, t_end: f64, x: &mut [f64], v: &Values, lines: &InputLines) -> ExactStep {
+        self.electrical_step(t0, t_end, x, v, lines)
+    }
+
     fn on_event(&self, t: f64, x: &mut [f64], v: &mut Values) -> Result<(), ModelError> {
         self.on_play_event(t, x, v);
         let theta_e = v[self.p] as f64 * self.kinematics(t, v).theta;
@@ -738,6 +771,170 @@ impl Bldc {
             } else {
                 v[self.r_hold] = lever + b2;
             }
+        }
+    }
+}
+
+impl Bldc {
+    /// The electrical step in closed form (README, "The electrical step"):
+    /// without the lever play and the cogging torque, with f_cmd held, and,
+    /// braking or open, r_set held. Declined where the drive could saturate.
+    fn electrical_step(&self, t0: f64, t_end: f64, x: &mut [f64], v: &Values, lines: &InputLines) -> ExactStep {
+        let motoring = v[self.motoring];
+        if v[self.backlash] != 0.0
+            || v[self.t_cog] != 0.0
+            || lines.slope(self.f_cmd) != 0.0
+            || (!motoring && lines.slope(self.r_set) != 0.0)
+        {
+            return ExactStep::Declined;
+        }
+        let pp = v[self.p] as f64;
+        let (lam, l, r, re) = (v[self.lambda], v[self.l_s], v[self.r_s], v[self.r_e]);
+        let r_set = v[self.r_set];
+        let braking = !motoring && r_set < v[self.r_open];
+        // The electrical angle as `point` computes it at t.
+        let theta_e = |t: f64| pp * (lines.at(self.travel, t) / re);
+        let rate = pp * lines.slope(self.travel) / re;
+        let th0 = theta_e(t0);
+
+        // Where this part ends: at the sector event (motoring), else t_end.
+        let (mut t1, mut event) = (t_end, false);
+        if motoring {
+            let k = v[self.sector];
+            let (lo, hi) = (sector_lower(k), sector_lower(k + 1));
+            let outside = |t: f64| {
+                let th = theta_e(t);
+                !(lo <= th && th < hi)
+            };
+            // Z_SECTOR_LO is `jumped` while outside: it crosses at tj.
+            let tc = v[self.t_comm];
+            let tj = tc + 1e-12 * tc.abs().max(1.0);
+            if outside(t0) {
+                if tj > t0 && tj <= t_end {
+                    (t1, event) = (tj, true);
+                }
+            } else if outside(t_end) {
+                // The first time outside: from the line's crossing, then to
+                // the neighbouring floats.
+                let bound = if theta_e(t_end) >= hi { hi } else { lo };
+                let (mut a, mut b) = (t0, t_end);
+                let guess = t0 + (bound - th0) / rate;
+                let d = 4.0 * f64::EPSILON * t_end.abs().max(1.0);
+                for m in [guess, guess - d, guess + d] {
+                    if m > a && m < b {
+                        if outside(m) {
+                            b = m;
+                        } else {
+                            a = m;
+                        }
+                    }
+                }
+                loop {
+                    let m = 0.5 * (a + b);
+                    if m <= a || m >= b {
+                        break;
+                    }
+                    if outside(m) {
+                        b = m;
+                    } else {
+                        a = m;
+                    }
+                }
+                let te = b.max(tj);
+                if te <= t_end {
+                    (t1, event) = (te, true);
+                }
+            }
+        }
+
+        // The rates: i_k' = -gamma i_k + g_k.
+        let w_c = 2.0 * PI * v[self.f_bw];
+        let r_brake = r_set.max(0.0);
+        let gamma = if braking { (r_brake + r) / l } else { r / l + w_c };
+        let i_ref_amp = if motoring { v[self.f_cmd] / v[self.k_f] } else { 0.0 };
+        let com = sector_commutation(v[self.sector]);
+        let i_ref = [i_ref_amp * com[0], i_ref_amp * com[1], i_ref_amp * com[2]];
+        let lim = 0.5 * v[self.v_bus];
+        let kemf = lam * pp / re;
+
+        let mut i = [x[self.i_a.index], x[self.i_b.index], -x[self.i_a.index] - x[self.i_b.index]];
+        let (mut e_copper, mut e_regen, mut e_consumed, mut e_mech) = (0.0, 0.0, 0.0, 0.0);
+        // Pieces: where the angle crosses a sector bound inside [t0, t1],
+        // the back-EMF shapes change their slopes.
+        let (k0, k1) = (sector_of(th0, v[self.sector]), sector_of(theta_e(t1), v[self.sector]));
+        let mut ta = t0;
+        let mut k = k0;
+        loop {
+            let tb = if k == k1 {
+                t1
+            } else {
+                let bound = if k1 > k { sector_lower(k + 1) } else { sector_lower(k) };
+                (t0 + (bound - th0) / rate).clamp(ta, t1)
+            };
+            let h = tb - ta;
+            if h > 0.0 {
+                let (wa, sw) = (lines.at(self.travel_dot, ta), lines.slope(self.travel_dot));
+                let (phi_a, phi_b) = (shapes(theta_e(ta)), shapes(theta_e(tb)));
+                // e_k(tau) = kemf w(tau) phi_k(tau), phi_k affine on the piece.
+                let mut e = [[0.0; 3]; 3];
+                for j in 0..3 {
+                    let dphi = (phi_b[j] - phi_a[j]) / h;
+                    e[j] = [kemf * wa * phi_a[j], kemf * (wa * dphi + sw * phi_a[j]), kemf * sw * dphi];
+                }
+                let mean = |n: usize| (e[0][n] + e[1][n] + e[2][n]) / 3.0;
+                let e_mean = [mean(0), mean(1), mean(2)];
+                let g: [[f64; 3]; 3] = if braking {
+                    std::array::from_fn(|j| std::array::from_fn(|n| -(e[j][n] - e_mean[n]) / l))
+                } else {
+                    // The current loop cancels the back-EMF: unsaturated,
+                    // i' = gamma (i_ref - i). The drive's voltage
+                    // r i_ref + (e - mean e) - l w_c c e^(-gamma tau) must
+                    // stay within the bus for every phase.
+                    let w_max = wa.abs().max((wa + sw * h).abs());
+                    for j in 0..3 {
+                        let c = i[j] - i_ref[j];
+                        if (r * i_ref[j]).abs() + 2.0 * kemf * w_max + l * w_c * c.abs() > lim {
+                            return ExactStep::Declined;
+                        }
+                    }
+                    std::array::from_fn(|j| [gamma * i_ref[j], 0.0, 0.0])
+                };
+                let piece = electrical::Piece::new(gamma, h);
+                let (mut sum_i2, mut sum_ei, mut sum_ref_i) = (0.0, 0.0, 0.0);
+                for j in 0..3 {
+                    let ph = piece.phase(i[j], &g[j], &e[j]);
+                    i[j] = ph.i_end;
+                    sum_i2 += ph.int_i2;
+                    sum_ei += ph.int_ei;
+                    sum_ref_i += i_ref[j] * ph.int_i;
+                }
+                e_copper += r * sum_i2;
+                if braking {
+                    e_regen += r_brake * sum_i2;
+                } else {
+                    // p_elec = sum v_k i_k with v_k = (r + l w_c) i_ref,k
+                    // - l w_c i_k + (e_k - mean e)
+                    e_consumed += (r + l * w_c) * sum_ref_i - l * w_c * sum_i2 + sum_ei;
+                }
+                // p_mech = -f_act travel_dot = -t_e omega = -sum e_k i_k
+                e_mech -= sum_ei;
+            }
+            if k == k1 {
+                break;
+            }
+            ta = tb;
+            k += if k1 > k { 1 } else { -1 };
+        }
+        x[self.i_a.index] = i[0];
+        x[self.i_b.index] = i[1];
+        x[self.e_copper.index] += e_copper;
+        x[self.e_regen.index] += e_regen;
+        x[self.e_consumed.index] += e_consumed;
+        x[self.e_mech.index] += e_mech;
+        if event {
+            ExactStep::Event { t: t1, indicator: Z_SECTOR_LO }
+        } else {
+            ExactStep::Reached
         }
     }
 }

@@ -277,41 +277,55 @@ fn braking_run(a: f64, w: f64, b: f64, h: f64, periods: f64, held: bool) -> (Run
     (r, out)
 }
 
+/// The pattern of `run_balance`, 1.5 s, motoring and braking switched every
+/// 50 ms or braking only, inputs held or interpolated: the traces of f_act,
+/// i_a, i_b, e_mech, e_regen, e_consumed, e_balance after each step. `exact`:
+/// the unit's closed-form electrical step, else Dormand-Prince at `rel_tol`
+/// (abs_tol 1e-4 of it).
+fn zero_backlash_run(set_zero: bool, held: bool, switching: bool, exact: bool, rel_tol: f64) -> Vec<f64> {
+    let mut r = Runner::<Bldc>::new();
+    r.set_exact_steps(exact);
+    if set_zero {
+        r.set("backlash", 0.0).unwrap();
+    }
+    if rel_tol != 1e-8 {
+        r.set("rel_tol", rel_tol).unwrap();
+        r.set("abs_tol", 1e-4 * rel_tol).unwrap();
+    }
+    r.init(0.0).unwrap();
+    let h = 1e-3;
+    let w = 2.0 * PI * 1.7;
+    let mut trace = Vec::new();
+    for k in 0..1500 {
+        let t = k as f64 * h;
+        set_harmonic(&mut r, 0.02, w, t, held);
+        let (m, f, rs) = if !switching {
+            (false, 0.0, 0.1)
+        } else if (t / 0.05) as i64 % 2 == 0 {
+            (true, 30.0, 0.0)
+        } else {
+            (false, 0.0, 0.02)
+        };
+        r.set_bool("motoring", m).unwrap();
+        r.set("f_cmd", f).unwrap();
+        r.set("r_set", rs).unwrap();
+        r.step(h).unwrap();
+        for name in ["f_act", "i_a", "i_b", "e_mech", "e_regen", "e_consumed", "e_balance"] {
+            trace.push(r.get(name).unwrap());
+        }
+    }
+    trace
+}
+
 /// The same traces, bit for bit, as the unit before the play existed, and the
 /// same as backlash = 0 set explicitly. The reference numbers are that unit's
 /// (commit 153dc1f) on the run of `run_balance`'s pattern, 1.5 s; a different
-/// libm may move them in the last digits, hence 1e-12 and not equality.
+/// libm may move them in the last digits, hence 1e-12 and not equality. That
+/// unit stepped with Dormand-Prince, which the unit still does where its
+/// closed-form electrical step declines: these runs step with it throughout.
 #[test]
 fn zero_backlash_is_identical_to_the_unit_without_play() {
-    let run = |set_zero: bool, held: bool, switching: bool| {
-        let mut r = Runner::<Bldc>::new();
-        if set_zero {
-            r.set("backlash", 0.0).unwrap();
-        }
-        r.init(0.0).unwrap();
-        let h = 1e-3;
-        let w = 2.0 * PI * 1.7;
-        let mut trace = Vec::new();
-        for k in 0..1500 {
-            let t = k as f64 * h;
-            set_harmonic(&mut r, 0.02, w, t, held);
-            let (m, f, rs) = if !switching {
-                (false, 0.0, 0.1)
-            } else if (t / 0.05) as i64 % 2 == 0 {
-                (true, 30.0, 0.0)
-            } else {
-                (false, 0.0, 0.02)
-            };
-            r.set_bool("motoring", m).unwrap();
-            r.set("f_cmd", f).unwrap();
-            r.set("r_set", rs).unwrap();
-            r.step(h).unwrap();
-            for name in ["f_act", "i_a", "i_b", "e_mech", "e_regen", "e_consumed", "e_balance"] {
-                trace.push(r.get(name).unwrap());
-            }
-        }
-        trace
-    };
+    let run = |set_zero: bool, held: bool, switching: bool| zero_backlash_run(set_zero, held, switching, false, 1e-8);
     let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
     // held inputs, braking: f_act, e_mech, e_regen at 1.5 s
     let a = run(false, true, false);
@@ -340,6 +354,45 @@ fn zero_backlash_is_identical_to_the_unit_without_play() {
     println!("interpolated, switching: f_act {f:.17e} N, e_mech {e_mech:.17e} J, e_regen {e_regen:.17e} J, e_consumed {e_consumed:.17e} J");
     assert!(rel(f, 1.3343038796638431) < 1e-12 && rel(e_mech, 0.04755813127282523) < 1e-12);
     assert!(rel(e_regen, 0.3458050925795306) < 1e-12 && rel(e_consumed, 95.8564304191581) < 1e-12);
+}
+
+/// The closed-form electrical step (README, "The electrical step") against
+/// Dormand-Prince at rel_tol 1e-12 on the runs above: braking (held inputs)
+/// and motoring and braking switched every 50 ms (interpolated, the sector
+/// events located by the step itself). Every point of the traces, relative to
+/// each signal's largest magnitude; and it is closer to that tight run than
+/// Dormand-Prince at the unit's rel_tol 1e-8 is.
+#[test]
+fn the_electrical_step_matches_a_tight_integration() {
+    for (held, switching) in [(true, false), (false, true), (true, true)] {
+        let exact = zero_backlash_run(false, held, switching, true, 1e-8);
+        let tight = zero_backlash_run(false, held, switching, false, 1e-12);
+        let loose = zero_backlash_run(false, held, switching, false, 1e-8);
+        let names = ["f_act", "i_a", "i_b", "e_mech", "e_regen", "e_consumed", "e_balance"];
+        for (j, name) in names.iter().enumerate().take(6) {
+            let col = |tr: &[f64]| tr.iter().skip(j).step_by(7).copied().collect::<Vec<f64>>();
+            let (e, t, l) = (col(&exact), col(&tight), col(&loose));
+            let scale = t.iter().map(|v| v.abs()).fold(0.0, f64::max);
+            if scale == 0.0 {
+                // braking only: nothing from the supply
+                assert!(e.iter().all(|&v| v == 0.0), "{name} not 0");
+                continue;
+            }
+            let dev = |a: &[f64]| a.iter().zip(&t).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max) / scale;
+            let (de, dl) = (dev(&e), dev(&l));
+            println!(
+                "{} {}: {name}: closed form {de:.1e}, Dormand-Prince rel_tol 1e-8 {dl:.1e} of {scale:.4e}",
+                if held { "held" } else { "interpolated" },
+                if switching { "switched" } else { "braking" }
+            );
+            assert!(de < 1e-8, "{name}: {de:e} of its range from the tight run");
+            assert!(de <= dl.max(1e-12), "{name}: {de:e} farther than the loose run's {dl:e}");
+        }
+        let ledger = exact.iter().skip(6).step_by(7).map(|v| v.abs()).fold(0.0, f64::max);
+        println!("  ledger: largest |e_balance| {ledger:.1e} J");
+        let throughput = exact.iter().skip(5).step_by(7).map(|v| v.abs()).fold(0.0, f64::max) + 1.0;
+        assert!(ledger < 1e-12 * throughput);
+    }
 }
 
 /// Braking, A = 20 mm > b/2 with b = 2 mm, 1.7 Hz: no force while the lever
