@@ -167,17 +167,20 @@ pub struct InputLines<'a> {
 }
 
 impl InputLines<'_> {
+    #[inline]
     fn slot_of(&self, r: Real) -> Option<usize> {
         self.slot.get(r.0 as usize).copied().flatten()
     }
 
     /// The slope of input `r` over the step: 0 when it is held (or `r` is
     /// not an input).
+    #[inline]
     pub fn slope(&self, r: Real) -> f64 {
         self.slot_of(r).map_or(0.0, |s| self.slope[s])
     }
 
     /// Input `r` at time `t`, bit for bit what `derivatives` sees there.
+    #[inline]
     pub fn at(&self, r: Real, t: f64) -> f64 {
         match self.slot_of(r) {
             Some(s) if self.slope[s] != 0.0 => self.value[s] + self.slope[s] * (t - self.t_set[s]),

@@ -11,27 +11,35 @@
 type Poly = [f64; 3];
 
 /// `m_n(z) = integral_0^1 s^n e^(-z s) ds` for n = 0, 1, 2, with
-/// `expm1(-z)`. For z < 1 by its series (the recurrence below cancels), else
-/// `m_0 = (1 - e^-z)/z`, `m_(n) = (n m_(n-1) - e^-z)/z`.
+/// `expm1(-z)`. Above z = 1 upwards, `m_0 = (1 - e^-z)/z`,
+/// `m_n = (n m_(n-1) - e^-z)/z`; below, where that cancels, `m_2` by its
+/// series sum_j (-z)^j / (j! (j + 3)) (to 1/18! < 2e-16 of it at z = 1) and
+/// downwards, `m_(n-1) = (z m_n + e^-z)/n`, which does not cancel there.
 fn moments(z: f64, em1: f64) -> [f64; 3] {
+    let e = 1.0 + em1;
     if z < 1.0 {
-        // sum over j of (-z)^j / (j! (n + j + 1)); the term falls below
-        // 1e-17 of m_0 (>= 0.63) within 19 terms.
-        let mut m = [0.0; 3];
-        let mut term = 1.0;
-        for j in 0..24 {
-            let jf = j as f64;
-            m[0] += term / (jf + 1.0);
-            m[1] += term / (jf + 2.0);
-            m[2] += term / (jf + 3.0);
-            term *= -z / (jf + 1.0);
-            if term.abs() < 1e-18 {
-                break;
+        // coefficients 1 / (j! (j + 3)), j = 0..=17, by Horner
+        const C: [f64; 18] = {
+            let mut c = [0.0; 18];
+            let mut f = 1.0; // j!
+            let mut j = 0;
+            while j < 18 {
+                if j > 0 {
+                    f *= j as f64;
+                }
+                c[j] = 1.0 / (f * (j as f64 + 3.0));
+                j += 1;
             }
+            c
+        };
+        let mut m2 = 0.0;
+        for c in C.iter().rev() {
+            m2 = m2 * -z + c;
         }
-        m
+        let m1 = (z * m2 + e) / 2.0;
+        let m0 = z * m1 + e;
+        [m0, m1, m2]
     } else {
-        let e = 1.0 + em1;
         let m0 = -em1 / z;
         let m1 = (m0 - e) / z;
         let m2 = (2.0 * m1 - e) / z;
@@ -59,6 +67,8 @@ pub(crate) struct Piece {
     m: [f64; 3],
     /// integral_0^h e^(-2 gamma tau) d tau
     m0_2: f64,
+    /// integral_0^h tau^n d tau, n = 0..4
+    hp: [f64; 5],
 }
 
 impl Piece {
@@ -69,7 +79,8 @@ impl Piece {
         let (h2, h3) = (h * h, h * h * h);
         // 1 - e^(-2z) = -expm1(-z) (2 + expm1(-z))
         let m0_2 = -em1 * (2.0 + em1) / (2.0 * gamma);
-        Piece { gamma, h, decay: 1.0 + em1, m: [h * mz[0], h2 * mz[1], h3 * mz[2]], m0_2 }
+        let hp = [h, h2 / 2.0, h3 / 3.0, h2 * h2 / 4.0, h2 * h3 / 5.0];
+        Piece { gamma, h, decay: 1.0 + em1, m: [h * mz[0], h2 * mz[1], h3 * mz[2]], m0_2, hp }
     }
 
     /// The phase that starts at `i0`, driven by `g` (i' = -gamma i + g), with
@@ -82,7 +93,7 @@ impl Piece {
         let p0 = (g[0] - p1) / gm;
         let p = [p0, p1, p2];
         let c = i0 - p0;
-        let hp = [h, h * h / 2.0, h * h * h / 3.0, h.powi(4) / 4.0, h.powi(5) / 5.0];
+        let hp = &self.hp;
         // integral of a product of two polynomials of degree 2
         let int_prod = |a: &Poly, b: &Poly| {
             let mut s = 0.0;
