@@ -283,6 +283,11 @@ fn braking_run(a: f64, w: f64, b: f64, h: f64, periods: f64, held: bool) -> (Run
 /// the unit's closed-form electrical step, else Dormand-Prince at `rel_tol`
 /// (abs_tol 1e-4 of it).
 fn zero_backlash_run(set_zero: bool, held: bool, switching: bool, exact: bool, rel_tol: f64) -> Vec<f64> {
+    switched_run(set_zero, held, switching, exact, rel_tol, 30.0)
+}
+
+/// `zero_backlash_run` with the motoring command `f_motor` [N].
+fn switched_run(set_zero: bool, held: bool, switching: bool, exact: bool, rel_tol: f64, f_motor: f64) -> Vec<f64> {
     let mut r = Runner::<Bldc>::new();
     r.set_exact_steps(exact);
     if set_zero {
@@ -302,7 +307,7 @@ fn zero_backlash_run(set_zero: bool, held: bool, switching: bool, exact: bool, r
         let (m, f, rs) = if !switching {
             (false, 0.0, 0.1)
         } else if (t / 0.05) as i64 % 2 == 0 {
-            (true, 30.0, 0.0)
+            (true, f_motor, 0.0)
         } else {
             (false, 0.0, 0.02)
         };
@@ -362,12 +367,21 @@ fn zero_backlash_is_identical_to_the_unit_without_play() {
 /// events located by the step itself). Every point of the traces, relative to
 /// each signal's largest magnitude; and it is closer to that tight run than
 /// Dormand-Prince at the unit's rel_tol 1e-8 is.
+///
+/// At 150 N the drive reaches its bus voltage after each switch to motoring
+/// (154 A from about 0: l_s w_c 154 A = 48 V against v_bus/2 = 24 V): there
+/// the step declines and Dormand-Prince takes that part, then the closed
+/// form again; the run is as close to the tight one as Dormand-Prince's own
+/// (measured 4.1e-7 of the force's range, as Dormand-Prince alone; the
+/// ledger 2.3e-7 J of 2,384 J).
 #[test]
 fn the_electrical_step_matches_a_tight_integration() {
-    for (held, switching) in [(true, false), (false, true), (true, true)] {
-        let exact = zero_backlash_run(false, held, switching, true, 1e-8);
-        let tight = zero_backlash_run(false, held, switching, false, 1e-12);
-        let loose = zero_backlash_run(false, held, switching, false, 1e-8);
+    for (held, switching, f_motor) in
+        [(true, false, 30.0), (false, true, 30.0), (true, true, 30.0), (false, true, 150.0)]
+    {
+        let exact = switched_run(false, held, switching, true, 1e-8, f_motor);
+        let tight = switched_run(false, held, switching, false, 1e-12, f_motor);
+        let loose = switched_run(false, held, switching, false, 1e-8, f_motor);
         let names = ["f_act", "i_a", "i_b", "e_mech", "e_regen", "e_consumed", "e_balance"];
         for (j, name) in names.iter().enumerate().take(6) {
             let col = |tr: &[f64]| tr.iter().skip(j).step_by(7).copied().collect::<Vec<f64>>();
@@ -381,17 +395,22 @@ fn the_electrical_step_matches_a_tight_integration() {
             let dev = |a: &[f64]| a.iter().zip(&t).map(|(p, q)| (p - q).abs()).fold(0.0, f64::max) / scale;
             let (de, dl) = (dev(&e), dev(&l));
             println!(
-                "{} {}: {name}: closed form {de:.1e}, Dormand-Prince rel_tol 1e-8 {dl:.1e} of {scale:.4e}",
+                "{} {} {f_motor} N: {name}: closed form {de:.1e}, Dormand-Prince rel_tol 1e-8 {dl:.1e} of {scale:.4e}",
                 if held { "held" } else { "interpolated" },
                 if switching { "switched" } else { "braking" }
             );
-            assert!(de < 1e-8, "{name}: {de:e} of its range from the tight run");
-            assert!(de <= dl.max(1e-12), "{name}: {de:e} farther than the loose run's {dl:e}");
+            if f_motor < 100.0 {
+                assert!(de < 1e-8, "{name}: {de:e} of its range from the tight run");
+                assert!(de <= dl.max(1e-12), "{name}: {de:e} farther than the loose run's {dl:e}");
+            } else {
+                // the declined parts are Dormand-Prince's at rel_tol 1e-8
+                assert!(de < 1e-6 && de <= 2.0 * dl + 1e-12, "{name}: {de:e}, the loose run {dl:e}");
+            }
         }
         let ledger = exact.iter().skip(6).step_by(7).map(|v| v.abs()).fold(0.0, f64::max);
         println!("  ledger: largest |e_balance| {ledger:.1e} J");
         let throughput = exact.iter().skip(5).step_by(7).map(|v| v.abs()).fold(0.0, f64::max) + 1.0;
-        assert!(ledger < 1e-12 * throughput);
+        assert!(ledger < if f_motor < 100.0 { 1e-12 } else { 1e-9 } * throughput);
     }
 }
 
