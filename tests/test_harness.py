@@ -76,16 +76,25 @@ def test_harness_jacobi_matches_a_python_master(tmp_path, scenario, stop):
     ours = read_results(tmp_path / "results.csv")
     assert len(ours) == len(times), f"{len(ours)} rows vs {len(times)}"
     np.testing.assert_allclose(ours["time"], times, rtol=0, atol=1e-12)
+    # A passive seat's actuator has its phases open and carries no current:
+    # its force and energies are exactly 0 in both runs (bldc_actuator's
+    # closed-form electrical step; they moved by rounding only, about 1e-10 N,
+    # while Dormand-Prince stepped the open phases). The other signals move.
+    zero = [c for c in columns if scenario == "seat_passive" and c.startswith("bldc_actuator.")]
     moving = 0
     for k, c in enumerate(columns):
         a, b = ours[c], rows[:, k]
         scale = max(np.max(np.abs(b)), 1e-300)
         err = np.max(np.abs(a - b)) / scale
         assert err <= 1e-9, f"{scenario}: {c} differs by {err:.3e} (relative to its largest value)"
-        moving += np.ptp(b) > 0
+        if c in zero:
+            assert np.all(a == 0) and np.all(b == 0), f"{scenario}: {c} is not 0 with the phases open"
+        else:
+            moving += np.ptp(b) > 0
     # Most signals must move, or agreeing would prove nothing (a passive seat
     # regenerates nothing: such a column may stay at zero).
-    assert moving >= 0.75 * len(columns), f"only {moving} of {len(columns)} columns change over the run"
+    others = len(columns) - len(zero)
+    assert moving >= 0.75 * others, f"only {moving} of {others} columns change over the run"
 
 
 def test_energy_ledger_closes_and_bonds_balance(tmp_path):
