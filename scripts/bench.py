@@ -41,8 +41,8 @@ NS = 1_000_000_000
 
 
 # The in-process reference integrates the whole scenario as one ODE at the
-# units' tolerances (full_vehicle_stack: 1.7-2.7 s for 1 s on the shared
-# machine); a run past this is reported as n/a.
+# units' tolerances (full_vehicle_stack: 0.16 s for 1 s on the shared
+# machine, docs/performance.md); a run past this is reported as n/a.
 REFERENCE_TIMEOUT = 120
 
 

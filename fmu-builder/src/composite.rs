@@ -25,7 +25,9 @@ use model_description::BaseType;
 /// tolerance pair of the tightest unit (rel 1e-8, abs 1e-14 on every state)
 /// gave before, on speed_bump and road_30kmh to 1 s (docs/performance.md,
 /// "Round 3: the reference and the diagnosis"), with 1.6 to 2 times fewer
-/// steps.
+/// steps. (Measured while the inputs from later units still lagged a
+/// stage behind; without that lag the reference's error at this factor is
+/// 1e-6 of a signal's range or less on the bench scenarios.)
 pub const TIGHTER: f64 = 0.3;
 
 /// A unit behind a trait object, for composition.
