@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import subprocess
 import sys
 import tomllib
@@ -40,12 +41,14 @@ def read_results(path: Path) -> dict[str, np.ndarray]:
     return {h: data[:, i] for i, h in enumerate(rows[0])}
 
 
-def run_tool(tool: str, ssp: Path, step: float, stop: float, record: list[str], out: Path) -> dict[str, np.ndarray]:
+def run_tool(
+    tool: str, ssp: Path, step: float, stop: float, record: list[str], out: Path, cwd: Path = TESTS
+) -> dict[str, np.ndarray]:
     r = subprocess.run(
         [sys.executable, str(TESTS / "ssp_run.py"), tool, str(ssp), repr(step), repr(stop), json.dumps(record), str(out)],
         capture_output=True,
         text=True,
-        cwd=TESTS,
+        cwd=cwd,
     )
     assert r.returncode == 0, f"{tool} run of {ssp.name} failed (exit {r.returncode}):\n{r.stderr[-4000:]}"
     with np.load(out) as d:
@@ -320,6 +323,101 @@ def test_ecos_reads_the_stack_current_before_its_input_moves(runs):
     ours = read_results(toml_csv)
     v = "power_electronics_fl.e_harvested"
     assert tools["ecos"][v][-1] < 1e-3 * ours[v][-1] < tools["libcosim"][v][-1]
+
+
+# pothole_front_right: its road table travels in the archive. Per signal, the
+# tolerance for every tool. road_fr.y is a pure function of time, the table's
+# spline: equal but for the rounding of the tools' summed times (measured
+# 5.3e-17 libcosim, 2.7e-14 Ecos and fmpy); the others are the Jacobi
+# coupling's O(h) distance (measured 1.93e-3, 4.57e-3, 5.9e-4 in all three).
+POTHOLE = "pothole_front_right"
+POTHOLE_STOP = 0.35  # the table's 20 mm drop is at 0.2-0.29 s
+POTHOLE_CHECKS = {
+    "road_fr.y": 1e-12,
+    "full_vehicle.defl_fr": 6e-3,
+    "full_vehicle.f_spring_damper_fr": 1.5e-2,
+    "full_vehicle.z_s": 2e-3,
+}
+
+
+def test_a_table_file_travels_in_the_archive(tmp_path):
+    """`road.table_file` (scenarios/data/pothole_front_right.csv, named
+    relative to the scenario): export-ssp copies the file into the road
+    components' FMUs' resources/ and binds table_file to its bare name, which
+    the road opens in its FMU's resources folder. The archive, copied to a
+    folder of its own and run from there (where no data/ is), runs in the
+    harness with the scenario's results, and in fmpy, libcosim and Ecos as
+    each is called, against the harness's run of the scenario."""
+    from lxml import etree
+
+    exported = tmp_path / "export" / f"{POTHOLE}.ssp"
+    harness("export-ssp", ROOT / "scenarios" / f"{POTHOLE}.toml", "--stop", POTHOLE_STOP, "--out", exported)
+    here = tmp_path / "elsewhere"
+    here.mkdir()
+    ssp = here / exported.name
+    ssp.write_bytes(exported.read_bytes())
+    table = ROOT / "scenarios" / "data" / f"{POTHOLE}.csv"
+    with zipfile.ZipFile(ssp) as z:
+        text = z.read("SystemStructure.ssd").decode()
+    # No path of the exporting machine in the SSD: the value is the file's name.
+    assert str(ROOT) not in text
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription", "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
+    ssd = etree.fromstring(text.encode())
+    bound = {
+        c.get("name"): p[0].get("value")
+        for c in ssd.iterfind("ssd:System/ssd:Elements/ssd:Component", ns)
+        for p in c.iterfind(".//ssv:Parameter[@name='table_file']", ns)
+    }
+    assert bound == {"road_fr": table.name, "road_rr": table.name}
+    descriptions = _component_descriptions(ssp, tmp_path)
+    with zipfile.ZipFile(ssp) as z:
+        for road in bound:
+            starts = {v.name: v.start for v in descriptions[road].modelVariables}
+            assert starts["table_file"] == table.name
+            with zipfile.ZipFile(z.open(f"resources/{road}.fmu")) as fmu:
+                assert fmu.read(f"resources/{table.name}") == table.read_bytes()
+    record = sorted(POTHOLE_CHECKS)
+    common = ["--stop", POTHOLE_STOP, "--record", ",".join(record)]
+    harness("run", ROOT / "scenarios" / f"{POTHOLE}.toml", "--out", tmp_path / "toml", *common)
+    r = subprocess.run([str(ROOT / "target" / "release" / "harness"), "run", ssp.name, "--out", "ssp", *map(str, common)],
+                       capture_output=True, text=True, cwd=here)
+    assert r.returncode == 0, r.stderr
+    assert (here / "ssp" / "results.csv").read_text() == (tmp_path / "toml" / "results.csv").read_text()
+    ours = read_results(tmp_path / "toml" / "results.csv")
+    # The table's 20 mm drop is in the run: the spline's minimum.
+    assert -0.0201 < ours["road_fr.y"].min() < -0.0199
+    bad = []
+    for tool in TOOLS:
+        got = run_tool(tool, ssp, scenario_step(POTHOLE), POTHOLE_STOP, record, tmp_path / f"{tool}.npz", cwd=here)
+        assert abs(got["road_fr.y"].min() - ours["road_fr.y"].min()) < 1e-12, tool
+        for v, tol in POTHOLE_CHECKS.items():
+            d = rel_rms(got, ours, v)
+            print(f"{POTHOLE}: {tool}: rms of {v}: {d:.2e} (tolerance {tol:.0e})")
+            if not d <= tol:
+                bad.append(f"{tool}: rms of {v} is {d:.2e} from the harness's (tolerance {tol:.0e})")
+    assert not bad, "\n".join(bad)
+    assert sorted(p.name for p in here.iterdir()) == [ssp.name, "ssp"]
+
+
+def test_a_table_file_the_archive_lacks_is_named(tmp_path):
+    """A binding that names a table the component's FMU does not carry: the
+    run fails naming the component, the file and the resources folder it was
+    looked for in."""
+    ssp = tmp_path / "p.ssp"
+    harness("export-ssp", ROOT / "scenarios" / f"{POTHOLE}.toml", "--stop", 0.01, "--out", ssp)
+    with zipfile.ZipFile(ssp) as z:
+        entries = {n: z.read(n) for n in z.namelist()}
+    ssd = entries["SystemStructure.ssd"].decode()
+    bound = '<ssv:String value="pothole_front_right.csv"/>'
+    assert ssd.count(bound) == 2
+    entries["SystemStructure.ssd"] = ssd.replace(bound, '<ssv:String value="missing.csv"/>', 1).encode()
+    bad = tmp_path / "bad.ssp"
+    with zipfile.ZipFile(bad, "w") as z:
+        for n, data in entries.items():
+            z.writestr(n, data)
+    r = harness("run", bad, "--out", tmp_path / "out", check=False)
+    assert r.returncode != 0
+    assert re.search(r"road_fr: .*table_file 'missing\.csv', looked for in this FMU's resources folder \S+/resources: No such file", r.stderr), r.stderr
 
 
 def _hand_archive(tmp: Path, ssd_text: str | None = None, drop: str | None = None) -> Path:

@@ -73,8 +73,9 @@ pub enum CalibrationError {
     NotOnlyStarts { path: PathBuf },
 }
 
-/// The resources folder from its `file:` URI (with %-escapes).
-fn resources_of(resource_uri: &str) -> Result<PathBuf, CalibrationError> {
+/// The resources folder from its `file:` URI (with %-escapes; on Windows
+/// `file:///C:/dir` is `C:/dir`).
+pub(crate) fn resources_of(resource_uri: &str) -> Result<PathBuf, CalibrationError> {
     let path = resource_uri
         .strip_prefix("file://")
         .or_else(|| resource_uri.strip_prefix("file:"))
@@ -93,7 +94,12 @@ fn resources_of(resource_uri: &str) -> Result<PathBuf, CalibrationError> {
         decoded.push(bytes[i]);
         i += 1;
     }
-    Ok(PathBuf::from(String::from_utf8(decoded).map_err(CalibrationError::UriNotUtf8)?))
+    let path = String::from_utf8(decoded).map_err(CalibrationError::UriNotUtf8)?;
+    let drive = path.as_bytes().get(1..3).is_some_and(|b| b[0].is_ascii_alphabetic() && b[1] == b':');
+    if cfg!(windows) && path.starts_with('/') && drive {
+        return Ok(PathBuf::from(&path[1..]));
+    }
+    Ok(PathBuf::from(path))
 }
 
 /// The start values of the calibrated description beside the binary.

@@ -350,6 +350,13 @@ pub unsafe fn instantiate<M: Model>(
             Vec::new()
         };
         let mut inst = Box::new(UnitInstance::<M>::new(definition, logger, interface));
+        match crate::calibration::resources_of(&location) {
+            Ok(dir) => inst.set_resources(dir),
+            Err(e) => inst.log(
+                Category::Warning,
+                &format!("fmi2Instantiate: fmuResourceLocation: {e}; a relative file name is opened against the working directory"),
+            ),
+        }
         if let Err(e) = inst.set_calibration(calibrated) {
             let e = InstantiateError::CalibratedStart(e);
             inst.log(Category::Error, &format!("fmi2Instantiate: {e}"));

@@ -22,6 +22,7 @@ use crate::solver::{Advance, Integrator, OdeSystem, SolverError, Tolerances};
 use crate::values::Values;
 use model_description::{BaseType, Causality, Initial};
 use std::ffi::CString;
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicPtr, Ordering};
 use std::sync::{Arc, Mutex};
 
@@ -1279,11 +1280,20 @@ impl<M: Model> UnitInstance<M> {
     }
 
     pub fn reset(&mut self) {
+        let resources = self.sim.values.resources.take();
         self.sim = SimState::new(self.definition, self.sim.interface);
+        self.sim.values.resources = resources;
         self.stop_time = None;
         self.tolerance = None;
         let calibration = std::mem::take(&mut self.calibration);
         self.set_calibration(calibration).expect("accepted at instantiation");
+    }
+
+    /// The FMU's resources folder, where the unit opens a relative file
+    /// name ([`Values::file`]): set at instantiation, kept by fmi2Reset and
+    /// FMU states.
+    pub fn set_resources(&mut self, dir: PathBuf) {
+        self.sim.values.resources = Some(Arc::from(dir));
     }
 
     /// Applies a calibrated description's start values (checked like any set).
@@ -1731,6 +1741,7 @@ pub mod serial {
             });
         }
         let mut sim = SimState::new(inst.definition, inst.sim.interface);
+        sim.values.resources.clone_from(&inst.sim.values.resources);
         let code = r.u8()?;
         sim.phase = phase_of(code).ok_or(SerialError::UnknownPhase { code })?;
         sim.dirty = r.u8()? != 0;

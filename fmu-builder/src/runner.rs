@@ -68,6 +68,13 @@ impl<M: Model> Runner<M> {
         }
     }
 
+    /// The resources folder an FMU's instantiation would give: where the
+    /// unit opens a relative file name (`Values::file`). Without one, the
+    /// working directory.
+    pub fn set_resources(&mut self, dir: &std::path::Path) {
+        self.inst.set_resources(dir.to_path_buf());
+    }
+
     fn vr(&self, name: &str, ty: BaseType) -> Result<u32, RunnerError> {
         let no_variable = || RunnerError::NoVariable { name: name.to_string(), model: Some(M::info().name) };
         let d = self.inst.definition.decls.by_name(name).ok_or_else(no_variable)?;

@@ -2,6 +2,8 @@
 
 use crate::declare::{Bool, Declarations, Enum, Enumeration, Int, Kind, Real, Str};
 use std::ops::{Index, IndexMut};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// Every variable's current value, one vector per FMI base type, indexed by
 /// value reference. Parameters, inputs, outputs and discrete locals all live
@@ -12,9 +14,13 @@ pub struct Values {
     pub(crate) ints: Vec<i32>,
     pub(crate) bools: Vec<bool>,
     pub(crate) strings: Vec<String>,
+    /// The FMU's resources folder, where a relative file name is opened
+    /// ([`Values::file`]); none outside an FMU. Not a variable: an FMU state
+    /// keeps the instance's own.
+    pub(crate) resources: Option<Arc<Path>>,
 }
 
-crate::clone_reusing!(Values { reals, ints, bools, strings });
+crate::clone_reusing!(Values { reals, ints, bools, strings, resources });
 
 impl Values {
     /// The start values of the declarations (0 / false / "" where none).
@@ -25,6 +31,7 @@ impl Values {
             ints: vec![0; ni as usize],
             bools: vec![false; nb as usize],
             strings: vec![String::new(); ns as usize],
+            resources: None,
         };
         for decl in &d.variables {
             let vr = decl.value_reference as usize;
@@ -36,6 +43,30 @@ impl Values {
             }
         }
         v
+    }
+}
+
+impl Values {
+    /// The file a String parameter names, as the unit opens it: an absolute
+    /// path as it is; a relative one in the FMU's resources folder (from
+    /// fmi2Instantiate's `fmuResourceLocation` or fmi3Instantiate*'s
+    /// `resourcePath`), so that a file packed into `resources/` travels
+    /// with the FMU into any tool. Outside an FMU (`Runner`, the composite
+    /// reference), where there is no resources folder, a relative path is
+    /// returned as it is and so opened against the working directory; the
+    /// harness hands such units the absolute path of a file named relative
+    /// to the scenario.
+    pub fn file(&self, h: Str) -> PathBuf {
+        let name = Path::new(&self[h]);
+        match &self.resources {
+            Some(dir) if name.is_relative() => dir.join(name),
+            _ => name.to_path_buf(),
+        }
+    }
+
+    /// The FMU's resources folder, if the unit runs in an FMU.
+    pub fn resources(&self) -> Option<&Path> {
+        self.resources.as_deref()
     }
 }
 

@@ -309,15 +309,23 @@ pub unsafe fn instantiate<M: Model>(
             Ok(g) => g,
             Err(e) => return fail(e.into()),
         };
+        // The resources folder (a native path; NULL is allowed: none).
+        let calibrating = given != definition.description.guid;
+        let resources = match (!resource_path.is_null()).then(|| string_arg(resource_path, "resourcePath")) {
+            Some(Err(e)) if calibrating => return fail(e.into()),
+            Some(Err(e)) => {
+                let why = format!("{function}: {e}; a relative file name is opened against the working directory");
+                logger.log(Category::Warning, &why);
+                None
+            }
+            Some(Ok(p)) => Some(p),
+            None => None,
+        };
         // Another token: a calibrated re-packaging of this unit (its
         // description in the resources, as for FMI 2.0), or a mistake.
-        let calibrated = if given != definition.description.guid {
-            if resource_path.is_null() {
+        let calibrated = if calibrating {
+            let Some(path) = resources.as_deref() else {
                 return fail(InstantiateError::NoResources { given, compiled: definition.description.guid.clone() });
-            }
-            let path = match string_arg(resource_path, "resourcePath") {
-                Ok(p) => p,
-                Err(e) => return fail(e.into()),
             };
             let uri = if path.starts_with('/') { format!("file://{path}") } else { format!("file:///{path}") };
             match crate::calibration::calibrated_starts(&definition.description, &uri, &given) {
@@ -328,6 +336,9 @@ pub unsafe fn instantiate<M: Model>(
             Vec::new()
         };
         let mut inst = UnitInstance::<M>::new(definition, logger, interface);
+        if let Some(dir) = resources {
+            inst.set_resources(std::path::PathBuf::from(dir));
+        }
         if let Err(e) = inst.set_calibration(calibrated) {
             inst.log(Category::Error, &format!("{function}: {}", InstantiateError::CalibratedStart(e)));
             return std::ptr::null_mut();

@@ -10,6 +10,7 @@ use fmu_builder::{
     Var,
 };
 use profile::{Profile, ProfileError, ProfileKind, RoadParams};
+use std::path::{Path, PathBuf};
 
 /// The `profile` enumeration: [`ProfileKind`] in its order, with the item
 /// descriptions (the names are [`ProfileKind::name`]).
@@ -57,7 +58,11 @@ pub struct Road {
 impl Road {
     fn params(&self, v: &Values) -> Result<RoadParams, TableError> {
         let kind: ProfileKind = v.item(self.profile_kind);
-        let table = if kind == ProfileKind::Table { read_table(&v[self.table_file])? } else { Vec::new() };
+        let table = if kind == ProfileKind::Table {
+            read_table(&v[self.table_file], &v.file(self.table_file), v.resources())?
+        } else {
+            Vec::new()
+        };
         Ok(RoadParams {
             kind,
             speed: v[self.speed],
@@ -107,6 +112,9 @@ pub enum TableError {
     NoFile,
     #[error("table_file '{path}': {source}")]
     Open { path: String, source: csv::Error },
+    /// A relative name, looked for in the FMU's resources folder `dir`.
+    #[error("table_file '{path}', looked for in this FMU's resources folder {}: {source}", .dir.display())]
+    NotInResources { path: String, dir: PathBuf, source: csv::Error },
     #[error("table_file '{path}', line {line}: {source}")]
     Record { path: String, line: usize, source: csv::Error },
     #[error("table_file '{path}', line {line}: no {column} column")]
@@ -127,13 +135,22 @@ impl From<ProfileError> for ModelError {
     }
 }
 
-/// Reads a CSV table of `time, y` (a header row, then numbers).
-fn read_table(path: &str) -> Result<Vec<(f64, f64)>, TableError> {
-    if path.is_empty() {
+/// Reads the CSV table of `time, y` (a header row, then numbers) that
+/// `table_file` names (`given`) at `file`, where [`Values::file`] resolves it:
+/// a relative name in the FMU's resources folder `resources`, where
+/// `harness export-ssp` packs the table (docs/ssp.md); outside an FMU against
+/// the working directory.
+fn read_table(given: &str, file: &Path, resources: Option<&Path>) -> Result<Vec<(f64, f64)>, TableError> {
+    if given.is_empty() {
         return Err(TableError::NoFile);
     }
-    let mut reader =
-        csv::Reader::from_path(path).map_err(|source| TableError::Open { path: path.to_string(), source })?;
+    let path = given;
+    let mut reader = csv::Reader::from_path(file).map_err(|source| match resources {
+        Some(dir) if Path::new(given).is_relative() => {
+            TableError::NotInResources { path: path.to_string(), dir: dir.to_path_buf(), source }
+        }
+        _ => TableError::Open { path: path.to_string(), source },
+    })?;
     let mut rows = Vec::new();
     for (i, rec) in reader.records().enumerate() {
         let line = i + 2;
@@ -223,7 +240,11 @@ impl Model for Road {
             Var::parameter("band_rms", "m/s2", p.band_rms, "band_random: RMS base acceleration").display("g").min(0.0),
         );
         let table_file =
-            d.add(Var::string_parameter("table_file", "", "table: path of a CSV file with columns time [s], y [m]"));
+            d.add(Var::string_parameter(
+            "table_file",
+            "",
+            "table: path of a CSV file with columns time [s], y [m]; a relative path is taken in the FMU's resources folder",
+        ));
         let delay = d.add(
             Var::parameter("delay", "s", 0.0, "The profile is seen this much later (rear wheels: wheelbase / speed)")
                 .min(0.0),

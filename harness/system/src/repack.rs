@@ -31,15 +31,39 @@ pub enum RepackError {
     Zip { path: PathBuf, source: zip::result::ZipError },
     #[error(transparent)]
     Description(#[from] md::Error),
+    /// A file to add under `resources/` whose name the FMU uses already.
+    #[error("{path}: {entry} is in the FMU already; the file {} cannot go there", .file.display())]
+    ResourceTaken { path: PathBuf, entry: String, file: PathBuf },
+    #[error("{path}: {source}")]
+    ReadFile { path: PathBuf, source: std::io::Error },
 }
 
 /// Writes `dst`: `src` with the given parameter start values. The source is
 /// read within the limits of every archive the harness opens
 /// (harness_host::archive); its binary is not loaded.
 pub fn with_start_values(src: &Path, dst: &Path, values: &[(String, StartValue)]) -> Result<(), RepackError> {
+    with_start_values_and_files(src, dst, values, &[])
+}
+
+/// [`with_start_values`], and each `(name, file)` of `files` copied to
+/// `resources/<name>`, where the unit opens a relative file name (a road's
+/// `table_file`, fmu-builder's `Values::file`). A name the FMU has already
+/// (its `calibration.xml` among them) is refused.
+pub fn with_start_values_and_files(
+    src: &Path,
+    dst: &Path,
+    values: &[(String, StartValue)],
+    files: &[(String, PathBuf)],
+) -> Result<(), RepackError> {
     let mut archive = archive::open_archive(src)?;
     archive::check_entries(src, &mut archive)?;
     let mut desc = archive::read_description(src, &mut archive)?;
+    for (name, file) in files {
+        let entry = format!("resources/{name}");
+        if name == md::CALIBRATION_FILE || archive.index_for_name(&entry).is_some() {
+            return Err(RepackError::ResourceTaken { path: src.to_path_buf(), entry, file: file.clone() });
+        }
+    }
     for (name, value) in values {
         let v = desc
             .model_variables
@@ -97,6 +121,12 @@ pub fn with_start_values(src: &Path, dst: &Path, values: &[(String, StartValue)]
     }
     zip.start_file(calibration.as_str(), opts(0o644)).map_err(zip_err)?;
     zip.write_all(xml.as_bytes()).map_err(write)?;
+    for (name, file) in files {
+        let entry = format!("resources/{name}");
+        let data = std::fs::read(file).map_err(|source| RepackError::ReadFile { path: file.clone(), source })?;
+        zip.start_file(entry.as_str(), opts(0o644)).map_err(zip_err)?;
+        zip.write_all(&data).map_err(write)?;
+    }
     zip.finish().map_err(zip_err)?;
     Ok(())
 }

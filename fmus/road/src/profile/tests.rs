@@ -969,3 +969,46 @@ fn evaluation_cost() {
         println!("  {}", prof.summary());
     }
 }
+
+/// A relative table_file is opened in the FMU's resources folder (where
+/// `harness export-ssp` packs it), an absolute one where it is; a relative
+/// name the folder lacks is reported with the folder.
+#[test]
+fn a_relative_table_file_is_read_from_the_resources_folder() {
+    use crate::{Road, TableError};
+    use fmu_builder::{instance::InstanceError, runner::RunnerError, ModelError, Runner};
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("steps.csv"), "time,y\n0,0\n1,0.02\n2,0.02\n").unwrap();
+    let y_at = |resources: Option<&std::path::Path>, name: &str| -> Result<f64, RunnerError> {
+        let mut r: Runner<Road> = Runner::new();
+        if let Some(dir) = resources {
+            r.set_resources(dir);
+        }
+        r.set_enum("profile", "table").unwrap();
+        r.set_string("table_file", name).unwrap();
+        r.init(0.0)?;
+        r.step(1.0)?;
+        Ok(r.get("y").unwrap())
+    };
+    // The spline passes through its rows: y(1) = 0.02, the table's value.
+    let near = |y: f64| (y - 0.02).abs() < 1e-15;
+    assert!(near(y_at(Some(dir.path()), "steps.csv").unwrap()));
+    let abs = dir.path().join("steps.csv");
+    assert!(near(y_at(None, abs.to_str().unwrap()).unwrap()));
+    let other = tempfile::tempdir().unwrap();
+    assert!(near(y_at(Some(other.path()), abs.to_str().unwrap()).unwrap()));
+    let e = y_at(Some(other.path()), "steps.csv").unwrap_err();
+    let RunnerError::Instance(InstanceError::Model(ModelError::Other(unit))) = &e else { panic!("{e:?}") };
+    let Some(TableError::NotInResources { path, dir, source }) = unit.downcast_ref::<TableError>() else {
+        panic!("{unit:?}")
+    };
+    assert_eq!((path.as_str(), dir.as_path()), ("steps.csv", other.path()));
+    assert!(matches!(source.kind(), csv::ErrorKind::Io(io) if io.kind() == std::io::ErrorKind::NotFound), "{source}");
+    assert_eq!(
+        e.to_string(),
+        format!(
+            "table_file 'steps.csv', looked for in this FMU's resources folder {}: {source}",
+            other.path().display()
+        )
+    );
+}
