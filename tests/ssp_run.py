@@ -33,7 +33,9 @@ values (docs/ssp.md):
 from __future__ import annotations
 
 import json
+import os
 import sys
+import tempfile
 
 import numpy as np
 
@@ -152,19 +154,12 @@ def fmpy_bindings(ssp: str, step: float, stop: float, record: list[str]) -> dict
 def _fmpy(ssp: str, step: float, stop: float, record: list[str], parameter_set) -> dict[str, np.ndarray]:
     from fmpy.ssp.simulation import simulate_ssp
 
-    # It extracts the archive into a temporary folder it never removes: make
-    # that one ours.
-    import tempfile
-
-    with tempfile.TemporaryDirectory() as scratch:
-        tempfile.tempdir = scratch
-        try:
-            if parameter_set is None:
-                r = simulate_ssp(ssp, stop_time=stop, step_size=step)
-            else:
-                r = simulate_ssp(ssp, stop_time=stop, step_size=step, parameter_set=parameter_set)
-        finally:
-            tempfile.tempdir = None
+    # It extracts the archive into a temporary folder it never removes: in
+    # main's scratch folder, removed after the run.
+    if parameter_set is None:
+        r = simulate_ssp(ssp, stop_time=stop, step_size=step)
+    else:
+        r = simulate_ssp(ssp, stop_time=stop, step_size=step, parameter_set=parameter_set)
     # Its rows carry the outputs after each step under the time at the
     # step's start: shift them to the step's end. `while time < stop_time`
     # with time += step may take one step past the stop when the sum rounds
@@ -183,7 +178,16 @@ def main(argv: list[str]) -> int:
     run = {"libcosim": libcosim, "ecos": ecos, "fmpy": fmpy, "fmpy-bindings": fmpy_bindings, "ecos-fmu": ecos_fmu}[
         tool
     ]
-    np.savez(out, **run(target, step, stop, spec))
+    # The tools unpack archives into the temporary folder and leave them
+    # there (Ecos 0.7.2: an ecos_ssp_<uuid> folder of 42 MB per SSP, from
+    # std::filesystem::temp_directory_path, which reads TMPDIR; fmpy: a tmp*
+    # folder per FMU, from Python's tempfile): one scratch folder beside OUT,
+    # the temporary folder of this process, removed after the run.
+    with tempfile.TemporaryDirectory(prefix="scratch_", dir=os.path.dirname(os.path.abspath(out))) as scratch:
+        os.environ["TMPDIR"] = scratch
+        tempfile.tempdir = scratch
+        result = run(target, step, stop, spec)
+    np.savez(out, **result)
     return 0
 
 

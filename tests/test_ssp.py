@@ -147,7 +147,7 @@ def runs(tmp_path_factory):
     return out
 
 
-def test_archive_layout_and_schema(runs):
+def test_archive_layout_and_schema(runs, tmp_path):
     """SystemStructure.ssd at the root, valid against the SSP 1.0 schema
     (fmpy's copy, read with lxml); a component per instance with its FMU under
     resources/; the parameter connections resolved into parameter values."""
@@ -173,7 +173,8 @@ def test_archive_layout_and_schema(runs):
     beam = DIST / "piezo_beam.fmu"
     md = read_model_description(str(beam))
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    fmu = instantiate_fmu(extract(str(beam)), md)
+    # Unpacked into the test's own folder: fmpy's default, a tempfile folder, is never removed.
+    fmu = instantiate_fmu(extract(str(beam), unzipdir=str(tmp_path / "piezo_beam")), md)
     fmu.setupExperiment(startTime=0.0)
     fmu.setInteger([vr["load"]], [2])
     fmu.setReal([vr["m_tip"], vr["zeta"]], [0.01, 0.08])
