@@ -293,6 +293,28 @@ def test_the_sweep_page_marks_the_pareto_front_of_its_table(reports):
     assert len(values(variants)) == len(rows)
 
 
+def test_the_sweep_inputs_carry_their_units(reports):
+    """Each swept parameter's unit, as its FMU's model description gives it
+    (read here with fmpy), in table.units.csv, in the page's table and on the
+    x axis of the figures drawn against it."""
+    from fmpy import read_model_description
+
+    out = reports["sweep"]
+    want = {}
+    for inst, var in (("power_electronics", "r_load"), ("piezo_beam", "m_tip")):
+        md = read_model_description(str(DIST / f"{inst}.fmu"))
+        v = next(v for v in md.modelVariables if v.name == var)
+        want[f"{inst}.{var}"] = v.unit or (v.declaredType.unit if v.declaredType else None)
+    assert want == {"power_electronics.r_load": "Ohm", "piezo_beam.m_tip": "kg"}
+    units = {row["column"]: row["unit"] for row in csv.DictReader((out / "table.units.csv").open())}
+    m = model(out / "report.html")
+    page = {c["name"]: c["unit"] for c in table_in(m, "Table")["columns"]}
+    for column, unit in want.items():
+        assert units[column] == page[column] == unit, (column, units[column], page[column])
+        against = [p for s, p in blocks(m, "plot") if s == f"Figures against {column}"]
+        assert against and all(p["x"]["unit"] == unit for p in against), column
+
+
 def test_the_diagnosis_page_holds_the_verdict_candidates_and_record(reports):
     out = reports["diagnose"]
     m = model(out / "report.html")

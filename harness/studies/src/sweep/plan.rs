@@ -31,6 +31,11 @@ pub struct Axis {
     /// Ranges: spacing (`linear` or `log`); the plots use a log axis for `log`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub scale: Option<design::Scale>,
+    /// The swept variable's unit in its FMU's model description (a Real's
+    /// `unit`, as the values are given); empty for none, a swap, a level of
+    /// an Integer or an enumeration. Into table.units.csv and the page.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub unit: String,
 }
 
 /// An input of a variant: a number or a text (an enumeration item, a file).
@@ -232,17 +237,25 @@ impl Axes {
 
     /// The axes as the table shows them: the ranges, the levels, the swaps;
     /// in that order, as given.
-    fn table_axes(&self) -> Vec<Axis> {
+    /// The table's axes; `units` the unit of each swept variable that has one.
+    fn table_axes(&self, units: &[(String, String)]) -> Vec<Axis> {
+        let unit = |name: &str| units.iter().find(|(n, _)| n == name).map(|(_, u)| u.clone()).unwrap_or_default();
         let mut axes: Vec<Axis> = self
             .ranges
             .iter()
-            .map(|r| Axis { column: r.name.clone(), kind: "range".into(), scale: Some(r.scale) })
+            .map(|r| Axis { column: r.name.clone(), kind: "range".into(), scale: Some(r.scale), unit: unit(&r.name) })
             .collect();
-        axes.extend(self.levels.iter().map(|l| Axis { column: l.name.clone(), kind: "levels".into(), scale: None }));
+        axes.extend(self.levels.iter().map(|l| Axis {
+            column: l.name.clone(),
+            kind: "levels".into(),
+            scale: None,
+            unit: unit(&l.name),
+        }));
         axes.extend(self.swaps.iter().map(|a| Axis {
             column: format!("swap:{}", a.name),
             kind: "swap".into(),
             scale: None,
+            unit: String::new(),
         }));
         axes
     }
@@ -286,8 +299,8 @@ fn check_names(req: &Request, axes: &Axes) -> Result<(), PlanError> {
 }
 
 /// Axis `name` (`inst.var`, checked by the parser) is a parameter or input
-/// of the scenario `s`; a Real if `real`.
-fn check_axis(req: &Request, s: &Scenario, name: &str, real: bool, flag: &'static str) -> Result<(), PlanError> {
+/// of the scenario `s`; a Real if `real`. Returns its unit (empty for none).
+fn check_axis(req: &Request, s: &Scenario, name: &str, real: bool, flag: &'static str) -> Result<String, PlanError> {
     let VarName { instance: inst, variable: var } = VarName::parse(name).expect("checked by the parser");
     let axis = |problem| PlanError::Axis { flag, name: name.to_string(), problem };
     let i = s.instances.iter().find(|x| x.name == inst).ok_or_else(|| {
@@ -307,21 +320,26 @@ fn check_axis(req: &Request, s: &Scenario, name: &str, real: bool, flag: &'stati
     if real && v.kind.base_type() != BaseType::Real {
         return Err(axis(AxisProblem::NotReal { variable: var, ty: v.kind.base_type() }));
     }
-    Ok(())
+    Ok(i.fmu.description.real_unit(&var).unwrap_or_default().to_string())
 }
+
+/// An instance and its FMU (absolute), or an axis and its unit.
+type Pairs = Vec<(String, String)>;
 
 /// Reads the scenario with the base overrides (every name in it resolved),
 /// checks each axis against it, and returns its instances and their FMUs
-/// (absolute).
-fn check_scenario(req: &Request, scenario: &Path, axes: &Axes) -> Result<Vec<(String, String)>, PlanError> {
+/// (absolute), and each axis's unit.
+fn check_scenario(req: &Request, scenario: &Path, axes: &Axes) -> Result<(Pairs, Pairs), PlanError> {
     let overrides =
         Overrides { set: req.base.set.clone(), stop: req.base.stop, step: req.base.step, ..Default::default() };
     let s = Scenario::load(scenario, &overrides)?;
+    let mut units = Vec::new();
     for r in &axes.ranges {
-        check_axis(req, &s, &r.name, true, "--vary")?;
+        units.push((r.name.clone(), check_axis(req, &s, &r.name, true, "--vary")?));
     }
     for l in &axes.levels {
-        check_axis(req, &s, &l.name, false, if l.name.ends_with(".seed") { "--seeds/--levels" } else { "--levels" })?;
+        let flag = if l.name.ends_with(".seed") { "--seeds/--levels" } else { "--levels" };
+        units.push((l.name.clone(), check_axis(req, &s, &l.name, false, flag)?));
     }
     for a in &axes.swaps {
         if !s.instances.iter().any(|x| x.name == a.name) {
@@ -329,13 +347,15 @@ fn check_scenario(req: &Request, scenario: &Path, axes: &Axes) -> Result<Vec<(St
             return Err(PlanError::SwapInstance(a.name.clone(), known.join(", ")));
         }
     }
-    Ok(s.instances
+    let instances = s
+        .instances
         .iter()
         .map(|i| {
             let p = std::fs::canonicalize(&i.fmu_path).unwrap_or_else(|_| i.fmu_path.clone());
             (i.name.clone(), p.display().to_string())
         })
-        .collect())
+        .collect();
+    Ok((instances, units))
 }
 
 /// The continuous part of the design: grid points, or samples of the unit
@@ -423,10 +443,10 @@ pub fn make(req: &Request) -> Result<Plan, PlanError> {
     if !(req.timeout > 0.0) {
         return Err(PlanError::Timeout(req.timeout));
     }
-    let instances = check_scenario(req, &scenario_abs, &axes)?;
+    let (instances, units) = check_scenario(req, &scenario_abs, &axes)?;
     let variants = variants(&axes, &continuous(req, kind, &axes.ranges))?;
     let fmus = fmu_files(&instances, &axes.swap_abs);
-    let table_axes = axes.table_axes();
+    let table_axes = axes.table_axes(&units);
     let Axes { ranges, levels, swaps, .. } = axes;
     Ok(Plan {
         version: 1,

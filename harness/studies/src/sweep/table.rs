@@ -103,7 +103,11 @@ fn number(v: Option<&serde_json::Value>) -> Cell {
 /// Builds the table from the variants' records, in plan order.
 pub fn collect(dir: &Path, plan: &Plan) -> Table {
     let mut columns = vec![Column::plain("index", Role::Index), Column::plain("status", Role::Status)];
-    columns.extend(plan.axes.iter().map(|a| Column::plain(&a.column, Role::Input)));
+    columns.extend(plan.axes.iter().map(|a| Column {
+        name: a.column.clone(),
+        role: Role::Input,
+        unit: a.unit.clone(),
+    }));
     let n_fixed = columns.len();
     // Per variant: status, error, (column, unit, role, value) in its summary's order.
     struct Record {
