@@ -338,3 +338,19 @@ def test_the_diagnosis_page_holds_the_verdict_candidates_and_record(reports):
     assert len(spectra) == 2 * len(report["channels"]) and all(p["y"]["log"] for p in spectra)
     # The dashed line at the dominant frequency.
     assert all(p["mark"][0] == pytest.approx(report["conditioning"]["dominant_frequency"]) for p in spectra)
+    # Every spectrum a finite, positive value at every frequency of the axis
+    # (no gap, no NaN, no zero on the log axis), and each line wider than
+    # those drawn over it: above a few tens of Hz the residual spectra before
+    # and after are the record's noise alike, and a "model before" line of
+    # the same width vanished under "model after" there.
+    for p in spectra:
+        assert len(p["xs"]) > 10 and p["xs"] == sorted(p["xs"])
+        for s in p["series"]:
+            v = values(s)
+            assert len(v) == len(p["xs"]) and np.all(np.isfinite(v)) and np.all(v > 0), (p["title"], s["name"])
+        widths = [s["width"] for s in p["series"]]
+        assert widths == sorted(widths, reverse=True) and len(set(widths)) == len(widths), (p["title"], widths)
+    residual = next(p for p in spectra if "residual" in p["title"])
+    before, after = (values(s) for s in residual["series"])
+    high = np.array(residual["xs"]) > 100.0
+    assert np.median(np.abs(before[high] / after[high] - 1)) < 0.05  # they coincide up there

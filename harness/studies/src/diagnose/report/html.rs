@@ -26,7 +26,9 @@ fn plot_of(p: &Panel, f: &Figure) -> Plot {
             let pts: Vec<(f64, f64)> = l.points.iter().copied().filter(|q| inside(q.0)).collect();
             let mut s = Series::line(&l.label, &unit, &hex(l.colour), pts.iter().map(|q| q.1).collect());
             s.right = l.right;
-            s.width = if l.width >= 3 { 2.5 } else { 1.5 };
+            // The PNG's pixels in CSS pixels, 1.5 for 1: a line drawn wider
+            // than those over it stays so (spectra_figure).
+            s.width = 0.75 + 0.75 * f64::from(l.width);
             (pts.iter().map(|q| q.0).collect(), s)
         })
         .collect();

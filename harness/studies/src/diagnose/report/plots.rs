@@ -230,13 +230,20 @@ pub fn spectra_figure(t: &Traces) -> Figure {
     let mut panels = Vec::new();
     for (c, (name, unit)) in t.channels.iter().enumerate().take(MAX_CHANNELS_PLOTTED) {
         let model = |label: &str, y: Vec<(f64, f64)>, colour, width| Line::new(label, y, colour, width);
+        // Each line is drawn wider than the ones drawn over it. Where two
+        // spectra agree, the later hides the earlier: above a few tens of Hz
+        // the residuals before and after are the record's noise alike
+        // (at 100 Hz 0.08 % and 0.75 % apart on z_s and z_u of the record
+        // tests/test_html_report.py diagnoses), and a
+        // "model before" of the same width vanished under "model after"
+        // there, as if it stopped partway across.
         let signals = vec![
-            model("measured", spectrum(&t.meas[c]), harness_results::plot::GREY, 1),
-            model("model before", spectrum(&t.before[c]), harness_results::plot::RED, 1),
+            model("measured", spectrum(&t.meas[c]), harness_results::plot::GREY, 5),
+            model("model before", spectrum(&t.before[c]), harness_results::plot::RED, 3),
             model("model after", spectrum(&t.after[c]), harness_results::plot::BLUE, 1),
         ];
         let residuals = vec![
-            model("model before", spectrum(&residual(&t.meas[c], &t.before[c])), harness_results::plot::RED, 1),
+            model("model before", spectrum(&residual(&t.meas[c], &t.before[c])), harness_results::plot::RED, 3),
             model("model after", spectrum(&residual(&t.meas[c], &t.after[c])), harness_results::plot::BLUE, 1),
         ];
         let shown = |l: &Line| Line {
