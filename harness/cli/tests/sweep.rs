@@ -101,6 +101,8 @@ fn grid_serial_and_parallel_give_identical_tables() {
         (unit_of("peak voltage"), unit_of("piezo_beam injected"), unit_of("status")),
         ("V".into(), "J".into(), String::new())
     );
+    // The swept inputs' units, as their FMUs declare them.
+    assert_eq!((unit_of("power_electronics.r_load"), unit_of("piezo_beam.m_tip")), ("Ohm".into(), "kg".into()));
     let volts: Vec<f64> = rows[1..].iter().step_by(2).map(|x| x[v].parse().unwrap()).collect();
     assert!(volts[0] < volts[1] && volts[1] < volts[2], "{volts:?}");
     // Each value is the summary's, read back exactly.
