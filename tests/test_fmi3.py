@@ -29,6 +29,7 @@ same inputs, and what differs is only the integration:
 from __future__ import annotations
 
 import zipfile
+from pathlib import Path
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -287,3 +288,31 @@ def test_terminals_are_the_power_bonds(unit):
         # A power bond carries an effort and a flow (or a motion source its motion).
         kinds = {m.get("memberName") for m in members}
         assert kinds & {"force", "voltage", "velocity", "displacement"}, t.get("name")
+
+
+@pytest.mark.parametrize("kind", ["fmi2", "fmi3"])
+def test_a_relative_table_file_is_read_from_the_fmus_resources(kind, tmp_path):
+    """The road with a table packed into its resources/ and table_file the
+    bare name: fmpy hands the FMU its resources folder (fmuResourceLocation,
+    resourcePath), where the road opens it; y follows the table's rows. A
+    name the folder lacks fails initialization naming the file and the folder."""
+    from fmpy import extract, simulate_fmu
+
+    # Unpacked here (simulate_fmu takes the folder): the run's cwd is not it.
+    unzipped = Path(extract(str(DIST / "fmi3" / "road.fmu" if kind == "fmi3" else DIST / "road.fmu"),
+                            unzipdir=str(tmp_path / "road")))
+    (unzipped / "resources").mkdir(exist_ok=True)
+    (unzipped / "resources" / "steps.csv").write_text("time,y\n0,0\n1,0.02\n2,0.02\n")
+    r = simulate_fmu(str(unzipped), start_values={"profile": 7, "table_file": "steps.csv"}, stop_time=2.0,
+                     output_interval=1.0, output=["y"])
+    # The clamped spline passes through its rows.
+    np.testing.assert_allclose(r["y"], [0.0, 0.02, 0.02], rtol=0, atol=1e-15)
+    messages = []
+
+    def logger(*args):
+        messages.append(" ".join(a.decode() if isinstance(a, bytes) else str(a) for a in args))
+
+    with pytest.raises(Exception, match="failed"):
+        simulate_fmu(str(unzipped), start_values={"profile": 7, "table_file": "missing.csv"}, stop_time=1.0,
+                     logger=logger)
+    assert any("table_file 'missing.csv', looked for in this FMU's resources folder" in m for m in messages), messages
