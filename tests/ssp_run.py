@@ -154,8 +154,7 @@ def fmpy_bindings(ssp: str, step: float, stop: float, record: list[str]) -> dict
 def _fmpy(ssp: str, step: float, stop: float, record: list[str], parameter_set) -> dict[str, np.ndarray]:
     from fmpy.ssp.simulation import simulate_ssp
 
-    # It extracts the archive into a temporary folder it never removes: in
-    # main's scratch folder, removed after the run.
+    # It extracts the archive into a temporary folder: main's scratch folder.
     if parameter_set is None:
         r = simulate_ssp(ssp, stop_time=stop, step_size=step)
     else:
@@ -178,11 +177,12 @@ def main(argv: list[str]) -> int:
     run = {"libcosim": libcosim, "ecos": ecos, "fmpy": fmpy, "fmpy-bindings": fmpy_bindings, "ecos-fmu": ecos_fmu}[
         tool
     ]
-    # The tools unpack archives into the temporary folder and leave them
-    # there (Ecos 0.7.2: an ecos_ssp_<uuid> folder of 42 MB per SSP, from
-    # std::filesystem::temp_directory_path, which reads TMPDIR; fmpy: a tmp*
-    # folder per FMU, from Python's tempfile): one scratch folder beside OUT,
-    # the temporary folder of this process, removed after the run.
+    # The tools unpack archives into the temporary folder. Ecos 0.7.2 leaves
+    # its ecos_ssp_<uuid> folder there (43 MB for pothole_front_right), from
+    # std::filesystem::temp_directory_path, which reads TMPDIR; libcosim and
+    # fmpy removed theirs after a run here, but not necessarily after a
+    # failure. So one scratch folder beside OUT is the temporary folder of
+    # this process (TMPDIR and Python's tempfile), removed after the run.
     with tempfile.TemporaryDirectory(prefix="scratch_", dir=os.path.dirname(os.path.abspath(out))) as scratch:
         os.environ["TMPDIR"] = scratch
         tempfile.tempdir = scratch
