@@ -421,6 +421,21 @@ def test_a_table_file_the_archive_lacks_is_named(tmp_path):
     assert re.search(r"road_fr: .*table_file 'missing\.csv', looked for in this FMU's resources folder \S+/resources: No such file", r.stderr), r.stderr
 
 
+def test_a_table_file_named_on_the_command_line_is_taken_in_the_working_directory(tmp_path):
+    """`harness run road.fmu --set table_file=steps.csv`: a file named on the
+    command line and not beside the scenario (here the FMU) is taken in the
+    working directory, as --swap's FMU, and reaches the unit as an absolute
+    path (the unit itself would look for a relative name in its resources)."""
+    (tmp_path / "steps.csv").write_text("time,y\n0,0\n1,0.02\n2,0.02\n")
+    r = subprocess.run(
+        [str(ROOT / "target" / "release" / "harness"), "run", str(DIST / "road.fmu"), "--set", "profile=table",
+         "--set", "table_file=steps.csv", "--stop", "2", "--step", "1", "--out", "out"],
+        capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    got = read_results(tmp_path / "out" / "results.csv")
+    np.testing.assert_allclose(got["y"], [0.0, 0.02, 0.02], rtol=0, atol=1e-15)
+
+
 def _hand_archive(tmp: Path, ssd_text: str | None = None, drop: str | None = None) -> Path:
     """tests/data/ssp/shaker zipped with dist's FMUs (optionally another SSD text, an entry left out)."""
     out = tmp / "hand.ssp"

@@ -147,13 +147,22 @@ fn start(
     }
     let mut sv = value::resolve(&fmu.description, v, &value.given()).map_err(|e| err(path, &entry, e.to_string()))?;
     // A file named relative to the scenario (a road table, say) reaches
-    // the FMU as an absolute path, whatever the working directory.
+    // the FMU as an absolute path, whatever the working directory; one given
+    // on the command line (`--set`, the only Text) that is not there, relative
+    // to the working directory, as `--swap`'s FMU. Any other relative name
+    // goes to the FMU as it is: a unit of this project opens it in its
+    // resources folder (fmu-builder's Values::file).
     if let StartValue::String(text) = &sv {
-        let candidate = dir.join(text);
-        if !text.is_empty() && Path::new(text).is_relative() && candidate.is_file() {
-            let abs = std::fs::canonicalize(&candidate)
-                .map_err(|e| err(path, &entry, format!("{}: {e}", candidate.display())))?;
-            sv = StartValue::String(abs.display().to_string());
+        if !text.is_empty() && Path::new(text).is_relative() {
+            let mut places = vec![dir.join(text)];
+            if matches!(value, ParameterValue::Text(_)) {
+                places.push(Path::new(text).to_path_buf());
+            }
+            if let Some(candidate) = places.into_iter().find(|c| c.is_file()) {
+                let abs = std::fs::canonicalize(&candidate)
+                    .map_err(|e| err(path, &entry, format!("{}: {e}", candidate.display())))?;
+                sv = StartValue::String(abs.display().to_string());
+            }
         }
     }
     Ok((port_of(number, &VarName::new(name, var), v), sv))
