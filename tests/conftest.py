@@ -17,6 +17,7 @@ for every dist/*.fmu (collection fails, loudly, when dist/ holds none).
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import subprocess
@@ -228,6 +229,23 @@ class LogCapture:
         return "\n".join(m for _, _, m in self.messages)
 
 
+# fmpy's extract() unpacks into a tempfile folder it never removes (test_misuse
+# alone left 177 of them, 3.4 MB each, in /tmp). extracted() unpacks each call
+# into a folder of its own, as extract() does (a fresh copy, its own library),
+# under one folder of this test process that is removed when it exits.
+_EXTRACT_ROOT: list = []
+_EXTRACT_COUNT = itertools.count(1)
+
+
+def extracted(path: Path) -> str:
+    """The FMU at `path` unpacked for fmpy, removed with the test process."""
+    from fmpy import extract
+
+    if not _EXTRACT_ROOT:
+        _EXTRACT_ROOT.append(tempfile.TemporaryDirectory(prefix="fmpy-extracted-"))
+    return extract(str(path), unzipdir=os.path.join(_EXTRACT_ROOT[0].name, str(next(_EXTRACT_COUNT))))
+
+
 def instantiate_slave(path: Path, guid: str | None = None, instance_name: str | None = None, capture: LogCapture | None = None):
     """Extract `path` and instantiate it with fmpy's low-level FMU2Slave.
 
@@ -236,7 +254,6 @@ def instantiate_slave(path: Path, guid: str | None = None, instance_name: str | 
     `capture` to read them after the exception). `guid` overrides the model
     description's (to test a wrong one). The caller frees the instance.
     """
-    from fmpy import extract
     from fmpy.fmi2 import FMU2Slave
 
     md = model_description(path)
@@ -244,7 +261,7 @@ def instantiate_slave(path: Path, guid: str | None = None, instance_name: str | 
         capture = LogCapture(instance_name or unique_instance_name(md.modelName))
     slave = FMU2Slave(
         guid=md.guid if guid is None else guid,
-        unzipDirectory=extract(str(path)),
+        unzipDirectory=extracted(path),
         modelIdentifier=md.coSimulation.modelIdentifier,
         instanceName=capture.instance_name,
     )
