@@ -12,7 +12,9 @@ reference keeps c_p and r_load inside the beam. Same road, same step.
 from pathlib import Path
 
 import numpy as np
-from fmpy import extract, read_model_description
+from fmpy import read_model_description
+
+from conftest import extracted
 from fmpy.fmi2 import FMU2Slave
 from modes import mode_items
 
@@ -33,7 +35,7 @@ class Unit:
         self.md = read_model_description(str(path))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.vars = {v.name: v for v in self.md.modelVariables}
-        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=extract(str(path)),
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=extracted(path),
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
         self.fmu.instantiate()
 

@@ -11,7 +11,9 @@ tolerance derived from the communication step (see the comments below).
 from pathlib import Path
 
 import numpy as np
-from fmpy import extract, read_model_description
+from fmpy import read_model_description
+
+from conftest import extracted
 from fmpy.fmi2 import FMU2Slave
 
 DIST = Path(__file__).resolve().parent.parent / 'dist'
@@ -23,7 +25,7 @@ class Unit:
         self.md = read_model_description(str(path))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.types = {v.name: v.type for v in self.md.modelVariables}
-        self.s = FMU2Slave(guid=self.md.guid, unzipDirectory=extract(str(path)),
+        self.s = FMU2Slave(guid=self.md.guid, unzipDirectory=extracted(path),
                            modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance or name)
         self.s.instantiate()
         self.s.setupExperiment(startTime=0.0)

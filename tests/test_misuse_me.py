@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import LogCapture, fmu_file, model_description, unique_instance_name
+from conftest import LogCapture, extracted, fmu_file, model_description, unique_instance_name
 
 FMI2_ERROR = 3
 MARK = "RESULT: "
@@ -51,11 +51,10 @@ _UNZIPPED: dict = {}
 
 def _model(path: Path, md, kind: str = "me"):
     """An instance of either kind, both from one extracted copy (so one library, one registry of states)."""
-    from fmpy import extract
     from fmpy.fmi2 import FMU2Model, FMU2Slave
 
     if path not in _UNZIPPED:
-        _UNZIPPED[path] = extract(str(path))
+        _UNZIPPED[path] = extracted(path)
     cap = LogCapture(unique_instance_name(kind))
     cls = FMU2Model if kind == "me" else FMU2Slave
     ident = md.modelExchange.modelIdentifier if kind == "me" else md.coSimulation.modelIdentifier

@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import LogCapture, fmu_file, model_description, unique_instance_name
+from conftest import LogCapture, extracted, fmu_file, model_description, unique_instance_name
 
 # Relative to the output's largest magnitude over the run (see the docstring).
 RTOL = 1e-4
@@ -109,14 +109,13 @@ def run_me(path, starts: dict, sig, stop: float, h: float, names: list[str]) -> 
 
 def run_cs(path, starts: dict, sig, stop: float, h: float, names: list[str]) -> dict[str, np.ndarray]:
     """The Co-Simulation kind stepped at h, each input held over a step at its stair's value."""
-    from fmpy import extract
     from fmpy.fmi2 import FMU2Slave
 
     md = model_description(path)
     by_name = {v.name: v for v in md.modelVariables}
     slave = FMU2Slave(
         guid=md.guid,
-        unzipDirectory=extract(str(path)),
+        unzipDirectory=extracted(path),
         modelIdentifier=md.coSimulation.modelIdentifier,
         instanceName="cs",
     )
@@ -289,7 +288,6 @@ def test_the_series_stack_refuses_model_exchange():
     The log is read through conftest's one process-wide logger: a callback
     of the test's own, left to fmpy's logger proxy, crashed a later test's
     FMU message once it was garbage collected."""
-    from fmpy import extract
     from fmpy.fmi2 import FMU2Model
 
     path = fmu_file("piezo_stack")
@@ -297,7 +295,7 @@ def test_the_series_stack_refuses_model_exchange():
     cap = LogCapture(unique_instance_name("series-me"))
     fmu = FMU2Model(
         guid=md.guid,
-        unzipDirectory=extract(str(path)),
+        unzipDirectory=extracted(path),
         modelIdentifier=md.modelExchange.modelIdentifier,
         instanceName=cap.instance_name,
     )

@@ -7,7 +7,7 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from conftest import LogCapture, instantiate_slave
+from conftest import LogCapture, extracted, instantiate_slave
 
 FMU = Path(__file__).resolve().parent.parent / 'dist' / 'piezo_stack.fmu'
 
@@ -85,7 +85,6 @@ def test_refusal_names_the_variable():
 def test_stack_into_power_electronics_resistor_matches_closed_form():
     # piezo_stack (series) -> power_electronics (resistive, c_p from the stack):
     # a current source n d33 w F0 into R || c_p gives I0^2 / (4 w c_p) at R = 1/(w c_p).
-    from fmpy import extract
     from fmpy.fmi2 import FMU2Slave
 
     pe_path = FMU.parent / 'power_electronics.fmu'
@@ -93,7 +92,7 @@ def test_stack_into_power_electronics_resistor_matches_closed_form():
 
     def slave(path, name):
         md = read_model_description(str(path))
-        s = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)),
+        s = FMU2Slave(guid=md.guid, unzipDirectory=extracted(path),
                       modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
         s.instantiate()
         return s, {v.name: v.valueReference for v in md.modelVariables}
