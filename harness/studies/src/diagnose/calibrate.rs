@@ -10,11 +10,14 @@
 
 use super::condition::{Conditioned, Declared};
 use super::error::{self, NoiseFloor};
-use super::evaluate::{parallel, restarted, settings_of, uncertainty_with_correlations, Context, Evaluator, Replay};
+use super::evaluate::{
+    parallel, restarted, settings_of, uncertainty_with_correlations, Context, Evaluator, Replay, Workers,
+};
 use super::evidence::Finding;
 use super::trace::{candidate, Base};
 use super::{
     fit, Calibration, Candidate, DiagnoseError, FitParam, Identified, Options, AT_BOUND, FLOOR_FACTOR, TIED, UNPINNED,
+    WINDOW_PERIODS, WINDOW_SHARE,
 };
 use harness_master::RunResult;
 use harness_system::scenario::{Scenario, StartValue};
@@ -134,25 +137,49 @@ pub fn calibrate(
         .collect();
     eprintln!("diagnose: calibrating {} uncertain parameters", params.len());
     let replay = &c.replay_with_orbits();
-    let (mut x, _, starts, locals, mut sims) =
-        global_calibration(&c.scenario_path, replay, &declared.cx, &params, &start, options)?;
-    // The calibrated model's own start-up may be longer than the declared one's.
-    if options.skip.is_none() && declared.skip_source == super::condition::SKIP_BY_DECAY {
-        let run = ev.run(&settings_of(&params, &x, &[]))?;
-        let (s, converged) = c.startup_of(ev, &run, &settings_of(&params, &x, &[]))?;
-        sims += 2;
-        let skip = declared.skip;
-        if s > 1.2 * skip + c.timestamps.dt {
-            notes.push(format!("the calibrated model's start-up lasts {s:.3} s (the declared one's {skip:.3} s): recalibrated after it{}", if converged { "" } else { "; it does not fall below the noise within half the record" }));
-            declared = declared.moved(c.window(s, options), s)?;
-            // Globally again, from the first calibration's optimum and the
-            // same spread of starts: the first one was fitted to a window
-            // that held the calibrated model's own start-up, which pulls
-            // weakly identified pairs (a modal mass and its damping) far
-            // along their valley; a local refinement stays in it.
-            let (rx, _, _, _, n) = global_calibration(&c.scenario_path, replay, &declared.cx, &params, &x, options)?;
+    let window = search_window(c, replay, &declared.cx)?;
+    let (mut x, _, starts, mut locals, mut sims) =
+        global_calibration(&c.scenario_path, replay, &declared.cx, window.as_ref(), &params, &start, options)?;
+    // The calibrated model's own start-up may be longer than the declared
+    // one's. A long record's calibration measures it on the window's
+    // optimum, then goes down to the bottom of the valley by least squares
+    // on the whole fit part after that start-up, and measures it once more
+    // on the result (a longer one moves the fit part and the least squares
+    // runs again from there).
+    let by_decay = options.skip.is_none() && declared.skip_source == super::condition::SKIP_BY_DECAY;
+    for round in 0..if window.is_some() { 2 } else { 1 } {
+        let mut moved = false;
+        if by_decay {
+            let run = ev.run(&settings_of(&params, &x, &[]))?;
+            let (s, converged) = c.startup_of(ev, &run, &settings_of(&params, &x, &[]))?;
+            sims += 2;
+            let skip = declared.skip;
+            if s > 1.2 * skip + c.timestamps.dt {
+                notes.push(format!("the calibrated model's start-up lasts {s:.3} s (the declared one's {skip:.3} s): recalibrated after it{}", if converged { "" } else { "; it does not fall below the noise within half the record" }));
+                declared = declared.moved(c.window(s, options), s)?;
+                moved = true;
+                if window.is_none() {
+                    // Globally again, from the first calibration's optimum
+                    // and the same spread of starts: the first one was fitted
+                    // to a window that held the calibrated model's own
+                    // start-up, which pulls weakly identified pairs (a modal
+                    // mass and its damping) far along their valley; a
+                    // Nelder-Mead refinement stays in it.
+                    let (rx, _, _, _, n) =
+                        global_calibration(&c.scenario_path, replay, &declared.cx, None, &params, &x, options)?;
+                    x = rx;
+                    sims += n;
+                }
+            }
+        }
+        if window.is_some() && (round == 0 || moved) {
+            let (rx, _, n) = least_squares(&c.scenario_path, replay, &declared.cx, &params, &x, options.threads)?;
             x = rx;
             sims += n;
+            locals += 1;
+        }
+        if !moved && round > 0 {
+            break;
         }
     }
     let cx = &declared.cx;
@@ -335,38 +362,50 @@ pub(super) fn declared_value(s: &Scenario, name: &str) -> Option<f64> {
 /// the grid of [`fit::minimize`] covers the box; with more, a Latin
 /// hypercube of 10 points per parameter (and the start) is scored in
 /// parallel, Nelder-Mead runs from the best four, and is restarted from the
-/// best while that still lowers the objective. Returns the best x,
-/// its objective, and (starts, local searches, simulations).
+/// best while that still lowers the objective. With a `window` (a long
+/// record, [`search_window`]) all of that scores the window (and the
+/// objective returned is the window's); [`calibrate`] then finishes the
+/// best point on the whole fit part by [`least_squares`]. Returns the best
+/// x, its objective, and (starts, local searches, simulations).
 pub(super) fn global_calibration(
     scenario_path: &Path,
     replay: &Replay,
     cx: &Context,
+    window: Option<&Window>,
     params: &[FitParam],
     start: &[f64],
     options: &Options,
 ) -> Result<(Vec<f64>, f64, usize, usize, usize), DiagnoseError> {
     let k = params.len();
     let dims: Vec<fit::Dim> = params.iter().map(|p| p.2).collect();
-    let score = |ev: &mut Evaluator, x: &[f64], bound: f64| {
-        ev.objective(&settings_of(params, x, &[]), cx, None, bound).unwrap_or(f64::INFINITY)
-    };
     if k <= 2 {
+        let score = |ev: &mut Evaluator, x: &[f64], bound: f64| {
+            ev.objective(&settings_of(params, x, &[]), cx, None, bound).unwrap_or(f64::INFINITY)
+        };
         let mut ev = Evaluator::load(scenario_path, replay)?;
         let m = fit::minimize_bounded(&dims, Some(start), options.budget * k.max(1), |x, b| score(&mut ev, x, b));
         return Ok((m.x, m.value, 1, 1, m.evaluations));
     }
+    // What the global search scores: the window, or the whole fit part.
+    let (search_replay, search_cx) = match window {
+        Some(w) => (&w.replay, &w.cx),
+        None => (replay, cx),
+    };
+    let score = |ev: &mut Evaluator, x: &[f64], bound: f64| {
+        ev.objective(&settings_of(params, x, &[]), search_cx, None, bound).unwrap_or(f64::INFINITY)
+    };
     let mut points: Vec<Vec<f64>> = vec![start.to_vec()];
     points.extend(
         fit::latin_hypercube(k, 10 * k, 1).into_iter().map(|u| dims.iter().zip(&u).map(|(d, &u)| d.x(u)).collect()),
     );
-    let values = parallel(scenario_path, replay, options.threads, points.len(), |ev, i| {
+    let values = parallel(scenario_path, search_replay, options.threads, points.len(), |ev, i| {
         Ok(score(ev, &points[i], f64::INFINITY))
     })?;
     let mut ranked: Vec<(f64, usize)> =
         values.iter().enumerate().map(|(i, v)| (*v.as_ref().unwrap_or(&f64::INFINITY), i)).collect();
     ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
     let best: Vec<usize> = ranked.iter().take(4).map(|r| r.1).collect();
-    let local = parallel(scenario_path, replay, options.threads, best.len(), |ev, j| {
+    let local = parallel(scenario_path, search_replay, options.threads, best.len(), |ev, j| {
         let m = fit::refine_bounded(&dims, &points[best[j]], 0.1, options.budget * k, |x, b| score(ev, x, b));
         Ok(m)
     })?;
@@ -379,9 +418,160 @@ pub(super) fn global_calibration(
         }
     }
     let m = out.ok_or_else(|| DiagnoseError::Run("no local search of the calibration finished".into()))?;
-    let mut ev = Evaluator::load(scenario_path, replay)?;
+    let mut ev = Evaluator::load(scenario_path, search_replay)?;
     let (m, n, restarts) = restarted(&dims, m, options.budget * k, |x, b| score(&mut ev, x, b));
     sims += n;
-    let locals = best.len() + restarts;
-    Ok((m.x, m.value, points.len(), locals, sims))
+    Ok((m.x, m.value, points.len(), best.len() + restarts, sims))
+}
+
+/// The window a long record's global search scores ([`search_window`]):
+/// its replay (the driving tables cut after it) and its samples.
+pub(super) struct Window {
+    pub(super) replay: Replay,
+    pub(super) cx: Context,
+}
+
+/// Table rows kept after a window's last run time: the road's spline is
+/// clamped at the table's end, and that clamp's error decays by about 0.27
+/// per row ([`super::record::pad`]), to below the rounding in 64 rows.
+pub const WINDOW_TABLE_ROWS: usize = 64;
+
+/// The window of a long record that the calibration's global search
+/// scores: the first [`WINDOW_PERIODS`] periods of the dominant frequency
+/// of the fit part, when the fit part holds at least [`WINDOW_SHARE`] such
+/// windows (a stationary record says over a window what it says over all
+/// of it, but for the noise: the window finds the valley, the whole fit
+/// part its bottom). None for a shorter record, and for a run that keeps
+/// the best of several orbit versions (their judge is the whole record).
+/// The window's runs are the whole record's runs up to its end: the driving
+/// tables are cut [`WINDOW_TABLE_ROWS`] rows after it (OUT/driving_<instance>_window.csv),
+/// so that a unit that reads its table at the start of each run reads only
+/// that much.
+pub(super) fn search_window(c: &Conditioned, replay: &Replay, cx: &Context) -> Result<Option<Window>, DiagnoseError> {
+    if replay.orbits.is_some() || !(c.f_dom > 0.0) {
+        return Ok(None);
+    }
+    let period = 1.0 / c.f_dom;
+    let first = cx.at[0];
+    let span = cx.at[cx.split.fit.end - 1] - first;
+    if span < WINDOW_SHARE * WINDOW_PERIODS * period {
+        return Ok(None);
+    }
+    let m = cx.at[..cx.split.fit.end].iter().take_while(|t| **t <= first + WINDOW_PERIODS * period).count();
+    let head = cx.head(m);
+    // The run stops a few steps after the window's last sample (see
+    // `Evaluator::run_fit_part`); the tables reach a drive period past it.
+    let stop = head.at[m - 1] + period;
+    let mut overrides = replay.overrides.clone();
+    overrides.stop = Some(stop);
+    for (instance, file, path) in &c.replay.tables {
+        let cut = c.out.join(format!("driving_{instance}_window.csv"));
+        cut_table(path, &cut, stop, WINDOW_TABLE_ROWS)?;
+        let from = format!("{instance}.{file}={}", path.display());
+        let to = format!("{instance}.{file}={}", cut.display());
+        let mut swapped = false;
+        for s in overrides.set.iter_mut().filter(|s| **s == from) {
+            s.clone_from(&to);
+            swapped = true;
+        }
+        if !swapped {
+            return Err(DiagnoseError::Run(format!("the replay does not set {instance}.{file} to {}", path.display())));
+        }
+    }
+    Ok(Some(Window { replay: Replay { overrides, orbits: None }, cx: head }))
+}
+
+/// Copies the (time, ...) table at `from` to `to`: the header, every row
+/// up to time `stop`, and `after` rows more.
+pub(super) fn cut_table(from: &Path, to: &Path, stop: f64, after: usize) -> Result<(), DiagnoseError> {
+    let io = |what: &str, p: &Path, e: std::io::Error| DiagnoseError::Io(format!("{what} {}: {e}", p.display()));
+    let text = std::fs::read_to_string(from).map_err(|e| io("reading", from, e))?;
+    let mut lines = text.lines();
+    let mut out = String::with_capacity(text.len());
+    if let Some(header) = lines.next() {
+        out.push_str(header);
+        out.push('\n');
+    }
+    let mut left = after;
+    for (i, line) in lines.enumerate() {
+        let cell = line.split(',').next().unwrap_or("").trim();
+        let t: f64 = cell.parse().map_err(|_| {
+            DiagnoseError::Io(format!("{}, line {}: time '{cell}' is not a number", from.display(), i + 2))
+        })?;
+        if t > stop {
+            if left == 0 {
+                break;
+            }
+            left -= 1;
+        }
+        out.push_str(line);
+        out.push('\n');
+    }
+    std::fs::write(to, out).map_err(|e| io("writing", to, e))
+}
+
+/// [`fit::least_squares`] on the scaled residuals of the whole fit part
+/// ([`Context::residuals`]: their mean square is the objective) from `x0`,
+/// each batch of points (a Jacobian's columns, two damped steps) run in
+/// parallel on `threads` workers loaded once. Returns (x, objective,
+/// simulations).
+pub(super) fn least_squares(
+    scenario_path: &Path,
+    replay: &Replay,
+    cx: &Context,
+    params: &[FitParam],
+    x0: &[f64],
+    threads: usize,
+) -> Result<(Vec<f64>, f64, usize), DiagnoseError> {
+    let dims: Vec<fit::Dim> = params.iter().map(|p| p.2).collect();
+    let workers = Workers::load(scenario_path, replay, threads.clamp(1, dims.len()))?;
+    let mut failed = None;
+    let m = fit::least_squares(&dims, x0, |points| {
+        let runs = workers.map(points.len(), |ev, i| {
+            let run = ev.run_fit_part(&settings_of(params, &points[i], &[]), cx)?;
+            cx.residuals(&run, None)
+        });
+        match runs {
+            Ok(runs) => runs.into_iter().map(Result::ok).collect(),
+            Err(e) => {
+                failed.get_or_insert(e);
+                vec![None; points.len()]
+            }
+        }
+    });
+    match failed {
+        Some(e) => Err(e),
+        None => Ok((m.x, m.value, m.evaluations)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::diagnose::record;
+
+    /// A window's table is the record's table up to the window's stop and
+    /// [`WINDOW_TABLE_ROWS`]-many rows more, each row as written; the
+    /// unit's spline through it then differs from the whole table's only
+    /// by the clamp at its end, which 64 rows bring below the rounding.
+    #[test]
+    fn a_window_s_table_is_the_head_of_the_record_s() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let (from, to) = (dir.path().join("driving_road.csv"), dir.path().join("driving_road_window.csv"));
+        let rows: Vec<(f64, f64)> = (0..2000).map(|k| (k as f64 * 1e-3 - 4e-3, (k as f64 * 0.01).sin())).collect();
+        record::write_table(&from, &rows).expect("written");
+        cut_table(&from, &to, 0.5, WINDOW_TABLE_ROWS).expect("cut");
+        let (whole, cut) = (std::fs::read_to_string(&from).unwrap(), std::fs::read_to_string(&to).unwrap());
+        let whole: Vec<&str> = whole.lines().collect();
+        let cut: Vec<&str> = cut.lines().collect();
+        // The header, the 505 rows up to t = 0.5 (from -0.004), 64 more.
+        assert_eq!(cut.len(), 1 + 505 + WINDOW_TABLE_ROWS, "{} rows", cut.len());
+        assert_eq!(cut[..], whole[..cut.len()]);
+        let last: f64 = cut[cut.len() - 1].split(',').next().unwrap().parse().unwrap();
+        assert!((last - (0.5 + WINDOW_TABLE_ROWS as f64 * 1e-3)).abs() < 1e-9, "{last}");
+        // A time that is not a number names the file and the line.
+        std::fs::write(&from, "time,y\n0,1\nx,2\n").unwrap();
+        let e = cut_table(&from, &to, 1.0, 0).expect_err("refused").to_string();
+        assert!(e.contains("driving_road.csv, line 3") && e.contains("'x'"), "{e}");
+    }
 }

@@ -312,6 +312,28 @@ impl Context {
         let checkpoints = (1..CHECKPOINTS).map(|k| first + (last - first) * k as f64 / CHECKPOINTS as f64).collect();
         Context { channels: channels.to_vec(), at, meas, split, with_offset, scale, mean, checkpoints }
     }
+    /// The first `m` samples of the fit part, all of them fitted: what a
+    /// search on a window of a long record scores (the layer fitted on
+    /// the window alone; nothing held out).
+    pub(super) fn head(&self, m: usize) -> Context {
+        let m = m.clamp(1, self.split.fit.len());
+        let split = Split { fit: 0..m, held: m..m };
+        let meas: Vec<Vec<f64>> = self.meas.iter().map(|c| c[..m].to_vec()).collect();
+        let scale = meas.iter().map(|c| error::nrmse_scale(c)).collect();
+        let mean = meas.iter().map(|c| c.iter().sum::<f64>() / m as f64).collect();
+        let (first, last) = (self.at[0], self.at[m - 1]);
+        let checkpoints = (1..CHECKPOINTS).map(|k| first + (last - first) * k as f64 / CHECKPOINTS as f64).collect();
+        Context {
+            channels: self.channels.clone(),
+            at: self.at[..m].to_vec(),
+            meas,
+            split,
+            with_offset: self.with_offset,
+            scale,
+            mean,
+            checkpoints,
+        }
+    }
     pub(super) fn n(&self) -> usize {
         self.split.fit.len() * self.channels.len()
     }
@@ -591,31 +613,54 @@ pub(super) fn parallel<T: Send>(
     n: usize,
     task: impl Fn(&mut Evaluator, usize) -> Result<T, DiagnoseError> + Sync,
 ) -> Result<Vec<Result<T, DiagnoseError>>, DiagnoseError> {
-    let threads = threads.max(1).min(n.max(1));
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(DiagnoseError::Workers)?;
-    // Each worker's scenario, loaded on it, at the worker's index.
-    let evaluators = pool
-        .broadcast(|_| Evaluator::load(scenario_path, replay).map(Mutex::new))
-        .into_iter()
-        .collect::<Result<Vec<Mutex<Evaluator>>, DiagnoseError>>()?;
-    let results: Vec<Mutex<Option<Result<T, DiagnoseError>>>> = (0..n).map(|_| Mutex::new(None)).collect();
-    // Neither lock is taken by two tasks at once (a worker's scenario by its
-    // own tasks, one after the other; a result by its task): a task that
-    // panicked left nothing another one reads.
-    pool.scope_fifo(|scope| {
-        for (k, result) in results.iter().enumerate() {
-            let (evaluators, task) = (&evaluators, &task);
-            scope.spawn_fifo(move |_| {
-                let worker = rayon::current_thread_index().expect("a task runs on the pool");
-                let r = task(&mut lock(&evaluators[worker]), k);
-                *lock(result) = Some(r);
-            });
-        }
-    });
-    Ok(results
-        .into_iter()
-        .map(|r| r.into_inner().unwrap_or_else(PoisonError::into_inner).expect("every task ran"))
-        .collect())
+    Workers::load(scenario_path, replay, threads.max(1).min(n.max(1)))?.map(n, task)
+}
+
+/// A pool of workers, each with its scenario loaded, kept for several
+/// rounds of tasks ([`Workers::map`]): a search that runs a few tasks at a
+/// time (the columns of a Jacobian) loads the scenario once, not per round.
+pub(super) struct Workers {
+    pool: rayon::ThreadPool,
+    evaluators: Vec<Mutex<Evaluator>>,
+}
+
+impl Workers {
+    pub(super) fn load(scenario_path: &Path, replay: &Replay, threads: usize) -> Result<Workers, DiagnoseError> {
+        let pool =
+            rayon::ThreadPoolBuilder::new().num_threads(threads.max(1)).build().map_err(DiagnoseError::Workers)?;
+        // Each worker's scenario, loaded on it, at the worker's index.
+        let evaluators = pool
+            .broadcast(|_| Evaluator::load(scenario_path, replay).map(Mutex::new))
+            .into_iter()
+            .collect::<Result<Vec<Mutex<Evaluator>>, DiagnoseError>>()?;
+        Ok(Workers { pool, evaluators })
+    }
+
+    /// Runs `n` tasks as [`parallel`] does; results in task order.
+    pub(super) fn map<T: Send>(
+        &self,
+        n: usize,
+        task: impl Fn(&mut Evaluator, usize) -> Result<T, DiagnoseError> + Sync,
+    ) -> Result<Vec<Result<T, DiagnoseError>>, DiagnoseError> {
+        let results: Vec<Mutex<Option<Result<T, DiagnoseError>>>> = (0..n).map(|_| Mutex::new(None)).collect();
+        // Neither lock is taken by two tasks at once (a worker's scenario by its
+        // own tasks, one after the other; a result by its task): a task that
+        // panicked left nothing another one reads.
+        self.pool.scope_fifo(|scope| {
+            for (k, result) in results.iter().enumerate() {
+                let (evaluators, task) = (&self.evaluators, &task);
+                scope.spawn_fifo(move |_| {
+                    let worker = rayon::current_thread_index().expect("a task runs on the pool");
+                    let r = task(&mut lock(&evaluators[worker]), k);
+                    *lock(result) = Some(r);
+                });
+            }
+        });
+        Ok(results
+            .into_iter()
+            .map(|r| r.into_inner().unwrap_or_else(PoisonError::into_inner).expect("every task ran"))
+            .collect())
+    }
 }
 
 fn lock<U>(m: &Mutex<U>) -> std::sync::MutexGuard<'_, U> {

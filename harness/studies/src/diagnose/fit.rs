@@ -362,6 +362,157 @@ pub fn refine_bounded(
     Minimum { x: dims.iter().zip(&u).map(|(d, &u)| d.x(u)).collect(), value: v, evaluations: n + 1 }
 }
 
+/// The most iterations of [`least_squares`].
+pub const LEAST_SQUARES_ITERATIONS: usize = 30;
+/// The step in a box's unit coordinate of [`least_squares`]'s forward
+/// differences.
+pub const JACOBIAN_STEP_U: f64 = 1e-6;
+/// The share of a step at which [`least_squares`] probes the residuals'
+/// second derivative along it.
+const CURVATURE_STEP: f64 = 0.1;
+
+/// Levenberg-Marquardt on residuals r(x) (the objective is their mean
+/// square) in the boxes' unit coordinates u, from `start`. `batch` returns
+/// the residuals at each of several points (None where an evaluation
+/// failed), so that a caller can evaluate them in parallel: per iteration
+/// the k points of the Jacobian's forward differences (a step of
+/// [`JACOBIAN_STEP_U`], backwards at the upper bound), then two damped
+/// Gauss-Newton steps at once, damping lambda and 10 lambda on the diagonal
+/// of J^T J, each with its geodesic acceleration (one more point per step,
+/// a tenth of the way along it), clamped to the box (a coordinate at a
+/// bound that the gradient pushes outwards held there). Without the
+/// acceleration the 64 s shaker record's search crept along the valley of
+/// the modal mass and the damping (201 points against 55, to the same
+/// minimum). The better of the two is taken if it
+/// lowers the objective (the damping then a tenth of its own), else the
+/// damping is raised a hundredfold and both are tried again. It stops when
+/// an iteration lowers the objective by less than a millionth of itself,
+/// when no damping up to 1e10 lowers it, or after
+/// [`LEAST_SQUARES_ITERATIONS`]. Only a lower objective is taken, so the
+/// result is never worse than `start`. `evaluations` counts the points.
+pub fn least_squares(
+    dims: &[Dim],
+    start: &[f64],
+    mut batch: impl FnMut(&[Vec<f64>]) -> Vec<Option<Vec<f64>>>,
+) -> Minimum {
+    let k = dims.len();
+    let to_x = |u: &[f64]| -> Vec<f64> { dims.iter().zip(u).map(|(d, &u)| d.x(u)).collect() };
+    let mean_square = |r: &[f64]| r.iter().map(|v| v * v).sum::<f64>() / r.len().max(1) as f64;
+    let mut u: Vec<f64> = dims.iter().zip(start).map(|(d, &x)| d.u(x)).collect();
+    let mut evaluations = 1;
+    let Some(mut r) = batch(&[to_x(&u)]).pop().flatten().filter(|r| r.iter().all(|v| v.is_finite())) else {
+        return Minimum { x: start.to_vec(), value: f64::INFINITY, evaluations };
+    };
+    let mut f = mean_square(&r);
+    let mut lambda = 1e-3;
+    for _ in 0..LEAST_SQUARES_ITERATIONS {
+        let h: Vec<f64> =
+            u.iter().map(|&u| if u + JACOBIAN_STEP_U <= 1.0 { JACOBIAN_STEP_U } else { -JACOBIAN_STEP_U }).collect();
+        let points: Vec<Vec<f64>> = (0..k)
+            .map(|j| {
+                let mut v = u.clone();
+                v[j] += h[j];
+                to_x(&v)
+            })
+            .collect();
+        let columns = batch(&points);
+        evaluations += k;
+        let mut jac = nalgebra::DMatrix::<f64>::zeros(r.len(), k);
+        for (j, c) in columns.into_iter().enumerate() {
+            match c {
+                Some(c) if c.len() == r.len() && c.iter().all(|v| v.is_finite()) => {
+                    for (i, (a, b)) in c.iter().zip(&r).enumerate() {
+                        jac[(i, j)] = (a - b) / h[j];
+                    }
+                }
+                _ => return Minimum { x: to_x(&u), value: f, evaluations },
+            }
+        }
+        let a = jac.transpose() * &jac;
+        let g = jac.transpose() * nalgebra::DVector::from_column_slice(&r);
+        let largest = (0..k).map(|j| a[(j, j)]).fold(0.0, f64::max).max(f64::MIN_POSITIVE);
+        // A coordinate at a bound that the gradient pushes outwards is held
+        // there (its row and column out of the step), so that the others
+        // take the step that is best with it held.
+        let held: Vec<bool> = (0..k).map(|j| (u[j] <= 0.0 && g[j] > 0.0) || (u[j] >= 1.0 && g[j] < 0.0)).collect();
+        let solve = |lambda: f64, rhs: &nalgebra::DVector<f64>| -> Option<nalgebra::DVector<f64>> {
+            let (mut m, mut rhs) = (a.clone(), rhs.clone());
+            for j in 0..k {
+                m[(j, j)] += lambda * a[(j, j)].max(1e-12 * largest);
+            }
+            for j in (0..k).filter(|&j| held[j]) {
+                m.row_mut(j).fill(0.0);
+                m.column_mut(j).fill(0.0);
+                m[(j, j)] = 1.0;
+                rhs[j] = 0.0;
+            }
+            Some(nalgebra::Cholesky::new(m)?.solve(&rhs))
+        };
+        let shifted = |d: &nalgebra::DVector<f64>, t: f64| -> Vec<f64> {
+            u.iter().zip(d.iter()).map(|(u, d)| (u + t * d).clamp(0.0, 1.0)).collect()
+        };
+        // The damped Gauss-Newton step v, then its geodesic acceleration
+        // (Transtrum and Sethna): the residuals' second derivative along v
+        // from one more point, r'' = 2/h ((r(u + h v) - r) / h - J v), gives
+        // the correction a = -(J^T J + D)^-1 J^T r'', and the trial point
+        // is u + v + a/2 where |a| <= 3/2 |v| (else u + v). It follows a
+        // curved valley that the straight step leaves after a short way.
+        let step = |lambda: f64| -> Option<nalgebra::DVector<f64>> { solve(lambda, &g).map(|d| -d) };
+        let accelerated = |lambda: f64, v: &nalgebra::DVector<f64>, rh: &[f64]| -> Vec<f64> {
+            let jv = &jac * v;
+            let second: Vec<f64> = rh
+                .iter()
+                .zip(&r)
+                .zip(jv.iter())
+                .map(|((p, r), jv)| 2.0 / CURVATURE_STEP * ((p - r) / CURVATURE_STEP - jv))
+                .collect();
+            let rhs = jac.transpose() * nalgebra::DVector::from_column_slice(&second);
+            match solve(lambda, &rhs) {
+                Some(acc) if acc.norm() <= 1.5 * v.norm() => shifted(&(v - 0.5 * acc), 1.0),
+                _ => shifted(v, 1.0),
+            }
+        };
+        let mut improvement = None;
+        while lambda <= 1e10 {
+            let steps: Vec<(f64, nalgebra::DVector<f64>)> =
+                [lambda, 10.0 * lambda].into_iter().filter_map(|l| step(l).map(|v| (l, v))).collect();
+            let probes = batch(&steps.iter().map(|(_, v)| to_x(&shifted(v, CURVATURE_STEP))).collect::<Vec<_>>());
+            evaluations += steps.len();
+            let tried: Vec<(f64, Vec<f64>)> = steps
+                .iter()
+                .zip(probes)
+                .map(|((l, v), p)| match p.filter(|p| p.len() == r.len() && p.iter().all(|x| x.is_finite())) {
+                    Some(p) => (*l, accelerated(*l, v, &p)),
+                    None => (*l, shifted(v, 1.0)),
+                })
+                .collect();
+            let runs = batch(&tried.iter().map(|(_, v)| to_x(v)).collect::<Vec<_>>());
+            evaluations += tried.len();
+            let best = tried
+                .into_iter()
+                .zip(runs)
+                .filter_map(|((l, v), r)| {
+                    r.filter(|r| r.len() == jac.nrows() && r.iter().all(|x| x.is_finite()))
+                        .map(|r| (mean_square(&r), l, v, r))
+                })
+                .min_by(|a, b| a.0.total_cmp(&b.0));
+            match best {
+                Some((fv, l, v, rv)) if fv < f => {
+                    improvement = Some((f - fv) / f);
+                    (f, u, r) = (fv, v, rv);
+                    lambda = (0.1 * l).max(1e-9);
+                    break;
+                }
+                _ => lambda *= 100.0,
+            }
+        }
+        if improvement.is_none_or(|d| d < 1e-6) {
+            break;
+        }
+    }
+    Minimum { x: to_x(&u), value: f, evaluations }
+}
+
 /// `n` points of a Latin hypercube in [0, 1]^k (one per stratum in every
 /// coordinate, strata paired by a seeded shuffle; points at stratum centres).
 pub fn latin_hypercube(k: usize, n: usize, seed: u64) -> Vec<Vec<f64>> {
@@ -389,6 +540,41 @@ pub fn latin_hypercube(k: usize, n: usize, seed: u64) -> Vec<Vec<f64>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// An exponential decay y = a exp(-b t) fitted by [`least_squares`]
+    /// from far off (a 30 times off in a log box, b twice): without noise it
+    /// ends at the truth; with a truth outside the box, at the bound, and
+    /// never above its start's objective.
+    #[test]
+    fn least_squares_finds_a_decay_and_stops_at_the_box() {
+        let t: Vec<f64> = (0..200).map(|i| i as f64 * 0.05).collect();
+        let model = |x: &[f64]| -> Vec<f64> { t.iter().map(|t| x[0] * (-x[1] * t).exp()).collect() };
+        let truth = [2.5, 0.7];
+        let y = model(&truth);
+        let residuals = |x: &[f64]| -> Vec<f64> { model(x).iter().zip(&y).map(|(m, y)| y - m).collect() };
+        let mean_square = |x: &[f64]| residuals(x).iter().map(|r| r * r).sum::<f64>() / t.len() as f64;
+        let batch =
+            |points: &[Vec<f64>]| -> Vec<Option<Vec<f64>>> { points.iter().map(|x| Some(residuals(x))).collect() };
+        let dims = [Dim::new(1e-2, 1e2), Dim::new(0.0, 5.0)];
+        let m = least_squares(&dims, &[0.08, 1.4], batch);
+        assert!((m.x[0] / truth[0] - 1.0).abs() < 1e-6, "{m:?}");
+        assert!((m.x[1] / truth[1] - 1.0).abs() < 1e-6, "{m:?}");
+        assert!(m.value < 1e-12, "{m:?}");
+        assert!(m.evaluations < 120, "{m:?}");
+        // b's box ends at 0.5, below the truth: b ends there, and a is the
+        // best a for it, which the objective's derivative in a says (zero).
+        let dims = [Dim::new(1e-2, 1e2), Dim::new(0.0, 0.5)];
+        let start = [0.08, 0.1];
+        let m = least_squares(&dims, &start, batch);
+        assert!((m.x[1] - 0.5).abs() < 1e-9, "{m:?}");
+        let da = 1e-6 * m.x[0];
+        let slope = (mean_square(&[m.x[0] + da, 0.5]) - mean_square(&[m.x[0] - da, 0.5])) / (2.0 * da);
+        assert!(slope.abs() < 1e-6 * mean_square(&m.x) / m.x[0], "{m:?}, slope {slope}");
+        assert!(m.value <= mean_square(&start), "{m:?}");
+        // A failed first evaluation returns the start, unscored.
+        let m = least_squares(&dims, &start, |p: &[Vec<f64>]| vec![None; p.len()]);
+        assert_eq!((m.x, m.value, m.evaluations), (start.to_vec(), f64::INFINITY, 1));
+    }
 
     #[test]
     fn finds_a_minimum_in_log_and_linear_coordinates() {

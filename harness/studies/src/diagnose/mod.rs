@@ -86,6 +86,12 @@ pub const STEP_LOSS_SHARE: f64 = 0.1;
 /// The most the scenario's step is divided for the replay, by the
 /// interpolation loss and then by convergence on the record's channels.
 pub const MAX_CONVERGENCE_DIVISION: usize = 32;
+/// A long record's calibration searches globally on a window of this many
+/// periods of the dominant frequency, then finishes on the whole fit part
+/// (`calibrate::search_window`, `calibrate::least_squares`)...
+pub const WINDOW_PERIODS: f64 = 48.0;
+/// ... when the fit part holds at least this many such windows.
+pub const WINDOW_SHARE: f64 = 4.0;
 /// How many times over the fit part a bounded run checks whether its
 /// objective has passed what the minimiser needs (see [`Evaluator::objective`]).
 pub const CHECKPOINTS: usize = 16;
