@@ -159,6 +159,35 @@ def test_far_off_parameters_are_calibrated_and_the_polarity_found(tmp_path):
     assert r["error_before"]["total"] > 20 * r["error_after"]["total"]
 
 
+@pytest.mark.long
+def test_a_long_record_is_calibrated_on_a_window_then_on_all_of_it(tmp_path):
+    """The far-off harvester on a 64 s record (`make bench-diagnose`'s real
+    record): the global search scores a window of 48 dominant periods (its
+    driving table cut after it), least squares finishes on the whole fit
+    part. The verdict, the polarity and the floor as on 12 s; every
+    parameter within 5 % of the truth (the modal mass and the damping end
+    about 3 % low, the share of the replay's interpolation loss left, as on
+    12 s), and fewer simulations than the 2,494 of the search over the whole
+    record."""
+    rec = tmp_path / "record.csv"
+    harvester_record(rec, seed=4, duration=64.0)
+    scen = beam_scenario(tmp_path / "beam.toml", LUMPED_NOMINAL, 64.0, uncertain=True)
+    r = diagnose(scen, rec, tmp_path / "out")
+    assert r["error_before"]["total"] > 0.9, "the nominal model is far off"
+    assert r["verdict"] == "parameter", r["notes"]
+    assert r["layer_after"]["piezo_beam.v"]["sign"] == -1.0
+    assert r["error_after"]["held_out"] <= 1.5 * r["noise_floor_held_out"]
+    assert r["error_after"]["total"] <= 1.5 * r["noise_floor"]
+    p = r["calibration"]["parameters"]
+    for name in LUMPED_TRUE:
+        assert abs(p[f"piezo_beam.{name}"] / LUMPED_TRUE[name] - 1) < 0.05, (name, p)
+    assert r["calibration"]["at_bound"] == []
+    assert any("scored a window of the fit part" in n for n in r["notes"]), r["notes"]
+    table = np.genfromtxt(tmp_path / "out" / "driving_road_window.csv", delimiter=",", names=True)
+    assert 3.0 < table["time"][-1] < 10.0, table["time"][-1]
+    assert r["calibration"]["simulations"] < 2000, r["calibration"]
+
+
 def test_an_effect_outside_the_vocabulary_is_unexplained(tmp_path):
     """A quarter car on a rig whose strut has a Maxwell element (a spring in
     series with a damper): no effect of the vocabulary is that. At 200 Hz,

@@ -138,6 +138,12 @@ pub fn calibrate(
     eprintln!("diagnose: calibrating {} uncertain parameters", params.len());
     let replay = &c.replay_with_orbits();
     let window = search_window(c, replay, &declared.cx)?;
+    if let Some(w) = &window {
+        let (first, last) = (w.cx.at[0], w.cx.at[w.cx.at.len() - 1]);
+        notes.push(format!(
+            "the calibration's global search scored a window of the fit part, {first:.3}-{last:.3} s ({WINDOW_PERIODS} periods of the dominant frequency), and went down to the bottom of its valley by least squares on the whole fit part"
+        ));
+    }
     let (mut x, _, starts, mut locals, mut sims) =
         global_calibration(&c.scenario_path, replay, &declared.cx, window.as_ref(), &params, &start, options)?;
     // The calibrated model's own start-up may be longer than the declared
