@@ -607,6 +607,8 @@ pub struct Declarations {
     pub states: Vec<(usize, usize)>,
     /// The states declared with [`Declarations::quadrature`], by state index.
     pub quadratures: Vec<usize>,
+    /// The Reals declared with [`Declarations::held`], in that order.
+    pub held: Vec<Real>,
     pub n_event_indicators: usize,
     /// A source's replay from a record (see [`Replay`]).
     pub replay: Option<Replay>,
@@ -754,6 +756,35 @@ impl Declarations {
         let s = self.state(var);
         self.quadratures.push(s.index);
         s
+    }
+
+    /// Declares that the rates (`Model::derivatives`) read `r`, a Real the
+    /// unit computes itself (an output or a local written by
+    /// `Model::outputs`) and which stays as it is over a Co-Simulation step:
+    /// the framework computes the outputs at communication points (and when
+    /// a get follows a set), never inside `fmi2DoStep`, so the integrator
+    /// sees it constant over the step. The exact step of a linear unit
+    /// (`Model::linear`) then takes it as such a constant, a coordinate of
+    /// the step beside the inputs; without this declaration a rate that
+    /// reads it is refused there (the probes see the unit's own Reals as
+    /// NaN). piezo_stack's series current `i_p` is one: published at each
+    /// communication point, integrated over the step into its charge. Panics
+    /// on anything but a Real output or local that is not a state (a
+    /// programming error of the unit, caught by its first test).
+    pub fn held(&mut self, r: Real) {
+        let d = self.find(r.into()).expect("held: the variable is declared before");
+        assert!(
+            matches!(d.causality, Causality::Output | Causality::Local) && matches!(d.kind, Kind::Real { .. }),
+            "held: '{}' is not a Real output or local",
+            d.name
+        );
+        let name = d.name.clone();
+        let is_state = self.states.iter().any(|&(var, der)| {
+            self.variables[var].value_reference == r.0 || self.variables[der].value_reference == r.0
+        });
+        assert!(!is_state, "held: '{name}' is a state or a state's derivative, which the step moves");
+        assert!(!self.held.contains(&r), "held: '{name}' declared twice");
+        self.held.push(r);
     }
 
     /// Declares how a record replays this source unit (see [`Replay`]).

@@ -573,17 +573,19 @@ impl<M: Model> OdeSystem for Ode<'_, M> {
     }
 }
 
-/// The model's rates as functions of the states and the Real inputs, for
-/// probing its linearity: the inputs written into a copy of the values.
+/// The model's rates as functions of the states, the Real inputs and the
+/// held values (`Declarations::held`), for probing its linearity: those
+/// written into a copy of the values.
 struct ModelProbe<'a, M: Model> {
     model: &'a M,
     values: Values,
     real_inputs: &'a [Real],
+    held: &'a [Real],
 }
 
 impl<M: Model> ModelProbe<'_, M> {
     fn set_inputs(&mut self, u: &[f64]) {
-        for (r, &u) in self.real_inputs.iter().zip(u) {
+        for (r, &u) in self.real_inputs.iter().chain(self.held).zip(u) {
             self.values[*r] = u;
         }
     }
@@ -608,16 +610,18 @@ fn linear_step<M: Model>(definition: &Definition<M>, sim: &SimState<M>) -> Resul
         return Ok(None);
     }
     // The Reals the unit computes (outputs, locals) are NaN in the probes'
-    // copy: rates that read one come out NaN, and the claim is refused.
+    // copy: rates that read one come out NaN, and the claim is refused. The
+    // held values among them are coordinates of the step: the probes set them.
     let mut values = sim.values.clone();
     for d in &definition.decls.variables {
         if matches!(d.kind, Kind::Real { .. }) && matches!(d.causality, Causality::Output | Causality::Local) {
             values.reals[d.value_reference as usize] = f64::NAN;
         }
     }
-    let mut probe = ModelProbe { model: &*sim.model, values, real_inputs: &definition.real_inputs };
+    let held = &definition.decls.held;
+    let mut probe = ModelProbe { model: &*sim.model, values, real_inputs: &definition.real_inputs, held };
     let (n, m, n_z) = (definition.decls.n_states(), definition.real_inputs.len(), definition.decls.n_event_indicators);
-    LinearSystem::probe(&mut probe, sim.t, n, m, n_z).map(|s| Some(LinearStep::new(s)))
+    LinearSystem::probe(&mut probe, sim.t, n, m, held.len(), n_z).map(|s| Some(LinearStep::new(s)))
 }
 
 /// The stepper, or none with the reason logged as a warning (the states by name).
@@ -1010,6 +1014,14 @@ impl<M: Model> UnitInstance<M> {
             sim.values.reals[x_vr] = *x;
         }
         sim.derivatives_stale = !sim.x.is_empty();
+        // Held values (`Declarations::held`) may have changed with the
+        // outputs: for the integrator they are inputs, whose cached rate
+        // (FSAL) is now stale, as after a set of an input.
+        if !self.definition.decls.held.is_empty() {
+            if let (Some(i), None) = (sim.integrator.as_mut(), &sim.linear) {
+                i.inputs_changed();
+            }
+        }
     }
 
     /// Brings outputs up to date, and the `der(x)` values too when one of
@@ -1142,8 +1154,9 @@ impl<M: Model> UnitInstance<M> {
             // after its start) does not skip it.
             let t_event = sim.model.next_time_event(sim.t, &sim.values).filter(|&te| te > sim.t && te <= t_end);
             if let (None, Some(linear), 0) = (t_event, sim.linear.as_mut(), events) {
-                let inputs = &sim.inputs;
-                if linear.step(h, sim.t, &mut sim.x, &inputs.value, &inputs.slope, &inputs.t_set) {
+                let (inputs, values, held) = (&sim.inputs, &sim.values, &definition.decls.held);
+                let held = |c: usize| values[held[c]];
+                if linear.step(h, sim.t, &mut sim.x, &inputs.value, &inputs.slope, &inputs.t_set, held) {
                     sim.t = t_end;
                     break;
                 }

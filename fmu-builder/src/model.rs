@@ -83,7 +83,9 @@ pub trait Model: Clone + Send + Sync + 'static {
     /// the parameters and discrete variables (the stepper is built again
     /// after an event and when an Integer or Boolean input changes), but no
     /// Real variable that the unit computes itself, such as an output kept
-    /// in the values: the probes cannot move it. The framework then
+    /// in the values, the probes cannot move it, unless it is declared held
+    /// over the step (`Declarations::held`), which makes it a coordinate of
+    /// the step like an input without a slope. The framework then
     /// takes every step without a time event exactly (`solver::linear`): no
     /// truncation error, no step control, a few matrix-vector products. It
     /// reads the matrices off `derivatives`, checks the claim at points of

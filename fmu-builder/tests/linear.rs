@@ -200,6 +200,78 @@ fn a_rate_that_reads_an_output_is_not_taken_for_linear() {
     assert!(r.get("x").expect("x") < 1.0);
 }
 
+/// The same unit with `y` declared held over the step
+/// (`Declarations::held`): the exact stepper takes it as a constant of each
+/// step, as the integrator sees it, so each step is x -> x - h y = (1 - 2 h) x:
+/// after n steps (1 - 2h)^n, against that closed form. `EXACT = false`: the
+/// same unit not claiming linearity, stepped by Dormand-Prince.
+#[derive(Clone)]
+pub struct HoldsItsOutput<const EXACT: bool>(ReadsItsOutput);
+
+impl<const EXACT: bool> Model for HoldsItsOutput<EXACT> {
+    fn info() -> ModelInfo {
+        ModelInfo { name: "holds_its_output", ..ReadsItsOutput::info() }
+    }
+    fn declare(d: &mut Declarations) -> Self {
+        let inner = ReadsItsOutput::declare(d);
+        d.held(inner.y);
+        HoldsItsOutput(inner)
+    }
+    fn initialize(&mut self, v: &mut Values) -> Result<(), ModelError> {
+        self.0.initialize(v)
+    }
+    fn initial_state(&self, v: &Values, x: &mut [f64]) {
+        self.0.initial_state(v, x)
+    }
+    fn derivatives(&self, t: f64, x: &[f64], v: &Values, dx: &mut [f64]) {
+        self.0.derivatives(t, x, v, dx)
+    }
+    fn outputs(&self, t: f64, x: &[f64], v: &mut Values) {
+        self.0.outputs(t, x, v)
+    }
+    fn linear(&self, _v: &Values) -> bool {
+        EXACT
+    }
+}
+
+#[test]
+fn a_rate_that_reads_a_held_output_is_stepped_exactly() {
+    let h = 0.01;
+    let mut r: Runner<HoldsItsOutput<true>> = Runner::new();
+    r.init(0.0).expect("init");
+    assert!(r.instance().sim.linear.is_some(), "y is a coordinate of the step");
+    let mut integrated: Runner<HoldsItsOutput<false>> = Runner::new();
+    integrated.init(0.0).expect("init");
+    assert!(integrated.instance().sim.linear.is_none());
+    for n in 1..=50 {
+        r.step(h).expect("step");
+        integrated.step(h).expect("step");
+        let x = r.get("x").expect("x");
+        let closed = (1.0 - 2.0 * h).powi(n);
+        assert!((x - closed).abs() <= 1e-14, "step {n}: x = {x}, (1 - 2h)^n = {closed}");
+        // Dormand-Prince sees the same constant rate over each step (its
+        // cached rate of the step before is dropped when y changes).
+        let by_integrator = integrated.get("x").expect("x");
+        assert!((x - by_integrator).abs() <= 1e-14, "step {n}: {x} exact, {by_integrator} integrated");
+    }
+}
+
+#[test]
+#[should_panic(expected = "held: 'force' is not a Real output or local")]
+fn only_a_computed_real_is_held() {
+    let mut d = Declarations::default();
+    let force = d.add(Var::input("force", "N", 0.0, "An input"));
+    d.held(force);
+}
+
+#[test]
+#[should_panic(expected = "held: 'x' is a state")]
+fn a_state_is_not_held() {
+    let mut d = Declarations::default();
+    let x = d.state(Var::output("x", "m", "A state").nominal(1.0));
+    d.held(x.var);
+}
+
 /// The oscillator under a constant force, whose claim follows a Boolean
 /// input and which has a time event early on (a step the integrator takes,
 /// leaving its caches at that time).

@@ -3,9 +3,11 @@
 //! A unit is linear at its parameters when every state's rate is affine in
 //! the states and the Real inputs, except for integrals: states whose rate is
 //! quadratic in them and which no rate reads (the energy ledger). Over a step
-//! the master holds each input on a line, `u(t) = u0 + u1 (t - t0)`, so the
-//! augmented vector `X = (x, u, u1, 1)` obeys `X' = F X` with a constant `F`,
-//! and
+//! the master holds each input on a line, `u(t) = u0 + u1 (t - t0)`; a Real
+//! the unit computes at the communication point and keeps over the step (a
+//! held value, `Declarations::held`: piezo_stack's current) is a constant `c`
+//! there. So the augmented vector `X = (x, u, u1, c, 1)` obeys `X' = F X`
+//! with a constant `F`, and
 //!
 //! - the states at the end of the step are `e^{F h} X0`;
 //! - an integral's increment is `X0ᵀ G X0`, where `G = ∫_0^h e^{Fᵀτ} S e^{Fτ} dτ`
@@ -40,8 +42,9 @@ const CHECK: f64 = 1e-9;
 /// step more often than this gets the integrator for the other steps.
 const MAX_STEP_SIZES: usize = 4;
 
-/// The model's rates and event indicators as functions of the states and the
-/// Real inputs (in the framework's input order), at a fixed time.
+/// The model's rates and event indicators as functions of the states and of
+/// `u`: the Real inputs (in the framework's input order), then the held
+/// values (in their declaration order), at a fixed time.
 pub trait Probe {
     fn rates(&mut self, t: f64, x: &[f64], u: &[f64], dx: &mut [f64]);
     fn indicators(&mut self, t: f64, x: &[f64], u: &[f64], z: &mut [f64]);
@@ -85,7 +88,7 @@ impl std::fmt::Display for NotLinear {
 
 impl std::error::Error for NotLinear {}
 
-/// A rate as a quadratic form in the primal coordinates `w = (x, u)`:
+/// A rate as a quadratic form in the primal coordinates `w = (x, u, c)`:
 /// `c + b·w + wᵀ q w`, `q` symmetric and dense (p x p, row-major).
 #[derive(Debug, Clone)]
 struct Form {
@@ -127,7 +130,8 @@ impl Form {
 }
 
 /// A linear unit's structure: which states move, which are integrals, and
-/// the generator `F` and the forms `S` over `X = (x[motion], u[inputs], u1[inputs], 1)`.
+/// the generator `F` and the forms `S` over
+/// `X = (x[motion], u[inputs], u1[inputs], c[held], 1)`.
 #[derive(Debug)]
 pub struct LinearSystem {
     /// States propagated by `e^{F h}`, in the order of `X`.
@@ -136,15 +140,26 @@ pub struct LinearSystem {
     integrals: Vec<usize>,
     /// Input slots read by some rate, in the order of `X`.
     inputs: Vec<usize>,
+    /// Held values read by some rate (their index among the held values), in
+    /// the order of `X`: constant over a step, so without a slope coordinate.
+    held: Vec<usize>,
     generator: DMatrix<f64>,
     forms: Vec<DMatrix<f64>>,
 }
 
 impl LinearSystem {
     /// Reads the generator and the forms off `probe` at time `t` for `n`
-    /// states, `m` inputs and `n_z` event indicators, and checks them.
-    pub fn probe(probe: &mut dyn Probe, t: f64, n: usize, m: usize, n_z: usize) -> Result<LinearSystem, NotLinear> {
-        let p = n + m;
+    /// states, `m` inputs, `k` held values and `n_z` event indicators, and
+    /// checks them.
+    pub fn probe(
+        probe: &mut dyn Probe,
+        t: f64,
+        n: usize,
+        m: usize,
+        k: usize,
+        n_z: usize,
+    ) -> Result<LinearSystem, NotLinear> {
+        let p = n + m + k;
         let mut w = vec![0.0; p];
         let mut at = |w: &[f64]| -> Result<Vec<f64>, NotLinear> {
             let mut dx = vec![0.0; n];
@@ -196,7 +211,7 @@ impl LinearSystem {
             f.b.iter_mut().for_each(zero_small);
             f.q.iter_mut().for_each(zero_small);
         }
-        check(probe, &forms, t, n, m, n_z)?;
+        check(probe, &forms, t, n, m + k, n_z)?;
 
         let integrals: Vec<usize> = (0..n).filter(|&k| !forms[k].is_affine()).collect();
         if let Some(&state) = integrals.iter().find(|&&s| forms.iter().any(|f| f.reads(s))) {
@@ -205,21 +220,25 @@ impl LinearSystem {
         let read = |i: usize| forms.iter().any(|f| f.reads(i));
         let motion: Vec<usize> = (0..n).filter(|&k| forms[k].is_affine() && (!forms[k].is_zero() || read(k))).collect();
         let inputs: Vec<usize> = (0..m).filter(|&j| read(n + j)).collect();
+        let held: Vec<usize> = (0..k).filter(|&c| read(n + m + c)).collect();
 
         // Positions in X of the primal coordinates kept, and of the rest.
-        let (nm, mk) = (motion.len(), inputs.len());
-        let size = nm + 2 * mk + 1;
+        let (nm, mk, kh) = (motion.len(), inputs.len(), held.len());
+        let size = nm + 2 * mk + kh + 1;
         let one = size - 1;
         let mut position = vec![None; p];
-        for (a, &k) in motion.iter().enumerate() {
-            position[k] = Some(a);
+        for (a, &s) in motion.iter().enumerate() {
+            position[s] = Some(a);
         }
         for (b, &j) in inputs.iter().enumerate() {
             position[n + j] = Some(nm + b);
         }
+        for (e, &c) in held.iter().enumerate() {
+            position[n + m + c] = Some(nm + 2 * mk + e);
+        }
         let mut generator = DMatrix::zeros(size, size);
-        for (a, &k) in motion.iter().enumerate() {
-            let f = &forms[k];
+        for (a, &s) in motion.iter().enumerate() {
+            let f = &forms[s];
             generator[(a, one)] = f.c;
             for (i, pos) in position.iter().enumerate() {
                 if let Some(c) = pos {
@@ -232,8 +251,8 @@ impl LinearSystem {
         }
         let forms = integrals
             .iter()
-            .map(|&k| {
-                let f = &forms[k];
+            .map(|&s| {
+                let f = &forms[s];
                 let mut s = DMatrix::zeros(size, size);
                 s[(one, one)] = f.c;
                 for (i, pi) in position.iter().enumerate() {
@@ -249,7 +268,7 @@ impl LinearSystem {
                 s
             })
             .collect();
-        Ok(LinearSystem { motion, integrals, inputs, generator, forms })
+        Ok(LinearSystem { motion, integrals, inputs, held, generator, forms })
     }
 
     /// The matrices of a step of `h` seconds.
@@ -312,13 +331,13 @@ impl LinearSystem {
     }
 
     /// The scale of each coordinate of X for a step of `h`: 1 for the states,
-    /// and for an input, its slope and the constant the power of two that
-    /// brings the largest entry of its column of F near `ν`, the larger of
-    /// the dynamics' own norm and 1/(8h).
+    /// and for an input, its slope, a held value and the constant the power
+    /// of two that brings the largest entry of its column of F near `ν`, the
+    /// larger of the dynamics' own norm and 1/(8h).
     fn scales(&self, h: f64) -> Vec<f64> {
         let f = &self.generator;
         let size = f.nrows();
-        let (nm, mk) = (self.motion.len(), self.inputs.len());
+        let (nm, mk, kh) = (self.motion.len(), self.inputs.len(), self.held.len());
         let dynamics = (0..nm).map(|i| (0..nm).map(|j| f[(i, j)].abs()).sum::<f64>()).fold(0.0, f64::max);
         let nu = dynamics.max(0.125 / h);
         let power_of_two = |x: f64| if x > 0.0 && x.is_finite() { 2f64.powi(x.log2().round() as i32) } else { 1.0 };
@@ -328,6 +347,10 @@ impl LinearSystem {
             let c = column(nm + b);
             d[nm + b] = if c > 0.0 { power_of_two(nu / c) } else { 1.0 };
             d[nm + mk + b] = d[nm + b] * power_of_two(nu);
+        }
+        for (e, de) in d.iter_mut().enumerate().skip(nm + 2 * mk).take(kh) {
+            let c = column(e);
+            *de = if c > 0.0 { power_of_two(nu / c) } else { 1.0 };
         }
         let c = column(size - 1);
         d[size - 1] = if c > 0.0 { power_of_two(nu / c) } else { 1.0 };
@@ -408,14 +431,25 @@ impl LinearStep {
     }
 
     /// Steps `x` over `[t, t + h]` with input `j` equal to
-    /// `value[j] + slope[j] (τ - t_set[j])`; false (nothing changed) when
-    /// `h` is a new step size and `MAX_STEP_SIZES` are kept already.
+    /// `value[j] + slope[j] (τ - t_set[j])` and the held value `c` equal to
+    /// `held(c)`; false (nothing changed) when `h` is a new step size and
+    /// `MAX_STEP_SIZES` are kept already.
     ///
     /// A master that steps on a grid (`t_k = t_0 + k Δ`) passes steps that
     /// differ from Δ in their last bits; a kept step size within the times'
     /// rounding of `h` (8 ε |t + h|) is taken for it, which moves the end of
     /// the step by a few units in the last place of the time.
-    pub fn step(&mut self, h: f64, t: f64, x: &mut [f64], value: &[f64], slope: &[f64], t_set: &[f64]) -> bool {
+    #[allow(clippy::too_many_arguments)]
+    pub fn step(
+        &mut self,
+        h: f64,
+        t: f64,
+        x: &mut [f64],
+        value: &[f64],
+        slope: &[f64],
+        t_set: &[f64],
+        held: impl Fn(usize) -> f64,
+    ) -> bool {
         let rounding = 8.0 * f64::EPSILON * (t + h).abs();
         let kept = self.propagators.iter().position(|p| p.as_ref().is_some_and(|p| (p.h - h).abs() <= rounding));
         let slot = match kept.or_else(|| self.propagators.iter().position(Option::is_none)) {
@@ -433,6 +467,9 @@ impl LinearStep {
         for (b, &j) in sys.inputs.iter().enumerate() {
             x0[nm + b] = value[j] + slope[j] * (t - t_set[j]);
             x0[nm + mk + b] = slope[j];
+        }
+        for (e, &c) in sys.held.iter().enumerate() {
+            x0[nm + 2 * mk + e] = held(c);
         }
         x0[prop.size - 1] = 1.0;
         let mut rest = &mut self.products[..];
@@ -488,6 +525,10 @@ mod tests {
     fn no_indicator(_x: &[f64], _u: &[f64]) -> f64 {
         1.0
     }
+    /// The held values of a system that has none: never read.
+    fn no_held(_c: usize) -> f64 {
+        f64::NAN
+    }
 
     /// Rates of (x, u) into dx.
     type Rhs<'a> = &'a mut dyn FnMut(&[f64], &[f64], &mut [f64]);
@@ -536,7 +577,7 @@ mod tests {
     fn a_quarter_car_step_matches_rk4_and_leaves_out_what_nothing_reads() {
         let mut probe =
             Rates { f: |_t: f64, x: &[f64], u: &[f64], dx: &mut [f64]| quarter_car(x, u, dx), z: no_indicator };
-        let sys = LinearSystem::probe(&mut probe, 0.0, 7, 4, 1).expect("linear");
+        let sys = LinearSystem::probe(&mut probe, 0.0, 7, 4, 0, 1).expect("linear");
         assert_eq!(
             (sys.motion.clone(), sys.integrals.clone(), sys.inputs.clone()),
             (vec![0, 1, 2, 3], vec![5, 6], vec![0, 1, 2])
@@ -548,8 +589,8 @@ mod tests {
         for h in [1e-3, 0.05] {
             let start = [0.02, -0.3, -0.01, 0.8, 0.5, 1.0, -2.0];
             let mut exact = start;
-            let mut step = LinearStep::new(LinearSystem::probe(&mut probe, 0.0, 7, 4, 1).expect("linear"));
-            assert!(step.step(h, 0.0, &mut exact, &u0, &u1, &[0.0; 4]));
+            let mut step = LinearStep::new(LinearSystem::probe(&mut probe, 0.0, 7, 4, 0, 1).expect("linear"));
+            assert!(step.step(h, 0.0, &mut exact, &u0, &u1, &[0.0; 4], no_held));
             let mut reference = start;
             rk4(&mut |x, u, dx| quarter_car(x, u, dx), &mut reference, &u0, &u1, h, 20_000);
             for j in 0..7 {
@@ -583,9 +624,9 @@ mod tests {
                 },
                 z: no_indicator,
             };
-            let mut step = LinearStep::new(LinearSystem::probe(&mut probe, 0.0, 3, 1, 0).expect("linear"));
+            let mut step = LinearStep::new(LinearSystem::probe(&mut probe, 0.0, 3, 1, 0, 0).expect("linear"));
             let mut x = [v0, 0.0, 0.0];
-            assert!(step.step(h, 0.0, &mut x, &[i0], &[s], &[0.0]));
+            assert!(step.step(h, 0.0, &mut x, &[i0], &[s], &[0.0], no_held));
             // c v_p' = i - g v_p for v_p = (i0 + s t)/g - s c/g².
             let v = |t: f64| (i0 + s * t) / g - s * c / (g * g) + (v0 - i0 / g + s * c / (g * g)) * (-a * t).exp();
             let n = 200_000;
@@ -615,8 +656,51 @@ mod tests {
         }
     }
 
+    /// piezo_stack's series mount: a charge and a force integral driven by a
+    /// current held over the step (a held value, not an input: no slope) and
+    /// a force on a line, and the electrical energy ∫ v i with the voltage
+    /// on a line; beside it the RC node of the test above with part of its
+    /// current held. Against the closed forms: q + h c, w + h F0 + s h²/2,
+    /// e + c (h v0 + s_v h²/2), and the RC node's v.
+    #[test]
+    fn held_values_are_constants_of_the_step() {
+        let (cap, g) = (9.17e-6, 1e-3);
+        let mut probe = Rates {
+            f: |_t: f64, x: &[f64], u: &[f64], dx: &mut [f64]| {
+                // u = (force, voltage, RC input current, held stack current, held RC current)
+                dx[0] = u[3];
+                dx[1] = u[0];
+                dx[2] = u[1] * u[3];
+                dx[3] = (u[2] + u[4] - g * x[3]) / cap;
+            },
+            z: no_indicator,
+        };
+        let sys = LinearSystem::probe(&mut probe, 0.0, 4, 3, 2, 0).expect("linear");
+        assert_eq!((sys.motion.clone(), sys.integrals.clone(), sys.held.clone()), (vec![0, 1, 3], vec![2], vec![0, 1]));
+        let mut step = LinearStep::new(sys);
+        let (f0, sf, v0, sv, i_u, s_i) = (3600.0, -2e4, 1.5, -300.0, 2e-4, 0.5);
+        let held = [1.2e-3, -4e-4];
+        for h in [2.5e-4, 1e-2] {
+            let start = [5e-4, 10.0, 1e-3, 0.7];
+            let mut x = start;
+            assert!(step.step(h, 0.0, &mut x, &[f0, v0, i_u], &[sf, sv, s_i], &[0.0; 3], |c| held[c]));
+            let q = start[0] + h * held[0];
+            let w = start[1] + h * f0 + 0.5 * sf * h * h;
+            let e = start[2] + held[0] * (h * v0 + 0.5 * sv * h * h);
+            // c v' = (i0 + s t) - g v.
+            let (i0, a) = (i_u + held[1], g / cap);
+            let v =
+                (i0 + s_i * h) / g - s_i * cap / (g * g) + (start[3] - i0 / g + s_i * cap / (g * g)) * (-a * h).exp();
+            for (k, (name, want)) in [("q", q), ("w", w), ("e", e), ("v", v)].into_iter().enumerate() {
+                let (got, scale) = (x[k], (want - start[k]).abs());
+                eprintln!("h = {h}: {name} = {got:.15e} against {want:.15e}");
+                assert!((got - want).abs() <= 1e-12 * scale, "h = {h}: {name} = {got} against {want}");
+            }
+        }
+    }
+
     fn refusal(f: fn(f64, &[f64], &[f64], &mut [f64]), z: fn(&[f64], &[f64]) -> f64) -> NotLinear {
-        LinearSystem::probe(&mut Rates { f, z }, 0.0, 3, 1, 1).expect_err("not linear")
+        LinearSystem::probe(&mut Rates { f, z }, 0.0, 3, 1, 0, 1).expect_err("not linear")
     }
 
     #[test]
@@ -649,6 +733,7 @@ mod tests {
             0.0,
             3,
             1,
+            0,
             1,
         );
         assert!(ok.is_ok(), "{:?}", ok.err());
@@ -658,18 +743,18 @@ mod tests {
     fn steps_within_the_times_rounding_share_their_matrices() {
         let mut probe =
             Rates { f: |_t: f64, x: &[f64], u: &[f64], dx: &mut [f64]| dx[0] = u[0] - x[0], z: no_indicator };
-        let mut step = LinearStep::new(LinearSystem::probe(&mut probe, 0.0, 1, 1, 0).expect("linear"));
+        let mut step = LinearStep::new(LinearSystem::probe(&mut probe, 0.0, 1, 1, 0, 0).expect("linear"));
         let mut x = [0.0];
         // A grid step at t = 10 s: t_grid - t differs from 1e-4 in its last bits.
         let (t, grid) = (10.0, 10.0 + 1e-4);
-        assert!(step.step(1e-4, t, &mut x, &[1.0], &[0.0], &[t]));
-        assert!(step.step(grid - t, t, &mut x, &[1.0], &[0.0], &[t]));
+        assert!(step.step(1e-4, t, &mut x, &[1.0], &[0.0], &[t], no_held));
+        assert!(step.step(grid - t, t, &mut x, &[1.0], &[0.0], &[t], no_held));
         assert_eq!(step.propagators.iter().flatten().count(), 1, "{} and {} are one step size", 1e-4, grid - t);
         for h in [2e-4, 3e-4, 4e-4] {
-            assert!(step.step(h, t, &mut x, &[1.0], &[0.0], &[t]));
+            assert!(step.step(h, t, &mut x, &[1.0], &[0.0], &[t], no_held));
         }
         let before = x;
-        assert!(!step.step(5e-4, t, &mut x, &[1.0], &[0.0], &[t]), "a fifth step size goes to the integrator");
+        assert!(!step.step(5e-4, t, &mut x, &[1.0], &[0.0], &[t], no_held), "a fifth step size goes to the integrator");
         assert_eq!(x, before, "and the states are left as they were");
     }
 }

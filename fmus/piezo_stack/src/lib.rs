@@ -250,6 +250,9 @@ impl Model for PiezoStack {
             d.state(Var::local("e_in_par", "J", "parallel: integral of -f_strut defl_dot").display("mJ").nominal(0.01));
         let u0 =
             d.state(Var::local("u0", "J", "Series stored energy at the start (constant)").display("mJ").nominal(0.01));
+        // The series rates read the published current, constant over each
+        // step: the exact step takes it as such (`Model::linear`).
+        d.held(i_p);
         let started = d.add(Var::bool_local("started", false, "The step bookkeeping has been initialised"));
         let t_ref = d.add(Var::local("t_ref", "s", "Time of the last communication point").discrete());
         let h_ref = d.add(Var::local("h_ref", "s", "Length of the last communication step").discrete());
@@ -380,6 +383,14 @@ impl Model for PiezoStack {
             v[self.e_in] = x[self.e_in_par.index];
         }
         v[self.e_dissipated] = 0.0;
+    }
+
+    /// Both mounts: the rates are the current (series: `i_p` as published
+    /// at the communication point, held over the step; parallel: `-theta
+    /// defl_dot`) and the force input, and the energies are products of
+    /// them with the inputs (integrals). The framework steps them exactly.
+    fn linear(&self, _v: &Values) -> bool {
+        true
     }
 
     /// The series mount's current is the charge the force delivers over each

@@ -161,6 +161,52 @@ fn charge_follows_the_force_with_input_derivatives() {
     assert!(worst < 0.01 * i_amp);
 }
 
+/// Both mounts are stepped exactly (`Model::linear`, the series current
+/// declared held over the step): over steps of 2.5e-4 s with the force and
+/// the voltage on lines (input derivatives), the charge, the force integral
+/// and the electrical energy against the closed forms of what the test
+/// handed in and read out: q_src + h i_p, w_force + h F0 + s h^2/2 and
+/// e_elec + i_p (h v0 + s_v h^2/2) (series); -theta defl_dot h and
+/// -theta (h v0 + s_v h^2/2) defl_dot (parallel, defl_dot held).
+#[test]
+fn both_mounts_are_stepped_exactly() {
+    let h = 2.5e-4;
+    let (w, f0, v0) = (2.0 * PI * 15.0, 400.0, 3.0);
+    for mount in ["series", "parallel"] {
+        let mut r = runner(mount);
+        r.init(0.0).unwrap();
+        assert!(r.instance().sim.linear.is_some(), "{mount}: the exact stepper takes the steps");
+        let theta = r.get("theta").unwrap();
+        let (mut q, mut wf, mut e) = (r.get("q_src").unwrap(), r.get("w_force").unwrap(), r.get("e_elec").unwrap());
+        let mut worst: f64 = 0.0;
+        for _ in 0..400 {
+            let t = r.time();
+            let (f, sf) = (f0 * (w * t).sin(), f0 * w * (w * t).cos());
+            let (v, sv) = (v0 * (w * t).cos(), -v0 * w * (w * t).sin());
+            let d_dot = 1e-3 * (w * t).cos();
+            r.set("f_load", f).unwrap();
+            r.set("v_p", v).unwrap();
+            r.set("defl_dot", d_dot).unwrap();
+            r.set_input_derivative("f_load", sf).unwrap();
+            r.set_input_derivative("v_p", sv).unwrap();
+            let i = if mount == "series" { r.get("i_p").unwrap() } else { -theta * d_dot };
+            r.step(h).unwrap();
+            q += h * i;
+            wf += h * f + 0.5 * sf * h * h;
+            e += i * (h * v + 0.5 * sv * h * h);
+            let got = [r.get("q_src").unwrap(), r.get("w_force").unwrap(), r.get("e_elec").unwrap()];
+            for (g, want, scale) in
+                [(got[0], q, q.abs().max(1e-6)), (got[1], wf, wf.abs().max(1.0)), (got[2], e, e.abs().max(1e-6))]
+            {
+                worst = worst.max((g - want).abs() / scale);
+            }
+        }
+        println!("{mount}: q_src, w_force, e_elec against their closed forms over 400 exact steps: {worst:.1e}");
+        assert!(r.instance().sim.linear.is_some(), "{mount}: still the exact stepper");
+        assert!(worst < 1e-12, "{mount}: {worst:e}");
+    }
+}
+
 /// The stack driven by F0 sin(wt) into a resistor R in parallel with its
 /// capacitance c_p: a current source I0 = n d33 w F0 into R || C gives
 /// P = I0^2 R / (2 (1 + (w R C)^2)), largest at R = 1/(w C): I0^2 / (4 w C).
