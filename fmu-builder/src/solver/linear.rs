@@ -312,22 +312,43 @@ impl LinearSystem {
             phi = &phi * &phi;
         }
         // Back to X: e^{F h} = D e^{F_Y h} D⁻¹, G = D⁻¹ G_Y D⁻¹.
+        // Only the entries that are not exactly zero are kept: a state's row
+        // reads few coordinates (a charge its current, a force integral its
+        // force and slope), and an integral few products (v_p i_p: v_p i_p and
+        // v_p' i_p), where the dense forms cost size and size (size + 1) / 2.
         let nm = self.motion.len();
-        let phi_rows =
-            (0..nm).flat_map(|a| (0..size).map(move |c| (a, c))).map(|(a, c)| phi[(a, c)] * d[a] / d[c]).collect();
+        let (mut phi_entries, mut phi_ends) = (Vec::new(), Vec::with_capacity(nm));
+        for a in 0..nm {
+            for c in 0..size {
+                let v = phi[(a, c)] * d[a] / d[c];
+                if v != 0.0 {
+                    phi_entries.push((c as u32, v));
+                }
+            }
+            phi_ends.push(phi_entries.len() as u32);
+        }
         // Each Gram matrix as the coefficients of the products X_a X_c, a <= c
-        // (the off-diagonal ones twice, for the pair), in `pairs` order.
-        let grams = grams
-            .iter()
-            .flat_map(|g| {
-                let d = &d;
-                pairs(size).map(move |(a, c)| {
-                    let both = if a == c { 1.0 } else { 2.0 };
-                    both * 0.5 * (g[(a, c)] + g[(c, a)]) / (d[a] * d[c])
-                })
-            })
+        // (the off-diagonal ones twice, for the pair): the products any
+        // integral needs, then each integral's coefficients of them.
+        let coefficient = |g: &DMatrix<f64>, a: usize, c: usize| {
+            let both = if a == c { 1.0 } else { 2.0 };
+            both * 0.5 * (g[(a, c)] + g[(c, a)]) / (d[a] * d[c])
+        };
+        let products: Vec<(u32, u32)> = pairs(size)
+            .filter(|&(a, c)| grams.iter().any(|g| coefficient(g, a, c) != 0.0))
+            .map(|(a, c)| (a as u32, c as u32))
             .collect();
-        Propagator { h, size, phi: phi_rows, grams }
+        let (mut gram_entries, mut gram_ends) = (Vec::new(), Vec::with_capacity(grams.len()));
+        for g in &grams {
+            for (p, &(a, c)) in products.iter().enumerate() {
+                let v = coefficient(g, a as usize, c as usize);
+                if v != 0.0 {
+                    gram_entries.push((p as u32, v));
+                }
+            }
+            gram_ends.push(gram_entries.len() as u32);
+        }
+        Propagator { h, size, phi: phi_entries, phi_ends, products, grams: gram_entries, gram_ends }
     }
 
     /// The scale of each coordinate of X for a step of `h`: 1 for the states,
@@ -398,14 +419,20 @@ fn pairs(size: usize) -> impl Iterator<Item = (usize, usize)> {
     (0..size).flat_map(move |a| (a..size).map(move |c| (a, c)))
 }
 
-/// The matrices of one step size: the motion rows of `e^{F h}`, row-major,
-/// and the integrals' Gram matrices as coefficients of the products of `X`.
+/// The matrices of one step size, their entries that are not zero: the
+/// motion rows of `e^{F h}` (column, value; row `a` ends at `phi_ends[a]`),
+/// the products `X_a X_c` the integrals need, and each integral's Gram
+/// matrix as coefficients of those products (product, value; integral `k`
+/// ends at `gram_ends[k]`).
 #[derive(Debug)]
 pub struct Propagator {
     h: f64,
     size: usize,
-    phi: Vec<f64>,
-    grams: Vec<f64>,
+    phi: Vec<(u32, f64)>,
+    phi_ends: Vec<u32>,
+    products: Vec<(u32, u32)>,
+    grams: Vec<(u32, f64)>,
+    gram_ends: Vec<u32>,
 }
 
 /// An instance's exact stepper: the system, the propagators of the step
@@ -417,7 +444,7 @@ pub struct LinearStep {
     /// In a fixed array, so that copying a stepper never allocates.
     propagators: [Option<Arc<Propagator>>; MAX_STEP_SIZES],
     x0: Vec<f64>,
-    /// The products `X_a X_c`, a <= c.
+    /// The products `X_a X_c` of the step (at most all pairs a <= c).
     products: Vec<f64>,
 }
 
@@ -472,36 +499,25 @@ impl LinearStep {
             x0[nm + 2 * mk + e] = held(c);
         }
         x0[prop.size - 1] = 1.0;
-        let mut rest = &mut self.products[..];
-        for (a, &xa) in x0.iter().enumerate() {
-            let (row, tail) = rest.split_at_mut(x0.len() - a);
-            for (p, &xc) in row.iter_mut().zip(&x0[a..]) {
-                *p = xa * xc;
-            }
-            rest = tail;
+        let x0 = &x0[..prop.size];
+        let products = &mut self.products[..prop.products.len()];
+        for (p, &(a, c)) in products.iter_mut().zip(&prop.products) {
+            *p = x0[a as usize] * x0[c as usize];
         }
-        for (&k, g) in sys.integrals.iter().zip(prop.grams.chunks_exact(self.products.len())) {
-            x[k] += dot(g, &self.products);
+        let mut start = 0;
+        for (&k, &end) in sys.integrals.iter().zip(&prop.gram_ends) {
+            let g = &prop.grams[start..end as usize];
+            x[k] += g.iter().fold(0.0, |sum, &(p, v)| sum + v * products[p as usize]);
+            start = end as usize;
         }
-        for (&k, row) in sys.motion.iter().zip(prop.phi.chunks_exact(prop.size)) {
-            x[k] = dot(row, x0);
+        let mut start = 0;
+        for (&k, &end) in sys.motion.iter().zip(&prop.phi_ends) {
+            let row = &prop.phi[start..end as usize];
+            x[k] = row.iter().fold(0.0, |sum, &(c, v)| sum + v * x0[c as usize]);
+            start = end as usize;
         }
         true
     }
-}
-
-/// Four partial sums, so that the products vectorize.
-#[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0; 4];
-    let (a4, b4) = (a.chunks_exact(4), b.chunks_exact(4));
-    let tail: f64 = a4.remainder().iter().zip(b4.remainder()).map(|(a, b)| a * b).sum();
-    for (a, b) in a4.zip(b4) {
-        for l in 0..4 {
-            acc[l] += a[l] * b[l];
-        }
-    }
-    (acc[0] + acc[2]) + (acc[1] + acc[3]) + tail
 }
 
 #[cfg(test)]
