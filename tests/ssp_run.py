@@ -33,7 +33,9 @@ values (docs/ssp.md):
 from __future__ import annotations
 
 import json
+import os
 import sys
+import tempfile
 
 import numpy as np
 
@@ -152,19 +154,11 @@ def fmpy_bindings(ssp: str, step: float, stop: float, record: list[str]) -> dict
 def _fmpy(ssp: str, step: float, stop: float, record: list[str], parameter_set) -> dict[str, np.ndarray]:
     from fmpy.ssp.simulation import simulate_ssp
 
-    # It extracts the archive into a temporary folder it never removes: make
-    # that one ours.
-    import tempfile
-
-    with tempfile.TemporaryDirectory() as scratch:
-        tempfile.tempdir = scratch
-        try:
-            if parameter_set is None:
-                r = simulate_ssp(ssp, stop_time=stop, step_size=step)
-            else:
-                r = simulate_ssp(ssp, stop_time=stop, step_size=step, parameter_set=parameter_set)
-        finally:
-            tempfile.tempdir = None
+    # It extracts the archive into a temporary folder: main's scratch folder.
+    if parameter_set is None:
+        r = simulate_ssp(ssp, stop_time=stop, step_size=step)
+    else:
+        r = simulate_ssp(ssp, stop_time=stop, step_size=step, parameter_set=parameter_set)
     # Its rows carry the outputs after each step under the time at the
     # step's start: shift them to the step's end. `while time < stop_time`
     # with time += step may take one step past the stop when the sum rounds
@@ -183,7 +177,17 @@ def main(argv: list[str]) -> int:
     run = {"libcosim": libcosim, "ecos": ecos, "fmpy": fmpy, "fmpy-bindings": fmpy_bindings, "ecos-fmu": ecos_fmu}[
         tool
     ]
-    np.savez(out, **run(target, step, stop, spec))
+    # The tools unpack archives into the temporary folder. Ecos 0.7.2 leaves
+    # its ecos_ssp_<uuid> folder there (43 MB for pothole_front_right), from
+    # std::filesystem::temp_directory_path, which reads TMPDIR; libcosim and
+    # fmpy removed theirs after a run here, but not necessarily after a
+    # failure. So one scratch folder beside OUT is the temporary folder of
+    # this process (TMPDIR and Python's tempfile), removed after the run.
+    with tempfile.TemporaryDirectory(prefix="scratch_", dir=os.path.dirname(os.path.abspath(out))) as scratch:
+        os.environ["TMPDIR"] = scratch
+        tempfile.tempdir = scratch
+        result = run(target, step, stop, spec)
+    np.savez(out, **result)
     return 0
 
 

@@ -293,6 +293,28 @@ def test_the_sweep_page_marks_the_pareto_front_of_its_table(reports):
     assert len(values(variants)) == len(rows)
 
 
+def test_the_sweep_inputs_carry_their_units(reports):
+    """Each swept parameter's unit, as its FMU's model description gives it
+    (read here with fmpy), in table.units.csv, in the page's table and on the
+    x axis of the figures drawn against it."""
+    from fmpy import read_model_description
+
+    out = reports["sweep"]
+    want = {}
+    for inst, var in (("power_electronics", "r_load"), ("piezo_beam", "m_tip")):
+        md = read_model_description(str(DIST / f"{inst}.fmu"))
+        v = next(v for v in md.modelVariables if v.name == var)
+        want[f"{inst}.{var}"] = v.unit or (v.declaredType.unit if v.declaredType else None)
+    assert want == {"power_electronics.r_load": "Ohm", "piezo_beam.m_tip": "kg"}
+    units = {row["column"]: row["unit"] for row in csv.DictReader((out / "table.units.csv").open())}
+    m = model(out / "report.html")
+    page = {c["name"]: c["unit"] for c in table_in(m, "Table")["columns"]}
+    for column, unit in want.items():
+        assert units[column] == page[column] == unit, (column, units[column], page[column])
+        against = [p for s, p in blocks(m, "plot") if s == f"Figures against {column}"]
+        assert against and all(p["x"]["unit"] == unit for p in against), column
+
+
 def test_the_diagnosis_page_holds_the_verdict_candidates_and_record(reports):
     out = reports["diagnose"]
     m = model(out / "report.html")
@@ -316,3 +338,19 @@ def test_the_diagnosis_page_holds_the_verdict_candidates_and_record(reports):
     assert len(spectra) == 2 * len(report["channels"]) and all(p["y"]["log"] for p in spectra)
     # The dashed line at the dominant frequency.
     assert all(p["mark"][0] == pytest.approx(report["conditioning"]["dominant_frequency"]) for p in spectra)
+    # Every spectrum a finite, positive value at every frequency of the axis
+    # (no gap, no NaN, no zero on the log axis), and each line wider than
+    # those drawn over it: above a few tens of Hz the residual spectra before
+    # and after are the record's noise alike, and a "model before" line of
+    # the same width vanished under "model after" there.
+    for p in spectra:
+        assert len(p["xs"]) > 10 and p["xs"] == sorted(p["xs"])
+        for s in p["series"]:
+            v = values(s)
+            assert len(v) == len(p["xs"]) and np.all(np.isfinite(v)) and np.all(v > 0), (p["title"], s["name"])
+        widths = [s["width"] for s in p["series"]]
+        assert widths == sorted(widths, reverse=True) and len(set(widths)) == len(widths), (p["title"], widths)
+    residual = next(p for p in spectra if "residual" in p["title"])
+    before, after = (values(s) for s in residual["series"])
+    high = np.array(residual["xs"]) > 100.0
+    assert np.median(np.abs(before[high] / after[high] - 1)) < 0.05  # they coincide up there

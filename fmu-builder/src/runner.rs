@@ -68,6 +68,13 @@ impl<M: Model> Runner<M> {
         }
     }
 
+    /// The resources folder an FMU's instantiation would give: where the
+    /// unit opens a relative file name (`Values::file`). Without one, the
+    /// working directory.
+    pub fn set_resources(&mut self, dir: &std::path::Path) {
+        self.inst.set_resources(dir.to_path_buf());
+    }
+
     fn vr(&self, name: &str, ty: BaseType) -> Result<u32, RunnerError> {
         let no_variable = || RunnerError::NoVariable { name: name.to_string(), model: Some(M::info().name) };
         let d = self.inst.definition.decls.by_name(name).ok_or_else(no_variable)?;
@@ -130,6 +137,16 @@ impl<M: Model> Runner<M> {
         }
         let t = self.inst.sim.t;
         Ok(self.inst.do_step(t, h)?)
+    }
+
+    /// Whether the unit's own closed-form step (`Model::exact_step`) is
+    /// asked before the integrator (true, as in the FMU): false makes the
+    /// integrator take every step, to compare the two.
+    pub fn set_exact_steps(&mut self, on: bool) {
+        self.inst.exact_steps = on;
+        if let Some(i) = self.inst.sim.integrator.as_mut() {
+            i.restart();
+        }
     }
 
     pub fn time(&self) -> f64 {
