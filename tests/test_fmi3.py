@@ -28,6 +28,8 @@ same inputs, and what differs is only the integration:
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import zipfile
 from pathlib import Path
 import xml.etree.ElementTree as ET
@@ -307,12 +309,29 @@ def test_a_relative_table_file_is_read_from_the_fmus_resources(kind, tmp_path):
                      output_interval=1.0, output=["y"])
     # The clamped spline passes through its rows.
     np.testing.assert_allclose(r["y"], [0.0, 0.02, 0.02], rtol=0, atol=1e-15)
-    messages = []
+    # The failing run reads the log through a logger of its own, so it runs in
+    # a process of its own: in this one, fmpy's logger proxy would keep the
+    # callback after simulate_fmu returns, and the next FMU that logs would
+    # jump into a freed Python callback (conftest's LogCapture explains).
+    out = subprocess.run([sys.executable, "-c", _MISSING_TABLE_RUN, str(unzipped)], capture_output=True, text=True,
+                         timeout=300)
+    raised = [line for line in out.stdout.splitlines() if line.startswith("simulate_fmu raised:")]
+    assert raised and "failed" in raised[0], (out.stdout, out.stderr)
+    assert "table_file 'missing.csv', looked for in this FMU's resources folder" in out.stdout, out.stdout
 
-    def logger(*args):
-        messages.append(" ".join(a.decode() if isinstance(a, bytes) else str(a) for a in args))
 
-    with pytest.raises(Exception, match="failed"):
-        simulate_fmu(str(unzipped), start_values={"profile": 7, "table_file": "missing.csv"}, stop_time=1.0,
-                     logger=logger)
-    assert any("table_file 'missing.csv', looked for in this FMU's resources folder" in m for m in messages), messages
+_MISSING_TABLE_RUN = """
+import os, sys
+from fmpy import simulate_fmu
+messages = []
+def logger(*args):
+    messages.append(" ".join(a.decode() if isinstance(a, bytes) else str(a) for a in args))
+try:
+    simulate_fmu(sys.argv[1], start_values={"profile": 7, "table_file": "missing.csv"}, stop_time=1.0, logger=logger)
+    print("simulate_fmu returned")
+except Exception as e:
+    print("simulate_fmu raised:", e)
+print("\\n".join(messages))
+sys.stdout.flush()
+os._exit(0)
+"""

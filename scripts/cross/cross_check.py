@@ -141,7 +141,15 @@ def _attribute(variable, name: str) -> float | None:
     return None if value is None else float(value)
 
 
-def input_signals(inputs, steps: int) -> np.ndarray:
+# Inputs driven around another centre than their start value, where the start
+# value leaves every output constant: bldc_actuator's r_set starts at 1 MOhm,
+# above r_open (10 Ohm), so its phases are open, no current flows and every
+# output is exactly 0 (its closed-form electrical step computes them so); at
+# 2 Ohm it brakes and its currents, force and energies move.
+CENTRES = {"bldc_actuator": {"r_set": 2.0}}
+
+
+def input_signals(inputs, steps: int, centres: dict[str, float] | None = None) -> np.ndarray:
     """(steps + 1) x len(inputs) values, row k at the communication point k.
 
     Input i is 0.6 sin(2 pi a_i k / steps) + 0.4 sin(2 pi b_i k / steps + 1)
@@ -150,7 +158,7 @@ def input_signals(inputs, steps: int) -> np.ndarray:
     (the a_i end in .0 or .5, the b_i in .7 or .2), and at 400 steps up to
     30 inputs have 8 samples a period or more. A is half the nominal (1 when
     none is declared), and at most a quarter of max - min; c is the start
-    value moved inside [min + A, max - A].
+    value (or the unit's entry in CENTRES) moved inside [min + A, max - A].
     """
     k = np.arange(steps + 1)
     u = np.empty((steps + 1, len(inputs)))
@@ -161,6 +169,7 @@ def input_signals(inputs, steps: int) -> np.ndarray:
         if lo is not None and hi is not None:
             amplitude = min(amplitude, 0.25 * (hi - lo))
         centre = float(v.start) if v.start is not None else 0.0
+        centre = (centres or {}).get(v.name, centre)
         if lo is not None:
             centre = max(centre, lo + amplitude)
         if hi is not None:
@@ -213,7 +222,7 @@ def compare_unit(fmu: Path, drivers: Drivers, steps: int) -> Comparison:
     foreign_lib = root / "binaries" / drivers.platform.folder / f"{ident}.{drivers.platform.extension}"
     if not foreign_lib.is_file():
         raise RuntimeError(f"{fmu} has no binaries/{drivers.platform.folder}/{foreign_lib.name}")
-    u = input_signals(inputs, steps)
+    u = input_signals(inputs, steps, CENTRES.get(unit))
     u_file = root / "inputs.bin"
     u.astype("<f8").tofile(u_file)
     vrs = [str(v.valueReference) for v in inputs + outputs]
