@@ -73,7 +73,7 @@ CASES = [
         "set": ["bldc_actuator.t_cog=0.5"],
         "drive": ["road.y"],
         "measure": ["seat.a1", "seat.travel", "bldc_actuator.f_act"],
-        "every": 1,
+        "every": 8,  # 1.25e-4 s steps: 1 kHz
     },
 ]
 

@@ -13,19 +13,21 @@ figures start at 1 s), so the same figures are computed over a shorter span.
 full_vehicle_stack_parallel is left to the long run: its h/4 is 1e-5 s, about
 a minute for even its first 1.05 s.
 
-Two figures are held to something else, each for a stated reason:
+One figure is held to something else, for a stated reason:
 - NOISE: a figure that is zero up to rounding at both steps (seat_passive's
   drive holds zero current with its phases open: energy consumed 4e-17 J at h,
   7e-20 J at h/4) is held below its bound instead; a relative change of
   rounding noise means nothing.
-- ILL_CONDITIONED: seat_regenerative's energy regenerated (1.7 mJ against
-  37.7 kJ consumed). The brake dissipates in its resistors only while
-  |F_des| < k_max c_short |travel_dot| (7.9 N.s/m): a sliver around the zero
-  crossings of F_des. A change of the floor level by 1e-4 (band_rms 2.0002,
-  1.9998 at 0.25 ms) moves it by +2.7 % and +0.5 %, and the step by 7.2 %
-  (1 ms: 1.735 mJ, 0.25 ms: 1.619 mJ, 62.5 us: 1.668 mJ, not monotonic). Its
-  bound is what it meets, and the conditioning is checked in the long run
-  (test_regenerated_energy_is_ill_conditioned).
+
+seat_regenerative's energy regenerated (1.7 mJ against 37.7 kJ consumed) is
+held to the same 0.5 % as every other figure since the scenario steps
+1.25e-4 s (0.047 % against h/4 over 60 s). It is a sensitive figure, not an
+unconverged one: the brake dissipates in its resistors only while
+|F_des| < k_max c_short |travel_dot| (7.9 N.s/m), a sliver around the zero
+crossings of F_des, and a change of the floor level by 1e-4 moves it by
+-0.5 % and -2.6 % at h and at h/4 alike
+(test_regenerated_energy_is_sensitive_to_the_floor). At 1 ms it moved by
+7.2 % against h/4 (1.735 mJ, then 1.619 at 0.25 ms and 1.668 at 62.5 us).
 
 Uses target/release/harness and dist/*.fmu (`make fmus`); missing is a failure.
 """
@@ -46,7 +48,6 @@ SCENARIOS = sorted(p.stem for p in SCEN.glob("*.toml"))
 
 TOLERANCE = 0.005
 NOISE = {("seat_passive", "energy consumed"): 1e-9}  # J
-ILL_CONDITIONED = {("seat_regenerative", "energy regenerated"): 0.10}
 
 # make test: stop times [s] for the scenarios whose run at h/4 takes more than a
 # few seconds; the others run whole.
@@ -100,12 +101,11 @@ def check(name: str, tmp_path: Path, stop: float | None):
             if not (abs(x) < bound and abs(y) < bound):
                 bad.append(f"{fig}: {x:.6g} at h, {y:.6g} at h/4, not both below {bound:g}")
             continue
-        tol = ILL_CONDITIONED.get((name, fig), TOLERANCE)
         if x == y:
             continue
         change = abs(x - y) / abs(y) if y != 0 else float("inf")
-        if not change <= tol:
-            bad.append(f"{fig}: {x:.8g} at h = {h:g} s, {y:.8g} at h/4 ({100 * change:.3f} % > {100 * tol:g} %)")
+        if not change <= TOLERANCE:
+            bad.append(f"{fig}: {x:.8g} at h = {h:g} s, {y:.8g} at h/4 ({100 * change:.3f} % > {100 * TOLERANCE:g} %)")
     assert not bad, f"{name}: figures not converged in the step:\n  " + "\n  ".join(bad)
 
 
@@ -121,17 +121,23 @@ def test_figures_converged_in_the_step(name, tmp_path):
 
 
 @pytest.mark.long
-def test_regenerated_energy_is_ill_conditioned(tmp_path):
-    """The exception above, checked: at one step (0.25 ms), a change of the
-    floor level by 1e-4 moves the regenerated energy by more than the 0.5 %
-    the other figures are held to, while the SEAT moves by less than 1e-4."""
-    h = step_of("seat_regenerative") / 4
-    base = figures("seat_regenerative", h, tmp_path / "base")
-    moved = [figures("seat_regenerative", h, tmp_path / f"rms{k}", sets=[f"road.band_rms={v}"])
-             for k, v in enumerate(("2.0002", "1.9998"))]
-    e0 = base["energy regenerated"]
-    changes = [abs(m["energy regenerated"] / e0 - 1) for m in moved]
-    print("energy regenerated", e0, [m["energy regenerated"] for m in moved], changes)
-    assert max(changes) > TOLERANCE
-    for m in moved:
-        assert abs(m["SEAT (Wd)"] / base["SEAT (Wd)"] - 1) < 1e-4
+def test_regenerated_energy_is_sensitive_to_the_floor(tmp_path):
+    """Why the regenerated energy is the figure to watch: a change of the
+    floor level by 1e-4 moves it by more than the 0.5 % the figures are held
+    to, while the SEAT moves by less than 1e-4; and it does so alike at h and
+    at h/4 (the sensitivity is the model's, not the step's: the two steps'
+    changes agree within 0.2 % of the figure)."""
+    changes = {}
+    for h in (step_of("seat_regenerative"), step_of("seat_regenerative") / 4):
+        base = figures("seat_regenerative", h, tmp_path / f"base{h}")
+        moved = [figures("seat_regenerative", h, tmp_path / f"rms{k}_{h}", sets=[f"road.band_rms={v}"])
+                 for k, v in enumerate(("2.0002", "1.9998"))]
+        e0 = base["energy regenerated"]
+        changes[h] = [m["energy regenerated"] / e0 - 1 for m in moved]
+        print("step", h, "energy regenerated", e0, [m["energy regenerated"] for m in moved], changes[h])
+        assert max(abs(c) for c in changes[h]) > TOLERANCE
+        for m in moved:
+            assert abs(m["SEAT (Wd)"] / base["SEAT (Wd)"] - 1) < 1e-4
+    at_h, at_h4 = changes.values()
+    for a, b in zip(at_h, at_h4):
+        assert abs(a - b) < 2e-3

@@ -100,14 +100,15 @@ CASES = {
     "seat_regenerative": (
         2.0,
         {
-            # libcosim 3e-2 (was 1e-2): the harness now interpolates the seat's
-            # inputs (converged in the step, tests/test_convergence.py) where
-            # the tools hold them; its own held run moved this statistic by
-            # about 1 % between 1 ms and 0.25 ms. Measured 1.1e-2 (2.5e-3 when
-            # the harness held them too).
-            ("stat", "seat.travel"): (3e-2, 3e-2, 0.12),
-            ("stat", "bldc_actuator.f_act"): (2e-2, 2e-2, 3e-2),
-            ("final", "bldc_actuator.e_consumed"): (5e-2, 5e-2, 0.12),
+            # The scenario steps 1.25e-4 s (its regenerated energy converges
+            # there, tests/test_convergence.py), and at that step the tools'
+            # held inputs come close to the harness's interpolated ones:
+            # libcosim and Ecos 8.0e-4 / 9.1e-4, 2.3e-3, 3.1e-3 (at the old
+            # 1 ms: 1.1e-2 / 2.4e-3, 5.2e-3 / 5.5e-3, 8.7e-3); fmpy 3.8e-2,
+            # 1.5e-2, 5.6e-2 (its zero first inputs).
+            ("stat", "seat.travel"): (3e-3, 3e-3, 0.12),
+            ("stat", "bldc_actuator.f_act"): (7e-3, 7e-3, 3e-2),
+            ("final", "bldc_actuator.e_consumed"): (1e-2, 1e-2, 0.12),
         },
     ),
     # The rear wheels reach the road's start 0.56 s in (delay = wheelbase /
