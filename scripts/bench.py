@@ -65,25 +65,28 @@ def calculated_value(fmu_path, parameters, name):
     from fmpy.fmi2 import FMU2Slave
     md = read_model_description(str(fmu_path))
     d = extract(str(fmu_path))
-    f = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="probe")
-    f.instantiate()
-    vars_ = {v.name: v for v in md.modelVariables}
-    for k, v in parameters.items():
-        var = vars_[k]
-        if var.type == "Real":
-            f.setReal([var.valueReference], [float(v)])
-        elif var.type == "Integer":
-            # A mode switch by its item's name, or a number.
-            f.setInteger([var.valueReference], [mode_items(fmu_path, k)[v] if isinstance(v, str) else int(v)])
-        elif var.type == "Boolean":
-            f.setBoolean([var.valueReference], [bool(v)])
-    f.setupExperiment(startTime=0.0)
-    f.enterInitializationMode()
-    value = f.getReal([vars_[name].valueReference])[0]
-    f.exitInitializationMode()  # fmi2Terminate is not allowed in initialization mode
-    f.terminate()
-    f.freeInstance()
-    return value
+    try:
+        f = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="probe")
+        f.instantiate()
+        vars_ = {v.name: v for v in md.modelVariables}
+        for k, v in parameters.items():
+            var = vars_[k]
+            if var.type == "Real":
+                f.setReal([var.valueReference], [float(v)])
+            elif var.type == "Integer":
+                # A mode switch by its item's name, or a number.
+                f.setInteger([var.valueReference], [mode_items(fmu_path, k)[v] if isinstance(v, str) else int(v)])
+            elif var.type == "Boolean":
+                f.setBoolean([var.valueReference], [bool(v)])
+        f.setupExperiment(startTime=0.0)
+        f.enterInitializationMode()
+        value = f.getReal([vars_[name].valueReference])[0]
+        f.exitInitializationMode()  # fmi2Terminate is not allowed in initialization mode
+        f.terminate()
+        f.freeInstance()
+        return value
+    finally:
+        shutil.rmtree(d, ignore_errors=True)
 
 
 def libcosim_seconds(scenario, stop, step, columns=None):
@@ -274,10 +277,18 @@ def main():
         elif last:
             # The same model? libcosim holds inputs over a step where the
             # others extrapolate them: close, not equal.
+            # A signal constant in fmpy's run has no range to compare against:
+            # its two last values are printed instead.
             ranges = rows.max(axis=0) - rows.min(axis=0)
-            diff = {c: abs(v - rows[-1, columns.index(c)]) / max(ranges[columns.index(c)], 1e-300) for c, v in last.items()}
-            worst = max(diff, key=diff.get)
-            print(f"  libcosim's last values against fmpy's: at most {100 * diff[worst]:.2g} % of the signal's range ({worst})")
+            moving = {c: v for c, v in last.items() if ranges[columns.index(c)] > 0}
+            diff = {c: abs(v - rows[-1, columns.index(c)]) / ranges[columns.index(c)] for c, v in moving.items()}
+            if diff:
+                worst = max(diff, key=diff.get)
+                print(f"  libcosim's last values against fmpy's: at most {100 * diff[worst]:.2g} % of the signal's range ({worst})")
+            flat = [f"{c} fmpy {rows[-1, columns.index(c)]:.3g}, libcosim {v:.3g}" for c, v in last.items()
+                    if c not in moving and v != rows[-1, columns.index(c)]]
+            if flat:
+                print(f"  constant in fmpy's run, not in libcosim's: {'; '.join(flat)}")
     print(f"times in seconds of the stepping loop, medians of {args.repeat} runs (the reference: one); ratios above 1 mean the harness is faster (last column: how many times the co-simulation's time the reference takes; the aim is 10 or less)")
     print("\n".join(profiles))
 
