@@ -8,12 +8,13 @@
 //! [`UNPINNED`], or the looser of a pair correlated beyond [`TIED`]) are
 //! fixed for the trace.
 
-use super::condition::{Conditioned, Declared};
+use super::condition::{Conditioned, Declared, DrivingTable};
 use super::error::{self, NoiseFloor};
 use super::evaluate::{
     parallel, restarted, settings_of, uncertainty_with_correlations, Context, Evaluator, Replay, Workers,
 };
 use super::evidence::Finding;
+use super::record;
 use super::trace::{candidate, Base};
 use super::{
     fit, Calibration, Candidate, DiagnoseError, FitParam, Identified, Options, AT_BOUND, FLOOR_FACTOR, TIED, UNPINNED,
@@ -470,9 +471,10 @@ pub(super) fn search_window(c: &Conditioned, replay: &Replay, cx: &Context) -> R
     let stop = head.at[m - 1] + period;
     let mut overrides = replay.overrides.clone();
     overrides.stop = Some(stop);
-    for (instance, file, path) in &c.replay.tables {
+    for DrivingTable { instance, variable: file, path, rows } in &c.replay.tables {
         let cut = c.out.join(format!("driving_{instance}_window.csv"));
-        cut_table(path, &cut, stop, WINDOW_TABLE_ROWS)?;
+        record::write_table(&cut, head_of(rows, stop, WINDOW_TABLE_ROWS))
+            .map_err(|e| DiagnoseError::Io(format!("writing {}: {e}", cut.display())))?;
         let from = format!("{instance}.{file}={}", path.display());
         let to = format!("{instance}.{file}={}", cut.display());
         let mut swapped = false;
@@ -487,33 +489,10 @@ pub(super) fn search_window(c: &Conditioned, replay: &Replay, cx: &Context) -> R
     Ok(Some(Window { replay: Replay { overrides, orbits: None }, cx: head }))
 }
 
-/// Copies the (time, ...) table at `from` to `to`: the header, every row
-/// up to time `stop`, and `after` rows more.
-pub(super) fn cut_table(from: &Path, to: &Path, stop: f64, after: usize) -> Result<(), DiagnoseError> {
-    let io = |what: &str, p: &Path, e: std::io::Error| DiagnoseError::Io(format!("{what} {}: {e}", p.display()));
-    let text = std::fs::read_to_string(from).map_err(|e| io("reading", from, e))?;
-    let mut lines = text.lines();
-    let mut out = String::with_capacity(text.len());
-    if let Some(header) = lines.next() {
-        out.push_str(header);
-        out.push('\n');
-    }
-    let mut left = after;
-    for (i, line) in lines.enumerate() {
-        let cell = line.split(',').next().unwrap_or("").trim();
-        let t: f64 = cell.parse().map_err(|_| {
-            DiagnoseError::Io(format!("{}, line {}: time '{cell}' is not a number", from.display(), i + 2))
-        })?;
-        if t > stop {
-            if left == 0 {
-                break;
-            }
-            left -= 1;
-        }
-        out.push_str(line);
-        out.push('\n');
-    }
-    std::fs::write(to, out).map_err(|e| io("writing", to, e))
+/// The rows of a (time, y) table up to time `stop`, and `after` rows more.
+pub(super) fn head_of(rows: &[(f64, f64)], stop: f64, after: usize) -> &[(f64, f64)] {
+    let through = rows.partition_point(|(t, _)| *t <= stop);
+    &rows[..(through + after).min(rows.len())]
 }
 
 /// [`fit::least_squares`] on the scaled residuals of the whole fit part
@@ -557,16 +536,17 @@ mod tests {
     use crate::diagnose::record;
 
     /// A window's table is the record's table up to the window's stop and
-    /// [`WINDOW_TABLE_ROWS`]-many rows more, each row as written; the
-    /// unit's spline through it then differs from the whole table's only
-    /// by the clamp at its end, which 64 rows bring below the rounding.
+    /// [`WINDOW_TABLE_ROWS`]-many rows more, each row as the whole table's
+    /// file has it; the unit's spline through it then differs from the
+    /// whole table's only by the clamp at its end, which 64 rows bring
+    /// below the rounding.
     #[test]
     fn a_window_s_table_is_the_head_of_the_record_s() {
         let dir = tempfile::tempdir().expect("temp dir");
         let (from, to) = (dir.path().join("driving_road.csv"), dir.path().join("driving_road_window.csv"));
         let rows: Vec<(f64, f64)> = (0..2000).map(|k| (k as f64 * 1e-3 - 4e-3, (k as f64 * 0.01).sin())).collect();
         record::write_table(&from, &rows).expect("written");
-        cut_table(&from, &to, 0.5, WINDOW_TABLE_ROWS).expect("cut");
+        record::write_table(&to, head_of(&rows, 0.5, WINDOW_TABLE_ROWS)).expect("written");
         let (whole, cut) = (std::fs::read_to_string(&from).unwrap(), std::fs::read_to_string(&to).unwrap());
         let whole: Vec<&str> = whole.lines().collect();
         let cut: Vec<&str> = cut.lines().collect();
@@ -575,9 +555,7 @@ mod tests {
         assert_eq!(cut[..], whole[..cut.len()]);
         let last: f64 = cut[cut.len() - 1].split(',').next().unwrap().parse().unwrap();
         assert!((last - (0.5 + WINDOW_TABLE_ROWS as f64 * 1e-3)).abs() < 1e-9, "{last}");
-        // A time that is not a number names the file and the line.
-        std::fs::write(&from, "time,y\n0,1\nx,2\n").unwrap();
-        let e = cut_table(&from, &to, 1.0, 0).expect_err("refused").to_string();
-        assert!(e.contains("driving_road.csv, line 3") && e.contains("'x'"), "{e}");
+        // Near the end the head is the whole table.
+        assert_eq!(head_of(&rows, 1.99, WINDOW_TABLE_ROWS).len(), rows.len());
     }
 }

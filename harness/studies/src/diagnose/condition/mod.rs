@@ -20,7 +20,7 @@ mod signal;
 mod startup;
 mod step;
 pub use replay::ReplayPlan;
-pub(super) use replay::ReplayTables;
+pub(super) use replay::{DrivingTable, ReplayTables};
 pub use signal::*;
 pub(super) use startup::cx_dt;
 use startup::{starts_at_rest, startup, still};

@@ -65,14 +65,15 @@ impl ReplayPlan {
             let factor = upsampling(dt, step);
             let in_motion = !self.at_rest;
             let table = signal::drive(t_start, dt, &uniform, d.order, factor, None, in_motion);
-            let write = |name: String, rows: &[(f64, f64)]| -> Result<PathBuf, DiagnoseError> {
+            let write = |name: String, rows: &[(f64, f64)]| -> Result<(PathBuf, Vec<(f64, f64)>), DiagnoseError> {
                 let p = self.out.join(name);
-                record::write_table(&p, &record::pad(rows))
+                let padded = record::pad(rows);
+                record::write_table(&p, &padded)
                     .map_err(|e| DiagnoseError::Io(format!("writing {}: {e}", p.display())))?;
-                Ok(p)
+                Ok((p, padded))
             };
-            let path = write(format!("driving_{}{suffix}.csv", d.instance), &table.rows)?;
-            let faded = write(
+            let (path, rows) = write(format!("driving_{}{suffix}.csv", d.instance), &table.rows)?;
+            let (faded, _) = write(
                 format!("driving_{}_faded_in{suffix}.csv", d.instance),
                 &signal::drive(t_start, dt, &uniform, d.order, factor, Some(fade), in_motion).rows,
             )?;
@@ -83,7 +84,7 @@ impl ReplayPlan {
                 .enumerate()
                 .map(|(k, x)| if k < lead_samples { *x } else { x + self.drive_sigma[i] * rng.gauss() })
                 .collect();
-            let noisy = write(
+            let (noisy, _) = write(
                 format!("driving_{}_second_noise{suffix}.csv", d.instance),
                 &signal::drive(t_start, dt, &noisy_column, d.order, factor, None, in_motion).rows,
             )?;
@@ -98,7 +99,7 @@ impl ReplayPlan {
             };
             out.faded.push(swap(&faded));
             out.noisy.push(swap(&noisy));
-            out.tables.push((d.instance.clone(), d.replay.file.clone(), path));
+            out.tables.push(DrivingTable { instance: d.instance.clone(), variable: d.replay.file.clone(), path, rows });
             out.meta.push((d.column.clone(), table.offset_removed, table.upsampling));
         }
         out.overrides = o;
@@ -115,8 +116,17 @@ pub(in crate::diagnose) struct ReplayTables {
     /// them in.
     pub(in crate::diagnose) faded: Vec<Setting>,
     pub(in crate::diagnose) noisy: Vec<Setting>,
-    pub(in crate::diagnose) tables: Vec<(String, String, PathBuf)>,
+    pub(in crate::diagnose) tables: Vec<DrivingTable>,
     pub(in crate::diagnose) meta: Vec<(String, Option<f64>, usize)>,
+}
+
+/// A driving table the replay wrote: the instance and its String variable
+/// that name the file, the file, and its rows as written.
+pub(in crate::diagnose) struct DrivingTable {
+    pub(in crate::diagnose) instance: String,
+    pub(in crate::diagnose) variable: String,
+    pub(in crate::diagnose) path: PathBuf,
+    pub(in crate::diagnose) rows: Vec<(f64, f64)>,
 }
 
 /// Gaussian numbers from a seed, for the second draw of a drive's noise.

@@ -1,18 +1,19 @@
 //! calibrated.toml: the scenario as the diagnosis calibrated it.
 
 use super::{io, value};
+use crate::diagnose::condition::DrivingTable;
 use crate::diagnose::DiagnoseError;
 use crate::diagnose::Report;
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// The calibrated scenario's text: the original with absolute FMU paths, the
 /// driving instances on their `table` files, the selected start values, and
 /// the measured channels recorded.
-pub fn calibrated_toml(
+pub(in crate::diagnose) fn calibrated_toml(
     report: &Report,
     scenario: &Path,
-    tables: &[(String, String, PathBuf)],
+    tables: &[DrivingTable],
     channels: &[String],
 ) -> Result<String, DiagnoseError> {
     let text = std::fs::read_to_string(scenario).map_err(|e| io(scenario, e))?;
@@ -40,7 +41,7 @@ pub fn calibrated_toml(
             .get_mut("parameters")
             .and_then(|v| v.as_table_mut())
             .ok_or_else(|| io(scenario, format!("instances.{name}.parameters is not a table")))?;
-        for (inst, file, table) in tables {
+        for DrivingTable { instance: inst, variable: file, path: table, .. } in tables {
             if inst == name {
                 // The replay's start values, as the FMU declares them.
                 let replay = report.replay_settings.iter().filter(|(i, _, _)| i == inst);

@@ -11,15 +11,16 @@ mod html;
 mod markdown;
 mod plots;
 
-pub use calibrated::calibrated_toml;
+pub(in crate::diagnose) use calibrated::calibrated_toml;
 pub use markdown::markdown;
 pub use plots::{
     channel_units, own_axis, plot, plot_spectra, spectra_figure, time_figure, windows, Traces, Window, WINDOW_PERIODS,
 };
 
+use super::condition::DrivingTable;
 use super::{DiagnoseError, Report};
 use harness_system::scenario::StartValue;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 fn io(what: &Path, e: impl std::fmt::Display) -> DiagnoseError {
     DiagnoseError::Io(format!("{}: {e}", what.display()))
@@ -51,11 +52,11 @@ pub fn write_html(
 }
 
 /// Writes report.json, report.md and calibrated.toml.
-pub fn write(
+pub(in crate::diagnose) fn write(
     r: &Report,
     scenario: &Path,
     out: &Path,
-    tables: &[(String, String, PathBuf)],
+    tables: &[DrivingTable],
     channels: &[String],
 ) -> Result<(), DiagnoseError> {
     let json = serde_json::to_string_pretty(r).map_err(|e| io(out, e))? + "\n";
