@@ -13,6 +13,7 @@ import shutil
 import subprocess
 import sys
 import tomllib
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -387,6 +388,32 @@ def test_a_calibrated_fmu_carries_its_start_values_into_fmpy(tmp_path):
     assert np.max(np.abs(base["y_ddot"][base["time"] > 0.3])) == 0.0
     r = harness("repack", ROOT / "dist" / "road.fmu", "--set", "nonexistent=1", "--out", tmp_path / "x.fmu", check=False)
     assert r.returncode == 2 and "nonexistent" in r.stderr
+
+
+def test_a_repacked_table_file_travels_in_the_fmu(tmp_path, monkeypatch):
+    """harness repack --set table_file=FILE copies FILE into the FMU's
+    resources/ and starts the parameter at its bare name: with the file
+    removed and fmpy run from another folder, the road still follows the
+    table (its clamped cubic spline passes through every row)."""
+    from fmpy import simulate_fmu
+    made = tmp_path / "made"
+    made.mkdir()
+    table = made / "ramp.csv"
+    rows = [(0.0, 0.0), (0.5, 0.01), (1.0, -0.004), (2.0, 0.0)]
+    table.write_text("time,y\n" + "".join(f"{t},{y}\n" for t, y in rows))
+    out = tmp_path / "road_table.fmu"
+    harness("repack", ROOT / "dist" / "road.fmu", "--set", "profile=table", "--set", f"table_file={table}", "--out", out)
+    shutil.rmtree(made)
+    with zipfile.ZipFile(out) as z:
+        assert z.read("resources/ramp.csv").decode().startswith("time,y")
+        assert '<String start="ramp.csv"/>' in z.read("modelDescription.xml").decode()
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    r = simulate_fmu(str(out), stop_time=2.0, output_interval=0.25)
+    for t, y in rows:
+        k = int(np.argmin(np.abs(r["time"] - t)))
+        assert abs(r["time"][k] - t) < 1e-12 and abs(r["y"][k] - y) < 1e-12, (t, r["y"][k], y)
 
 
 @pytest.mark.long

@@ -4,7 +4,7 @@
 //! `resources/calibration.xml`, where the binary reads it; every other entry
 //! is copied as it is. Only FMUs built with fmu-builder accept it.
 
-use crate::scenario::StartValue;
+use crate::scenario::{Instance, StartValue};
 use harness_host::archive;
 use harness_host::fmu::LoadError;
 use model_description as md;
@@ -36,6 +36,57 @@ pub enum RepackError {
     ResourceTaken { path: PathBuf, entry: String, file: PathBuf },
     #[error("{path}: {source}")]
     ReadFile { path: PathBuf, source: std::io::Error },
+    /// Two files named by String parameters with one file name: both would
+    /// be `resources/<name>` of the FMU.
+    #[error("{path}: {first} and {second} have one file name; the FMU carries both in resources/")]
+    FileName { path: PathBuf, first: String, second: String },
+}
+
+/// Whether `inst`'s FMU was built by fmu-builder: its binary accepts a
+/// re-packaged description and opens a relative file name in its resources.
+pub fn ours(inst: &Instance) -> bool {
+    inst.fmu.description.generation_tool.as_deref().is_some_and(|t| t.starts_with("fmu-builder"))
+}
+
+/// The files the String parameters of a unit of this project name (a road's
+/// `table_file`; the scenario, or `--set`, resolved a relative name to an
+/// absolute path): each goes into the FMU's `resources/` under its file
+/// name, and the value becomes that name, which the unit opens in its
+/// resources folder wherever the FMU is run (an SSP archive's component,
+/// `harness repack`'s output). Returns `(name, file)` for
+/// [`with_start_values_and_files`]. An FMU of another tool keeps the path as
+/// it is.
+pub fn carried_files(
+    inst: &Instance,
+    values: &mut [(String, StartValue)],
+) -> Result<Vec<(String, PathBuf)>, RepackError> {
+    let mut files: Vec<(String, PathBuf)> = Vec::new();
+    if !ours(inst) {
+        return Ok(files);
+    }
+    for (name, value) in values.iter_mut() {
+        let is_parameter = inst.fmu.description.variable(name).is_some_and(|v| v.causality == md::Causality::Parameter);
+        let StartValue::String(text) = value else { continue };
+        let path = Path::new(text.as_str());
+        let Some(file_name) = path.file_name().and_then(|f| f.to_str()) else { continue };
+        if !is_parameter || !path.is_absolute() || !path.is_file() {
+            continue;
+        }
+        let file_name = file_name.to_string();
+        match files.iter().find(|(n, _)| *n == file_name) {
+            Some((_, other)) if other != path => {
+                return Err(RepackError::FileName {
+                    path: inst.fmu_path.clone(),
+                    first: other.display().to_string(),
+                    second: text.clone(),
+                })
+            }
+            Some(_) => {}
+            None => files.push((file_name.clone(), path.to_path_buf())),
+        }
+        *value = StartValue::String(file_name);
+    }
+    Ok(files)
 }
 
 /// Writes `dst`: `src` with the given parameter start values. The source is

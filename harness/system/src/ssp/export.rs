@@ -50,10 +50,6 @@ pub enum ExportError {
     Repack { instance: String, source: crate::repack::RepackError },
     #[error("a temporary folder for the repacked FMUs: {0}")]
     Temp(#[source] std::io::Error),
-    /// Two files named by parameters of one component with one file name:
-    /// both would be `resources/<name>` of its FMU.
-    #[error("instance '{instance}': {first} and {second} have one file name; the component's FMU carries both in resources/")]
-    FileName { instance: String, first: String, second: String },
 }
 
 type Writer = quick_xml::Writer<Vec<u8>>;
@@ -119,7 +115,8 @@ pub fn export(scenario: &Scenario, resolved: &[StartValue], out: &Path) -> Resul
     let mut sources: Vec<(PathBuf, String)> = Vec::new();
     for (inst, values) in scenario.instances.iter().zip(parameters.iter_mut()) {
         let entry = format!("resources/{}.fmu", inst.name);
-        let files = carried_files(inst, values)?;
+        let files = crate::repack::carried_files(inst, values)
+            .map_err(|source| ExportError::Repack { instance: inst.name.clone(), source })?;
         sources.push((with_start_values(inst, values, &files, repacked.path())?, entry));
     }
     let mut w = quick_xml::Writer::new_with_indent(Vec::new(), b' ', 2);
@@ -140,48 +137,6 @@ pub fn export(scenario: &Scenario, resolved: &[StartValue], out: &Path) -> Resul
     })
 }
 
-/// Whether `inst`'s FMU was built by fmu-builder: its binary accepts a
-/// re-packaged description and opens a relative file name in its resources.
-fn ours(inst: &Instance) -> bool {
-    inst.fmu.description.generation_tool.as_deref().is_some_and(|t| t.starts_with("fmu-builder"))
-}
-
-/// The files the String parameters of a unit of this project name (a road's
-/// `table_file`; the scenario resolved a name relative to it to an absolute
-/// path): each goes into the component FMU's `resources/` under its file
-/// name, and the value becomes that name, which the unit opens in its
-/// resources folder wherever the archive is run. Returns `(name, file)`. An
-/// FMU of another tool keeps the path as it is.
-fn carried_files(inst: &Instance, values: &mut [(String, StartValue)]) -> Result<Vec<(String, PathBuf)>, ExportError> {
-    let mut files: Vec<(String, PathBuf)> = Vec::new();
-    if !ours(inst) {
-        return Ok(files);
-    }
-    for (name, value) in values.iter_mut() {
-        let is_parameter = inst.fmu.description.variable(name).is_some_and(|v| v.causality == Causality::Parameter);
-        let StartValue::String(text) = value else { continue };
-        let path = Path::new(text.as_str());
-        let Some(file_name) = path.file_name().and_then(|f| f.to_str()) else { continue };
-        if !is_parameter || !path.is_absolute() || !path.is_file() {
-            continue;
-        }
-        let file_name = file_name.to_string();
-        match files.iter().find(|(n, _)| *n == file_name) {
-            Some((_, other)) if other != path => {
-                return Err(ExportError::FileName {
-                    instance: inst.name.clone(),
-                    first: other.display().to_string(),
-                    second: text.clone(),
-                })
-            }
-            Some(_) => {}
-            None => files.push((file_name.clone(), path.to_path_buf())),
-        }
-        *value = StartValue::String(file_name);
-    }
-    Ok(files)
-}
-
 /// The FMU of `inst` to put into the archive: for a unit of this project
 /// (built by fmu-builder, whose binary accepts a re-packaged description), a
 /// copy in `dir` with the component's parameter values as start values, as
@@ -194,7 +149,7 @@ fn with_start_values(
     dir: &Path,
 ) -> Result<PathBuf, ExportError> {
     let desc = &inst.fmu.description;
-    let ours = ours(inst);
+    let ours = crate::repack::ours(inst);
     let starts: Vec<(String, StartValue)> = values
         .iter()
         .filter(|(name, _)| desc.variable(name).is_some_and(|v| v.causality == Causality::Parameter))
