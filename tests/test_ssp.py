@@ -385,6 +385,13 @@ def test_a_table_file_travels_in_the_archive(tmp_path):
                        capture_output=True, text=True, cwd=here)
     assert r.returncode == 0, r.stderr
     assert (here / "ssp" / "results.csv").read_text() == (tmp_path / "toml" / "results.csv").read_text()
+    # The in-process reference on the archive opens the table the road's FMU
+    # carries, as the FMU would: the scenario's reference run, row for row.
+    harness("run", ROOT / "scenarios" / f"{POTHOLE}.toml", "--reference", "--out", tmp_path / "toml_reference", *common)
+    r = subprocess.run([str(ROOT / "target" / "release" / "harness"), "run", ssp.name, "--reference", "--out", "ssp_reference",
+                        *map(str, common)], capture_output=True, text=True, cwd=here)
+    assert r.returncode == 0, r.stderr
+    assert (here / "ssp_reference" / "results.csv").read_text() == (tmp_path / "toml_reference" / "results.csv").read_text()
     ours = read_results(tmp_path / "toml" / "results.csv")
     # The table's 20 mm drop is in the run: the spline's minimum.
     assert -0.0201 < ours["road_fr.y"].min() < -0.0199
@@ -398,7 +405,7 @@ def test_a_table_file_travels_in_the_archive(tmp_path):
             if not d <= tol:
                 bad.append(f"{tool}: rms of {v} is {d:.2e} from the harness's (tolerance {tol:.0e})")
     assert not bad, "\n".join(bad)
-    assert sorted(p.name for p in here.iterdir()) == [ssp.name, "ssp"]
+    assert sorted(p.name for p in here.iterdir()) == [ssp.name, "ssp", "ssp_reference"]
 
 
 def test_a_table_file_the_archive_lacks_is_named(tmp_path):

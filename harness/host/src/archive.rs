@@ -3,7 +3,7 @@
 //! refused before anything is written.
 
 use std::io::Read;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use model_description::ModelDescription;
 
@@ -212,6 +212,27 @@ pub fn read_description_text<R: std::io::Read + std::io::Seek>(
     };
     String::from_utf8(bytes)
         .map_err(|e| LoadError::Description { path: path.to_path_buf(), message: format!("not UTF-8: {e}") })
+}
+
+/// Writes the entry `resources/<name>` of the FMU at `path` to `dir/<name>`
+/// and returns that file: where the FMU's unit would open the relative file
+/// name `name` (fmu-builder's `Values::file`), for a run of the unit outside
+/// the FMU (the in-process reference). None when `name` is not a bare file
+/// name or the FMU has no such entry.
+pub fn extract_resource(path: &Path, name: &str, dir: &Path) -> Result<Option<PathBuf>, LoadError> {
+    let bare = Path::new(name).file_name().is_some_and(|f| f == std::ffi::OsStr::new(name));
+    if !bare || name == ".." {
+        return Ok(None);
+    }
+    let mut archive = open_archive(path)?;
+    check_entries(path, &mut archive)?;
+    let entry_name = format!("resources/{name}");
+    let Ok(mut entry) = archive.by_name(&entry_name) else { return Ok(None) };
+    let fail = |reason: String| LoadError::Extract { path: path.to_path_buf(), entry: entry_name.clone(), reason };
+    let target = dir.join(name);
+    let mut out = std::fs::File::create(&target).map_err(|e| fail(format!("{}: {e}", target.display())))?;
+    copy_bounded(&mut entry, &mut out).map_err(|e| fail(e.to_string()))?;
+    Ok(Some(target))
 }
 
 /// Extracts every entry of the archive under `dir`, refusing entries that

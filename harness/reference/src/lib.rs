@@ -37,6 +37,11 @@ pub enum ReferenceError {
     /// The composed ODE could not advance.
     #[error(transparent)]
     Advance(#[from] CompositeError),
+    /// A file an instance's FMU carries in its resources could not be read.
+    #[error("{instance}: {source}")]
+    Resource { instance: String, source: harness_host::fmu::LoadError },
+    #[error("a temporary folder for the FMUs' resource files: {0}")]
+    Temp(#[source] std::io::Error),
 }
 
 // `fn unit(model_identifier) -> Option<Box<dyn Unit>>`: a unit of this
@@ -57,6 +62,25 @@ fn lookup(units: &[Box<dyn Unit>], s: &Scenario, p: &Port) -> Result<u32, Refere
     })
 }
 
+/// The file `resources/<name>` of the instance's FMU, copied into a folder of
+/// `dir` (made at the first relative name); None for any other String.
+fn carried_file(
+    inst: &harness_system::scenario::Instance,
+    name: &str,
+    dir: &mut Option<tempfile::TempDir>,
+) -> Result<Option<PathBuf>, ReferenceError> {
+    if name.is_empty() || std::path::Path::new(name).is_absolute() {
+        return Ok(None);
+    }
+    if dir.is_none() {
+        *dir = Some(tempfile::Builder::new().prefix("harness-reference-").tempdir().map_err(ReferenceError::Temp)?);
+    }
+    let folder = dir.as_ref().expect("made above").path().join(&inst.name);
+    std::fs::create_dir_all(&folder).map_err(ReferenceError::Temp)?;
+    harness_host::archive::extract_resource(&inst.fmu_path, name, &folder)
+        .map_err(|source| ReferenceError::Resource { instance: inst.name.clone(), source })
+}
+
 /// Runs the scenario as one ODE on the scenario's communication grid.
 pub fn run(s: &Scenario) -> Result<RunResult, ReferenceError> {
     let started = Instant::now();
@@ -69,6 +93,10 @@ pub fn run(s: &Scenario) -> Result<RunResult, ReferenceError> {
             model: id.to_string(),
         })?);
     }
+    // A relative file name that an instance's FMU carries in its resources
+    // (an SSP archive's road and its table) is opened where the FMU's unit
+    // would open it: the file is copied out of the FMU for the run.
+    let mut resources: Option<tempfile::TempDir> = None;
     for (i, inst) in s.instances.iter().enumerate() {
         for (p, v) in &inst.starts {
             let vr = lookup(&units, s, p)?;
@@ -77,7 +105,10 @@ pub fn run(s: &Scenario) -> Result<RunResult, ReferenceError> {
                 StartValue::Real(x) => u.set_real(vr, *x)?,
                 StartValue::Integer(x) => u.set_integer(vr, *x)?,
                 StartValue::Boolean(x) => u.set_boolean(vr, *x)?,
-                StartValue::String(x) => u.set_string(vr, x)?,
+                StartValue::String(x) => match carried_file(inst, x, &mut resources)? {
+                    Some(file) => u.set_string(vr, &file.display().to_string())?,
+                    None => u.set_string(vr, x)?,
+                },
             }
         }
     }
