@@ -6,7 +6,7 @@
 use crate::energy::BondPort;
 use crate::graph::{loops_of, CouplingGraph};
 use crate::loops::{AlgebraicLoop, Propagate, Watched};
-use crate::node::Node;
+use crate::node::{AfterStep, Node};
 use crate::one_ode::OneOde;
 use crate::slave::Slave;
 use crate::values::Signals;
@@ -70,6 +70,22 @@ impl<'s, S: Slave> Master<'s, S> {
         // Gauss-Seidel order, which is as good as any).
         let feedthrough_order: Vec<usize> = gs_order.iter().copied().filter(|&i| nodes[i].feedthrough).collect();
         let propagation = propagation(&feedthrough_order, &nodes);
+        let observe_in_step = loops.is_empty() && !one_ode;
+        if observe_in_step {
+            after_step(scenario, &gs_order, &feedthrough_order, &mut nodes);
+        }
+        let mut held_ports = vec![Vec::new(); nodes.len()];
+        let mut bond_observed = Vec::new();
+        for (b, ports) in observed.bonds.iter().enumerate() {
+            for (j, p) in ports.iter().enumerate() {
+                match p.input {
+                    Some((i, k)) => held_ports[i].push((b, j, k)),
+                    None if !bond_observed.contains(&p.obs) => bond_observed.push(p.obs),
+                    None => {}
+                }
+            }
+        }
+        let record_in_order = observed.record.iter().enumerate().all(|(j, &k)| j == k);
         let mut m = Master {
             loops,
             propagation,
@@ -88,7 +104,11 @@ impl<'s, S: Slave> Master<'s, S> {
             obs: vec![0.0; observed.count],
             obs_prev: vec![0.0; observed.count],
             record_slots: observed.record,
+            record_in_order,
+            observe_in_step,
             bond_ports: observed.bonds,
+            held_ports,
+            bond_observed,
             ledger_slots: observed.ledgers,
         };
         m.initialize()?;
@@ -177,8 +197,8 @@ fn make_nodes<S: Slave>(
             }
             published.push(signal);
             match c.linear {
-                Some(l) => node.outputs.push_linear(c.from.vr, slot[&signal], l.factor, l.offset),
-                None => node.outputs.push(c.from.ty, c.from.vr, slot[&signal]),
+                Some(l) => node.reads.push_linear(c.from.vr, slot[&signal], l.factor, l.offset),
+                None => node.reads.push_output(c.from.ty, c.from.vr, slot[&signal]),
             }
         }
         let n_real = node.inputs.real.vr.len();
@@ -199,7 +219,7 @@ fn observe<S: Slave>(scenario: &Scenario, nodes: &mut [Node<S>]) -> Observed {
         }
         let k = index.len();
         index.insert(key, k);
-        nodes[p.instance].observed.push(p.ty, p.vr, k);
+        nodes[p.instance].reads.push_observed(p.ty, p.vr, k);
         k
     };
     let record: Vec<usize> = scenario.record.iter().map(|p| observe(p, nodes)).collect();
@@ -256,17 +276,17 @@ fn loops_in_order<S: Slave>(
         };
         for &i in &lp.members {
             nodes[i].in_loop = Some(l);
-            let outputs = &nodes[i].outputs;
-            lp.reals.extend(&outputs.real.slot);
-            for &k in &outputs.real.slot {
+            let outputs = &nodes[i].reads;
+            lp.reals.extend(&outputs.real.sig);
+            for &k in &outputs.real.sig {
                 let c = scenario
                     .connections
                     .iter()
                     .find(|c| c.from.instance == i && c.from.ty == BaseType::Real && slot[&signal_of(c)] == k);
                 lp.real_names.push(c.map_or_else(|| "?".to_string(), |c| c.from.name.clone()));
             }
-            lp.ints.extend(&outputs.int.slot);
-            lp.bools.extend(&outputs.bool.slot);
+            lp.ints.extend(&outputs.int.sig);
+            lp.bools.extend(&outputs.bool.sig);
         }
         loops.push(lp);
     }
@@ -307,6 +327,31 @@ fn interpolation_facts<S: Slave>(
             .filter(|c| c.to.instance == i && c.to.ty == BaseType::Real)
             .map(|c| continuous(&c.from) && continuous(&c.to))
             .collect();
+    }
+}
+
+/// What a step reads of each instance once it has stepped, in a scenario
+/// without loops (`AfterStep`). An instance without feedthrough is not set
+/// again in the step: its outputs and observed values are read together. A
+/// feedthrough instance is set and read again by the propagation, which
+/// reads its observed values then; its outputs after its step are read only
+/// if some instance reads them before that: Gauss-Seidel, an instance that
+/// steps after it; either coupling, a feedthrough instance that the
+/// propagation sets before it (or it itself).
+fn after_step<S: Slave>(scenario: &Scenario, gs_order: &[usize], feedthrough_order: &[usize], nodes: &mut [Node<S>]) {
+    let gauss_seidel = scenario.experiment.algorithm != Algorithm::Jacobi;
+    let at = |order: &[usize], i: usize| order.iter().position(|&j| j == i);
+    for (i, node) in nodes.iter_mut().enumerate() {
+        let Some(ft) = at(feedthrough_order, i) else {
+            node.after_step = AfterStep::PublishObserve;
+            continue;
+        };
+        let gs = |i: usize| at(gs_order, i).expect("every instance is ordered");
+        let read_before_propagated = scenario.connections.iter().filter(|c| c.from.instance == i).any(|c| {
+            let to = c.to.instance;
+            (gauss_seidel && gs(to) > gs(i)) || at(feedthrough_order, to).is_some_and(|p| p <= ft)
+        });
+        node.after_step = if read_before_propagated { AfterStep::Publish } else { AfterStep::Nothing };
     }
 }
 

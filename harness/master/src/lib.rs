@@ -70,6 +70,7 @@ use crate::energy::BondPort;
 use crate::loops::solve_loop;
 use crate::loops::AlgebraicLoop;
 use crate::loops::Propagate;
+use crate::node::AfterStep;
 use crate::node::Node;
 use crate::values::FmiValue;
 use crate::values::Signals;
@@ -163,9 +164,23 @@ pub struct Master<'s, S: Slave = Unit> {
     /// Observed values, one slot per observed port.
     obs: Vec<f64>,
     record_slots: Vec<usize>,
+    /// The recorded columns are the first observed slots, in order (a row
+    /// is then `obs[..record_slots.len()]`, not a copy).
+    record_in_order: bool,
+    /// A step reads the observed values with the outputs (`Node::after_step`):
+    /// no algebraic loops and not the one ODE. Otherwise they are read apart
+    /// after each step (`Master::observe`).
+    observe_in_step: bool,
     /// Per bond: effort a, flow a, effort b, flow b.
     bond_ports: Vec<[BondPort; 4]>,
-    /// Observed values at the start of the current step.
+    /// Per instance: the bond ports that are its inputs, as (bond, port,
+    /// position among its Real inputs).
+    held_ports: Vec<Vec<(usize, usize, usize)>>,
+    /// The observed slots of the bond ports that are not held inputs (an
+    /// output's energy takes its value at both ends of the step).
+    bond_observed: Vec<usize>,
+    /// Observed values at the start of the current step (those of
+    /// `bond_observed` only).
     obs_prev: Vec<f64>,
     ledger_slots: Vec<LedgerSlots>,
     /// Algebraic loops, and the feedthrough propagation with them (used only
@@ -344,7 +359,11 @@ impl<'s, S: Slave> Master<'s, S> {
             for &i in &self.feedthrough_order {
                 let n = &mut self.nodes[i];
                 n.exchange_in(&self.sig)?;
-                n.publish(&mut self.sig)?;
+                if self.observe_in_step {
+                    n.publish_observe(&mut self.sig, &mut self.obs)?;
+                } else {
+                    n.publish(&mut self.sig)?;
+                }
             }
             return Ok(());
         }
@@ -377,18 +396,43 @@ impl<'s, S: Slave> Master<'s, S> {
         Ok(())
     }
 
+    /// The observed values after a step: read in it already where
+    /// `observe_in_step`, else now.
+    fn observe_after_step(&mut self) -> Result<(), MasterError> {
+        if self.observe_in_step {
+            return Ok(());
+        }
+        self.observe()
+    }
+
     /// Notes what the bond inputs of node `n` hold during this step.
     fn hold_bond_inputs(&mut self, n: usize) {
         let node = &self.nodes[n];
-        for ports in &mut self.bond_ports {
-            for p in ports.iter_mut() {
-                if let Some((i, k)) = p.input {
-                    if i == n {
-                        p.held = node.inputs.real.buf[k];
-                        p.slope = if node.slopes_applied { node.real_in.slope[k] } else { 0.0 };
-                    }
-                }
-            }
+        for &(b, j, k) in &self.held_ports[n] {
+            let p = &mut self.bond_ports[b][j];
+            p.held = node.inputs.real.buf[k];
+            p.slope = if node.slopes_applied { node.real_in.slope[k] } else { 0.0 };
+        }
+    }
+
+    /// Notes the observed values the bonds' energies take at the start of
+    /// the step.
+    fn note_step_start(&mut self) {
+        for &k in &self.bond_observed {
+            self.obs_prev[k] = self.obs[k];
+        }
+    }
+
+    /// Node `i` has stepped: what it publishes (and observes) now.
+    fn read_after_step(&mut self, i: usize) -> Result<(), FmiError> {
+        let n = &mut self.nodes[i];
+        if !self.observe_in_step {
+            return n.publish(&mut self.sig);
+        }
+        match n.after_step {
+            AfterStep::PublishObserve => n.publish_observe(&mut self.sig, &mut self.obs),
+            AfterStep::Publish => n.publish(&mut self.sig),
+            AfterStep::Nothing => Ok(()),
         }
     }
 
@@ -434,12 +478,7 @@ impl<'s, S: Slave> Master<'s, S> {
     fn step_jacobi(&mut self, t: f64, h: f64, h_prev: f64) -> Result<StepResult, MasterError> {
         let extrapolate = self.scenario.experiment.extrapolate_inputs;
         for k in 0..self.nodes.len() {
-            let n = &mut self.nodes[k];
-            n.exchange_in(&self.sig)?;
-            n.slopes_applied = false;
-            if extrapolate {
-                n.extrapolate(h_prev)?;
-            }
+            self.nodes[k].exchange_in_jacobi(&self.sig, h_prev, extrapolate)?;
             self.hold_bond_inputs(k);
         }
         let discarded = if self.scenario.experiment.parallel {
@@ -469,9 +508,9 @@ impl<'s, S: Slave> Master<'s, S> {
         if discarded {
             return Ok(StepResult::Discard);
         }
-        for n in &mut self.nodes {
-            n.publish(&mut self.sig)?;
-            n.remember_inputs();
+        for k in 0..self.nodes.len() {
+            self.read_after_step(k)?;
+            self.nodes[k].remember_inputs();
         }
         Ok(StepResult::Ok)
     }
@@ -493,7 +532,7 @@ impl<'s, S: Slave> Master<'s, S> {
             }
             n.remember_inputs();
             match n.in_loop {
-                None => n.publish(&mut self.sig)?,
+                None => self.read_after_step(i)?,
                 // A loop member publishes when the loop is solved at
                 // t+h, after its last member has stepped (module doc).
                 Some(l) if self.loops[l].last_gs == k => self.solve(l, t + h, true)?,

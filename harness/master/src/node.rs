@@ -3,6 +3,7 @@
 
 use crate::slave::Slave;
 use crate::values::Batches;
+use crate::values::Reads;
 use crate::values::Signals;
 use harness_host::fmu::FmiError;
 use harness_host::fmu::Instance;
@@ -26,21 +27,43 @@ pub(crate) struct RealInputs {
     pub(crate) continuous: Vec<bool>,
 }
 
+/// What a step reads of an instance once it has stepped, in a scenario
+/// without algebraic loops (with loops, and in the one ODE, it publishes its
+/// outputs and the observed values are read apart, after the step).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum AfterStep {
+    /// Its outputs and, in the same get, its observed values: nothing sets
+    /// its inputs again before the step ends (no feedthrough).
+    PublishObserve,
+    /// Its outputs, which another instance reads before the feedthrough
+    /// propagation publishes them again (with the observed values).
+    Publish,
+    /// Nothing: no instance reads its outputs before the feedthrough
+    /// propagation publishes them again (with the observed values).
+    Nothing,
+}
+
 /// One instance in the master, with its batched get/set lists.
 pub(crate) struct Node<S: Slave = Instance> {
     pub(crate) name: String,
     pub(crate) inst: S,
     pub(crate) can_state: bool,
     pub(crate) can_interpolate: bool,
-    /// Inputs, each with the signal slot it comes from.
+    /// Inputs, each with the signal slot it comes from; the buffers hold
+    /// the values last set.
     pub(crate) inputs: Batches,
+    /// The FMU holds the Real values of `inputs.real.buf`: none has been set
+    /// otherwise since, and no state restored.
+    pub(crate) inputs_known: bool,
     pub(crate) real_in: RealInputs,
-    /// Outputs read by others, each with its signal slot.
-    pub(crate) outputs: Batches,
-    /// Observed values (recorded, bonds, ledgers), each with its observed slot.
-    pub(crate) observed: Batches,
-    /// Some output read by another instance depends directly on an input.
+    /// Outputs read by others, each with its signal slot, and observed
+    /// values (recorded, bonds, ledgers), each with its observed slot.
+    pub(crate) reads: Reads,
+    /// Some output depends directly on an input (its feedthrough is
+    /// propagated after each step).
     pub(crate) feedthrough: bool,
+    /// What a step reads of it after it has stepped (no loops, not the one ODE).
+    pub(crate) after_step: AfterStep,
     /// Whether `real_in.slope` was given to the FMU for the current step.
     pub(crate) slopes_applied: bool,
     /// State saved for a rollback (see [`Master::run_observed`]), with the inputs
@@ -62,10 +85,11 @@ impl<S: Slave> Node<S> {
             can_state: cs.can_get_and_set_fmu_state.unwrap_or(false),
             can_interpolate: cs.can_interpolate_inputs.unwrap_or(false),
             inputs: Batches::default(),
+            inputs_known: false,
             real_in: RealInputs::default(),
-            outputs: Batches::default(),
-            observed: Batches::default(),
+            reads: Reads::default(),
             feedthrough: false,
+            after_step: AfterStep::Publish,
             slopes_applied: false,
             saved: None,
             saved_prev_inputs: Vec::new(),
@@ -74,30 +98,63 @@ impl<S: Slave> Node<S> {
         }
     }
 
+    /// Sets every input to its signal's value.
     pub(crate) fn exchange_in(&mut self, sig: &Signals) -> Result<(), FmiError> {
-        self.inputs.set_from(&mut self.inst, sig)
+        self.inputs.set_from(&mut self.inst, sig)?;
+        self.inputs_known = true;
+        Ok(())
     }
 
-    /// Input slopes from the previous communication point.
-    pub(crate) fn extrapolate(&mut self, h_prev: f64) -> Result<(), FmiError> {
-        self.slopes_applied = false;
-        let real = &self.inputs.real;
-        if real.vr.is_empty() || !self.can_interpolate || h_prev <= 0.0 {
-            return Ok(());
+    /// Whether this step gives the FMU input slopes: it can interpolate
+    /// inputs, has Real ones, and the scenario extrapolates (`extrapolate`;
+    /// Jacobi also needs a step before, `h_prev` > 0, to take a slope from).
+    fn gives_slopes(&self, extrapolate: bool) -> bool {
+        extrapolate && self.can_interpolate && !self.inputs.real.vr.is_empty()
+    }
+
+    /// The Real inputs now in `inputs.real.buf` to the FMU, unless it holds
+    /// them already (bit for bit): only before fmi2SetRealInputDerivatives
+    /// of the same inputs, which gives each its value, time and slope anew,
+    /// so that the FMU is where the set would have left it.
+    fn send_reals_before_slopes(&mut self, changed: bool) -> Result<(), FmiError> {
+        if changed || !self.inputs_known {
+            self.inputs.real.send(&mut self.inst)?;
+            self.inputs_known = true;
         }
-        self.slopes_applied = true;
-        let r = &mut self.real_in;
-        for i in 0..real.vr.len() {
-            r.slope[i] = if r.continuous[i] { (real.buf[i] - r.prev[i]) / h_prev } else { 0.0 };
-        }
-        let orders = ORDERS_ONE.get(..real.vr.len());
-        match orders {
+        Ok(())
+    }
+
+    fn set_slopes(&mut self) -> Result<(), FmiError> {
+        let (real, r) = (&self.inputs.real, &self.real_in);
+        match ORDERS_ONE.get(..real.vr.len()) {
             Some(o) => self.inst.set_real_input_derivatives(&real.vr, o, &r.slope),
+            // More inputs than the constant table: a vector (not per step for
+            // the bundled units, whose inputs are fewer).
             None => {
                 let o = vec![1; real.vr.len()];
                 self.inst.set_real_input_derivatives(&real.vr, &o, &r.slope)
             }
         }
+    }
+
+    /// Jacobi: the inputs at t; with `extrapolate`, where the FMU can
+    /// interpolate, each Real input's slope from the previous communication
+    /// point. A Real input the feedthrough propagation already set to its
+    /// value at t is not set again (`send_reals_before_slopes`).
+    pub(crate) fn exchange_in_jacobi(&mut self, sig: &Signals, h_prev: f64, extrapolate: bool) -> Result<(), FmiError> {
+        self.slopes_applied = false;
+        if !(self.gives_slopes(extrapolate) && h_prev > 0.0) {
+            return self.exchange_in(sig);
+        }
+        let changed = self.inputs.real.load(&sig.reals);
+        self.send_reals_before_slopes(changed)?;
+        self.inputs.set_discrete_from(&mut self.inst, sig)?;
+        let (real, r) = (&self.inputs.real, &mut self.real_in);
+        for i in 0..real.vr.len() {
+            r.slope[i] = if r.continuous[i] { (real.buf[i] - r.prev[i]) / h_prev } else { 0.0 };
+        }
+        self.slopes_applied = true;
+        self.set_slopes()
     }
 
     /// Gauss-Seidel inputs: an input whose source has already stepped to t+h
@@ -112,13 +169,20 @@ impl<S: Slave> Node<S> {
         h_prev: f64,
         extrapolate: bool,
     ) -> Result<(), FmiError> {
-        if !(extrapolate && self.can_interpolate) || self.inputs.real.vr.is_empty() {
+        if !self.gives_slopes(extrapolate) {
             self.slopes_applied = false;
             return self.exchange_in(sig);
         }
-        // Integers and Booleans: the newest values. Reals: see above.
-        self.exchange_in(sig)?;
+        // Integers and Booleans: the newest values. Reals: see above. With
+        // Integer or Boolean inputs, the Reals are first set to the newest
+        // values too, as the FMU then sees them while it takes the discrete
+        // ones (a unit may rebuild its step then).
+        let discrete = self.inputs.has_discrete();
+        if discrete {
+            self.exchange_in(sig)?;
+        }
         let (real, r) = (&mut self.inputs.real, &mut self.real_in);
+        let mut changed = false;
         for i in 0..real.vr.len() {
             let s = real.slot[i];
             let (value, slope) = if !r.continuous[i] {
@@ -130,32 +194,35 @@ impl<S: Slave> Node<S> {
             } else {
                 (sig.reals[s], 0.0)
             };
+            changed |= value.to_bits() != real.buf[i].to_bits();
             real.buf[i] = value;
             r.slope[i] = slope;
         }
-        self.inst.set_real(&real.vr, &real.buf)?;
+        self.send_reals_before_slopes(changed || discrete)?;
         self.slopes_applied = true;
-        match ORDERS_ONE.get(..real.vr.len()) {
-            Some(o) => self.inst.set_real_input_derivatives(&real.vr, o, &r.slope),
-            // More inputs than the constant table: a vector (not per step for
-            // the bundled units, whose inputs are fewer).
-            None => {
-                let o = vec![1; real.vr.len()];
-                self.inst.set_real_input_derivatives(&real.vr, &o, &r.slope)
-            }
-        }
+        self.set_slopes()
     }
 
     pub(crate) fn remember_inputs(&mut self) {
+        if self.real_in.prev.is_empty() {
+            return;
+        }
         self.real_in.prev.copy_from_slice(&self.inputs.real.buf);
     }
 
+    /// Gets the outputs into the signal table.
     pub(crate) fn publish(&mut self, sig: &mut Signals) -> Result<(), FmiError> {
-        self.outputs.get_into(&mut self.inst, sig)
+        self.reads.publish(&mut self.inst, sig, None)
+    }
+
+    /// Gets the outputs into the signal table and, in the same get, the
+    /// observed values into `obs`.
+    pub(crate) fn publish_observe(&mut self, sig: &mut Signals, obs: &mut [f64]) -> Result<(), FmiError> {
+        self.reads.publish(&mut self.inst, sig, Some(obs))
     }
 
     pub(crate) fn observe(&mut self, obs: &mut [f64]) -> Result<(), FmiError> {
-        self.observed.observe_into(&mut self.inst, obs)
+        self.reads.observe(&mut self.inst, obs)
     }
 
     pub(crate) fn save(&mut self) -> Result<(), FmiError> {
@@ -172,6 +239,8 @@ impl<S: Slave> Node<S> {
     pub(crate) fn restore(&mut self) -> Result<(), FmiError> {
         let s = self.saved.as_ref().expect("saved before restore");
         self.real_in.prev.clone_from(&self.saved_prev_inputs);
+        // The restored FMU holds the inputs of the saved state.
+        self.inputs_known = false;
         self.inst.set_state(s)
     }
 
@@ -187,6 +256,7 @@ impl<S: Slave> Node<S> {
 
     pub(crate) fn restore_loop(&mut self) -> Result<(), FmiError> {
         let s = self.loop_saved.as_ref().expect("saved before restore");
+        self.inputs_known = false;
         self.inst.set_state(s)
     }
 }

@@ -19,7 +19,7 @@ impl<'s, S: Slave> Master<'s, S> {
         self.sig.clone_from(&checkpoint.sig);
         self.obs.clone_from(&checkpoint.obs);
         for &(t, h, h_prev) in &checkpoint.since {
-            self.obs_prev.clone_from(&self.obs);
+            self.note_step_start();
             self.apply_inputs(t)?;
             if self.step(t, h, h_prev, coupling)? == StepResult::Discard {
                 let who = self.discarded_by.map_or("an instance".to_string(), |i| self.nodes[i].name.clone());
@@ -28,7 +28,7 @@ impl<'s, S: Slave> Master<'s, S> {
                      saved before it, though it had accepted that step: the FMU does not repeat a step from a restored state"
                 )));
             }
-            self.observe()?;
+            self.observe_after_step()?;
         }
         Ok(())
     }
@@ -71,9 +71,14 @@ impl<'s, S: Slave> Master<'s, S> {
         self.observe()?;
         let mut row = Vec::new();
         let mut record_row = |m: &Master<S>, observer: &mut dyn Observer, t: f64| -> Result<(), MasterError> {
-            row.clear();
-            row.extend(m.record_slots.iter().map(|&k| m.obs[k]));
-            observer.row(t, &row).map_err(|source| MasterError::Results { t, source })
+            let values = if m.record_in_order {
+                &m.obs[..m.record_slots.len()]
+            } else {
+                row.clear();
+                row.extend(m.record_slots.iter().map(|&k| m.obs[k]));
+                &row[..]
+            };
+            observer.row(t, values).map_err(|source| MasterError::Results { t, source })
         };
         record_row(self, observer, e.start)?;
         let mut t = e.start;
@@ -114,7 +119,7 @@ impl<'s, S: Slave> Master<'s, S> {
                 checkpoint.since.clear();
                 checkpointed = true;
             }
-            self.obs_prev.clone_from(&self.obs);
+            self.note_step_start();
             self.apply_inputs(t)?;
             match self.step(t, h_try, h_prev, coupling)? {
                 StepResult::Discard => {
@@ -134,7 +139,7 @@ impl<'s, S: Slave> Master<'s, S> {
                 }
                 StepResult::Ok => {}
             }
-            self.observe()?;
+            self.observe_after_step()?;
             self.bond_energies(h_try, &mut energies);
             if adaptive {
                 // The step's defect relative to the energy the bond carried
