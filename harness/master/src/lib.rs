@@ -14,6 +14,17 @@
 //! With `extrapolate_inputs`, an input's slope (u(t) - u(t - h_prev)) / h_prev
 //! is given through fmi2SetRealInputDerivatives where the FMU can interpolate.
 //!
+//! The FMI calls of a step, without algebraic loops: an instance's outputs
+//! and observed values (recorded, bonds', ledgers') are one get per value
+//! kind, at its last read of the step (`node::AfterStep`: after its step
+//! without feedthrough, else in the propagation); a feedthrough instance's
+//! outputs are read after its step as well only when some instance reads
+//! them before the propagation publishes them again. A Real input that
+//! holds its value already (the propagation set it) is not set again before
+//! its slopes: fmi2SetRealInputDerivatives gives it its value, time and
+//! slope anew. With loops, and in the one ODE, every instance publishes
+//! after its step and the observed values are read apart after it.
+//!
 //! Adaptive: after each step the energy each side of every power bond saw over
 //! the step is compared; the defect, relative to the energy the bond carried,
 //! drives the next step size (the ECCO idea of Sadjina et al. 2017), and a
