@@ -301,7 +301,9 @@ impl Model for Road {
     }
 
     fn initialize(&mut self, v: &mut Values) -> Result<(), ModelError> {
-        self.profile = Some(Profile::new(&self.params(v)?)?);
+        let profile = Profile::new(&self.params(v)?)?;
+        profile.reach(v[self.delay]);
+        self.profile = Some(profile);
         Ok(())
     }
 

@@ -629,6 +629,21 @@ impl Profile {
         }
     }
 
+    /// Declares that this profile will be sampled `delay` [s] late (a rear
+    /// wheel: `delay` = wheelbase / speed). Identical tabulated sums (iso8608,
+    /// band_random: the same parameters and seed) share their tiles within
+    /// the process, and the tiles are kept for the readers' spread of
+    /// delays: the front wheel's tiles are still there when the rear one
+    /// comes by (`table.rs`). Only the memory kept depends on it, never a
+    /// value. Allocates: call it when the profile is set up.
+    pub fn reach(&self, delay: f64) {
+        match &self.shape {
+            Shape::Iso { table, .. } => table.reach(delay * self.speed),
+            Shape::BandRandom { table, .. } => table.reach(delay),
+            _ => {}
+        }
+    }
+
     /// The node spacing of the tabulated sums (iso8608: m, band_random: s).
     pub fn table_spacing(&self) -> Option<f64> {
         match &self.shape {

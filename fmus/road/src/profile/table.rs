@@ -51,7 +51,7 @@
 //! same signal. Far outside the tiles' index range (|s/h| > 2⁵²) or for a
 //! non-finite s, the direct sum is evaluated instead.
 
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, Weak};
 
 /// Nodes per period of the highest component of each band, when the terms
 /// are split into bands.
@@ -64,6 +64,8 @@ const BAND_RATIO: f64 = 4.0;
 const TILE: usize = 32;
 /// Tiles kept per band: the current one, its neighbours, one more for a rollback.
 const SLOTS: usize = 4;
+/// Pairs of terms a fill rotates together.
+const GROUP: usize = 2;
 
 /// One term B·cos(k s + ψ), with the rotation over one node spacing of its band.
 #[derive(Clone, Debug, PartialEq)]
@@ -77,11 +79,40 @@ struct Term {
     sin_kh: f64,
 }
 
+/// Two terms side by side, for the fill's two-lane arithmetic: the term
+/// 2i in lane 0, 2i + 1 in lane 1.
+#[derive(Clone, Debug, PartialEq)]
+struct Pair {
+    b: [f64; 2],
+    bk: [f64; 2],
+    bk2: [f64; 2],
+    cos_kh: [f64; 2],
+    sin_kh: [f64; 2],
+}
+
 /// The terms of one band and its node spacing.
 #[derive(Clone, Debug, PartialEq)]
 struct Band {
     terms: Vec<Term>,
+    /// The terms two by two (the last one left out of an odd count).
+    pairs: Vec<Pair>,
     h: f64,
+}
+
+impl Band {
+    fn new(terms: Vec<Term>, h: f64) -> Band {
+        let pairs = terms
+            .chunks_exact(2)
+            .map(|t| Pair {
+                b: [t[0].b, t[1].b],
+                bk: [t[0].bk, t[1].bk],
+                bk2: [t[0].bk2, t[1].bk2],
+                cos_kh: [t[0].cos_kh, t[1].cos_kh],
+                sin_kh: [t[0].sin_kh, t[1].sin_kh],
+            })
+            .collect();
+        Band { terms, pairs, h }
+    }
 }
 
 struct Tile {
@@ -91,32 +122,100 @@ struct Tile {
     nodes: Vec<[f64; 3]>,
 }
 
-/// One band's tiles.
+fn empty_tiles(n: usize) -> Vec<Tile> {
+    (0..n).map(|_| Tile { index: i64::MIN, nodes: vec![[0.0; 3]; TILE + 1] }).collect()
+}
+
+/// One band's shared tiles, direct-mapped: tile `index` is kept in slot
+/// index mod slots.len(), a power of two (at least SLOTS).
 struct Tiles {
     slots: Vec<Tile>,
-    /// The slot the next fill overwrites (round robin).
+}
+
+/// One reader's tiles of a band: SLOTS of them (the current one, its
+/// neighbours, one more for a rollback), refilled round robin.
+struct Own {
+    slots: Vec<Tile>,
+    /// The slot the next miss overwrites.
     next: usize,
 }
+
+/// The tiles of every band, and the offsets its readers declared.
+struct Cache {
+    tiles: Vec<Tiles>,
+    /// The least and the greatest offset declared by [`SineTable::reach`].
+    offsets: Option<(f64, f64)>,
+    /// Tiles filled (the tests count them).
+    #[cfg(test)]
+    fills: u64,
+}
+
+/// The terms by band and their tiles: one per distinct table in the
+/// process (see [`SineTable::new`]).
+struct Store {
+    /// The terms by band, the highest wavenumbers first (at least one band).
+    bands: Vec<Band>,
+    cache: Mutex<Cache>,
+}
+
+impl Store {
+    fn new(bands: Vec<Band>) -> Store {
+        let tiles = bands.iter().map(|_| Tiles { slots: empty_tiles(SLOTS) }).collect();
+        #[cfg(test)]
+        let cache = Cache { tiles, offsets: None, fills: 0 };
+        #[cfg(not(test))]
+        let cache = Cache { tiles, offsets: None };
+        Store { bands, cache: Mutex::new(cache) }
+    }
+
+    /// The nodes of tile `index` of band `j` into `nodes`: from the shared
+    /// slot if a reader filled it, else filled there.
+    fn fetch(&self, j: usize, index: i64, nodes: &mut [[f64; 3]]) {
+        let mut cache = self.cache.lock().unwrap_or_else(|e| e.into_inner());
+        let cache = &mut *cache;
+        let slots = &mut cache.tiles[j].slots;
+        let k = (index as usize) & (slots.len() - 1);
+        let tile = &mut slots[k];
+        if tile.index != index {
+            tile.index = i64::MIN;
+            SineTable::fill(&self.bands[j], index, &mut tile.nodes);
+            tile.index = index;
+            #[cfg(test)]
+            {
+                cache.fills += 1;
+            }
+        }
+        nodes.copy_from_slice(&tile.nodes);
+    }
+}
+
+/// The stores of the tables alive in this process (this library: a host
+/// that loads the FMU's binary once for several instances shares them).
+static STORES: Mutex<Vec<Weak<Store>>> = Mutex::new(Vec::new());
+
+/// Most slots a band is given for its readers' offsets (3.2 MB of nodes):
+/// readers further apart still read the same values, refilling their tiles.
+const MAX_SLOTS: usize = 4096;
 
 /// f(s) = Σ B_i·cos(k_i s + ψ_i) and its first two derivatives, tabulated.
 #[derive(Clone)]
 pub struct SineTable {
-    /// The terms by band, the highest wavenumbers first (at least one band).
-    bands: Vec<Band>,
-    /// The tiles of each band, in the order of `bands`.
-    tiles: Arc<Mutex<Vec<Tiles>>>,
+    store: Arc<Store>,
+    /// This reader's tiles, in the order of the bands (a clone shares them).
+    own: Arc<Mutex<Vec<Own>>>,
 }
 
 impl std::fmt::Debug for SineTable {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let terms: usize = self.bands.iter().map(|b| b.terms.len()).sum();
-        write!(f, "SineTable({terms} terms in {} bands, h = {})", self.bands.len(), self.spacing())
+        let bands = &self.store.bands;
+        let terms: usize = bands.iter().map(|b| b.terms.len()).sum();
+        write!(f, "SineTable({terms} terms in {} bands, h = {})", bands.len(), self.spacing())
     }
 }
 
 impl PartialEq for SineTable {
     fn eq(&self, other: &Self) -> bool {
-        self.bands == other.bands
+        self.store.bands == other.store.bands
     }
 }
 
@@ -169,28 +268,82 @@ impl SineTable {
             .into_iter()
             .map(|m| {
                 let h = spacing_for(band_max(&m), nodes);
-                Band { terms: m.into_iter().map(|(b, k, psi)| term(b, k, psi, h)).collect(), h }
+                Band::new(m.into_iter().map(|(b, k, psi)| term(b, k, psi, h)).collect(), h)
             })
             .collect();
-        let tiles = (0..bands.len())
-            .map(|_| Tiles {
-                slots: (0..SLOTS).map(|_| Tile { index: i64::MIN, nodes: vec![[0.0; 3]; TILE + 1] }).collect(),
-                next: 0,
-            })
-            .collect();
-        SineTable { bands, tiles: Arc::new(Mutex::new(tiles)) }
+        let mut stores = STORES.lock().unwrap_or_else(|e| e.into_inner());
+        stores.retain(|w| w.strong_count() > 0);
+        let store = match stores.iter().filter_map(Weak::upgrade).find(|st| st.bands == bands) {
+            Some(store) => store,
+            None => {
+                let store = Arc::new(Store::new(bands));
+                stores.push(Arc::downgrade(&store));
+                store
+            }
+        };
+        SineTable::reader(store)
+    }
+
+    /// A reader of `store` with tiles of its own.
+    fn reader(store: Arc<Store>) -> SineTable {
+        let own = store.bands.iter().map(|_| Own { slots: empty_tiles(SLOTS), next: 0 }).collect();
+        SineTable { store, own: Arc::new(Mutex::new(own)) }
+    }
+
+    /// The same table with tiles of its own, shared with no other (tests:
+    /// what a lone instance computes).
+    #[cfg(test)]
+    pub(super) fn lone(&self) -> SineTable {
+        SineTable::reader(Arc::new(Store::new(self.store.bands.clone())))
+    }
+
+    /// Whether the two share their tiles.
+    #[cfg(test)]
+    pub(super) fn shares_with(&self, other: &SineTable) -> bool {
+        Arc::ptr_eq(&self.store, &other.store)
+    }
+
+    /// Tiles filled so far by every table that shares these tiles.
+    #[cfg(test)]
+    pub(super) fn fills(&self) -> u64 {
+        self.store.cache.lock().unwrap_or_else(|e| e.into_inner()).fills
+    }
+
+    /// Declares a reader that evaluates s − `offset` where another declared
+    /// reader evaluates s (a rear wheel: offset = wheelbase, or the delay in
+    /// time): each band keeps enough slots that the tiles the readers ahead
+    /// filled are still there when the last one comes by (up to MAX_SLOTS;
+    /// further apart, the tiles are filled again). Allocates; call it when
+    /// the profile is set up, not while stepping. Values never depend on it.
+    pub fn reach(&self, offset: f64) {
+        if !offset.is_finite() {
+            return;
+        }
+        let mut cache = self.store.cache.lock().unwrap_or_else(|e| e.into_inner());
+        let (lo, hi) = match cache.offsets {
+            Some((lo, hi)) => (lo.min(offset), hi.max(offset)),
+            None => (offset, offset),
+        };
+        cache.offsets = Some((lo, hi));
+        for (band, tiles) in self.store.bands.iter().zip(cache.tiles.iter_mut()) {
+            let apart = ((hi - lo) / (TILE as f64 * band.h)).ceil();
+            let n = if apart < MAX_SLOTS as f64 { (apart as usize + SLOTS).next_power_of_two() } else { MAX_SLOTS };
+            if n > tiles.slots.len() {
+                tiles.slots = empty_tiles(n);
+            }
+        }
     }
 
     /// Node spacing of the band of the highest wavenumbers (the finest).
     pub fn spacing(&self) -> f64 {
-        self.bands[0].h
+        self.store.bands[0].h
     }
 
     /// f, f', f'' by the direct sum (one sin/cos pair per term, band by band):
     /// where the tiles' index range ends.
     pub fn direct(&self, s: f64) -> [f64; 3] {
         let (mut f, mut d1, mut d2) = (0.0, 0.0, 0.0);
-        for t in self.bands.iter().flat_map(|b| &b.terms) {
+        for t in self.store.bands.iter().flat_map(|b| &b.terms) {
             let (sn, co) = (t.k * s + t.psi).sin_cos();
             f += t.b * co;
             d1 -= t.bk * sn;
@@ -201,26 +354,59 @@ impl SineTable {
 
     /// The nodes of tile `index` of `band`.
     fn fill(band: &Band, index: i64, nodes: &mut [[f64; 3]]) {
+        Self::fill_by(band, index, nodes, lanes::accumulate::<GROUP>, lanes::accumulate::<1>);
+    }
+
+    /// `fill` with the inner loop for GROUP pairs and for one pair given.
+    fn fill_by(
+        band: &Band,
+        index: i64,
+        nodes: &mut [[f64; 3]],
+        groups_of: impl Fn(&[Pair; GROUP], [lanes::Start; GROUP], &mut [[f64; 3]]),
+        pair: impl Fn(&[Pair; 1], [lanes::Start; 1], &mut [[f64; 3]]),
+    ) {
         nodes.iter_mut().for_each(|n| *n = [0.0; 3]);
         let s0 = (index as f64 * TILE as f64) * band.h;
-        // Four terms per pass: four independent rotations in flight, each node
-        // still summed in the order of the terms.
-        let mut groups = band.terms.chunks_exact(4);
-        for g in groups.by_ref() {
-            let mut cs: [(f64, f64); 4] = std::array::from_fn(|j| {
-                let (sn, co) = (g[j].k * s0 + g[j].psi).sin_cos();
-                (co, sn)
+        let start = |t: &Term| {
+            let (sn, co) = (t.k * s0 + t.psi).sin_cos();
+            (co, sn)
+        };
+        // GROUP pairs of terms per pass: their rotations in flight together,
+        // two terms to a register; each node still summed in the order of
+        // the terms, so that a node is the same whatever the grouping.
+        let (groups, single) = band.pairs.as_chunks::<GROUP>();
+        let (members, rest) = band.terms.as_chunks::<{ 2 * GROUP }>();
+        for (g, ts) in groups.iter().zip(members) {
+            let cs: [lanes::Start; GROUP] = std::array::from_fn(|j| {
+                let ((c0, s0), (c1, s1)) = (start(&ts[2 * j]), start(&ts[2 * j + 1]));
+                ([c0, c1], [s0, s1])
             });
+            groups_of(g, cs, nodes);
+        }
+        for (p, ts) in single.iter().zip(rest.as_chunks::<2>().0) {
+            let ((c0, s0), (c1, s1)) = (start(&ts[0]), start(&ts[1]));
+            pair(std::array::from_ref(p), [([c0, c1], [s0, s1])], nodes);
+        }
+        if rest.len() % 2 == 1 {
+            let t = &rest[rest.len() - 1];
+            let (mut co, mut sn) = start(t);
             for n in nodes.iter_mut() {
-                for (t, (co, sn)) in g.iter().zip(cs.iter_mut()) {
-                    n[0] += t.b * *co;
-                    n[1] -= t.bk * *sn;
-                    n[2] -= t.bk2 * *co;
-                    (*co, *sn) = (*co * t.cos_kh - *sn * t.sin_kh, *sn * t.cos_kh + *co * t.sin_kh);
-                }
+                n[0] += t.b * co;
+                n[1] -= t.bk * sn;
+                n[2] -= t.bk2 * co;
+                (co, sn) = (co * t.cos_kh - sn * t.sin_kh, sn * t.cos_kh + co * t.sin_kh);
             }
         }
-        for t in groups.remainder() {
+    }
+
+    /// The nodes of tile `index` of `band` as the fill before the two-lane
+    /// arithmetic computed them, one term at a time: what `fill` must equal
+    /// bit for bit (tests).
+    #[cfg(test)]
+    fn fill_scalar(band: &Band, index: i64, nodes: &mut [[f64; 3]]) {
+        nodes.iter_mut().for_each(|n| *n = [0.0; 3]);
+        let s0 = (index as f64 * TILE as f64) * band.h;
+        for t in &band.terms {
             let (mut sn, mut co) = (t.k * s0 + t.psi).sin_cos();
             for n in nodes.iter_mut() {
                 n[0] += t.b * co;
@@ -234,36 +420,125 @@ impl SineTable {
     /// f, f', f'' at s: the sum over the bands of the quintic Hermite
     /// interpolant of each band's nodes.
     pub fn eval(&self, s: f64) -> [f64; 3] {
-        let mut tiles = self.tiles.lock().unwrap_or_else(|e| e.into_inner());
+        let store = &*self.store;
+        let mut own = self.own.lock().unwrap_or_else(|e| e.into_inner());
         let mut sum = [0.0; 3];
-        for (band, tiles) in self.bands.iter().zip(tiles.iter_mut()) {
+        for (j, (band, mine)) in store.bands.iter().zip(own.iter_mut()).enumerate() {
             let pos = s / band.h;
             if !(pos.abs() < 4.5e15) {
                 return self.direct(s);
             }
-            let node = pos.floor();
-            let u = pos - node;
-            let node = node as i64;
+            // floor(pos), exactly (|pos| < 2⁵³), without a call to libm's floor.
+            let mut node = pos as i64;
+            if node as f64 > pos {
+                node -= 1;
+            }
+            let u = pos - node as f64;
             let (index, m) = (node.div_euclid(TILE as i64), node.rem_euclid(TILE as i64) as usize);
-            let slot = match tiles.slots.iter().position(|t| t.index == index) {
+            let slot = match mine.slots.iter().position(|t| t.index == index) {
                 Some(k) => k,
                 None => {
-                    let k = tiles.next;
-                    tiles.next = (k + 1) % SLOTS;
-                    let tile = &mut tiles.slots[k];
+                    let k = mine.next;
+                    mine.next = (k + 1) % SLOTS;
+                    let tile = &mut mine.slots[k];
                     tile.index = i64::MIN;
-                    Self::fill(band, index, &mut tile.nodes);
+                    store.fetch(j, index, &mut tile.nodes);
                     tile.index = index;
                     k
                 }
             };
-            let nodes = &tiles.slots[slot].nodes;
+            let nodes = &mine.slots[slot].nodes;
             let v = hermite5(nodes[m], nodes[m + 1], band.h, u);
             for (a, b) in sum.iter_mut().zip(v) {
                 *a += b;
             }
         }
         sum
+    }
+}
+
+/// The fill's inner loop over the nodes for G pairs of terms: add each
+/// term's B·cos, −Bk·sin, −Bk²·cos to the nodes in the order of the terms,
+/// and rotate its (cos, sin) by (cos kh, sin kh) from node to node. On
+/// x86-64 two terms to an SSE2 register (the baseline target: no
+/// target-cpu needed); elsewhere lane by lane. The same IEEE operations on
+/// the same operands in the same order either way: the nodes are the same
+/// bit for bit as one term at a time (`fill_scalar`).
+mod lanes {
+    use super::Pair;
+
+    /// (cos, sin) of each pair's two terms at the first node.
+    pub(super) type Start = ([f64; 2], [f64; 2]);
+
+    pub(super) fn accumulate<const G: usize>(pairs: &[Pair; G], cs: [Start; G], nodes: &mut [[f64; 3]]) {
+        // SAFETY: SSE2 is part of the x86-64 baseline: every x86-64 CPU has it.
+        #[cfg(target_arch = "x86_64")]
+        unsafe {
+            accumulate_sse2(pairs, cs, nodes)
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        accumulate_portable(pairs, cs, nodes)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "sse2")]
+    fn accumulate_sse2<const G: usize>(pairs: &[Pair; G], cs: [Start; G], nodes: &mut [[f64; 3]]) {
+        use std::arch::x86_64::*;
+        // One register per term: (cos, sin). (Bk², Bk)·(cos, sin) is
+        // subtracted from (f'', f') at once; the rotation is
+        // (cos, sin)·cos kh + (−sin, cos)·sin kh, the same products and sums
+        // as cos·C − sin·S and sin·C + cos·S (x + (−y) is x − y exactly).
+        const T: usize = 2;
+        let z = _mm_setzero_pd();
+        let mut w = [[z; T]; G];
+        let mut d = [[z; T]; G];
+        let mut ckh = [[z; T]; G];
+        let mut skh = [[z; T]; G];
+        let mut b = [[0.0; T]; G];
+        for j in 0..G {
+            let p = &pairs[j];
+            for l in 0..T {
+                w[j][l] = _mm_set_pd(cs[j].1[l], cs[j].0[l]);
+                d[j][l] = _mm_set_pd(p.bk[l], p.bk2[l]);
+                ckh[j][l] = _mm_set1_pd(p.cos_kh[l]);
+                skh[j][l] = _mm_set_pd(p.sin_kh[l], -p.sin_kh[l]);
+                b[j][l] = p.b[l];
+            }
+        }
+        for n in nodes.iter_mut() {
+            let mut f = n[0];
+            let mut dd = _mm_set_pd(n[1], n[2]);
+            for j in 0..G {
+                for l in 0..T {
+                    let x = w[j][l];
+                    f += b[j][l] * _mm_cvtsd_f64(x);
+                    dd = _mm_sub_pd(dd, _mm_mul_pd(d[j][l], x));
+                    let swapped = _mm_shuffle_pd::<1>(x, x);
+                    w[j][l] = _mm_add_pd(_mm_mul_pd(x, ckh[j][l]), _mm_mul_pd(swapped, skh[j][l]));
+                }
+            }
+            n[0] = f;
+            n[2] = _mm_cvtsd_f64(dd);
+            n[1] = _mm_cvtsd_f64(_mm_unpackhi_pd(dd, dd));
+        }
+    }
+
+    /// The same, lane by lane (where there is no SSE2; on x86-64 the tests
+    /// hold the two against each other).
+    #[cfg(any(test, not(target_arch = "x86_64")))]
+    pub(super) fn accumulate_portable<const G: usize>(pairs: &[Pair; G], cs: [Start; G], nodes: &mut [[f64; 3]]) {
+        let mut cs = cs;
+        for n in nodes.iter_mut() {
+            for (p, (co, sn)) in pairs.iter().zip(cs.iter_mut()) {
+                for l in 0..2 {
+                    n[0] += p.b[l] * co[l];
+                    n[1] -= p.bk[l] * sn[l];
+                    n[2] -= p.bk2[l] * co[l];
+                    (co[l], sn[l]) =
+                        (co[l] * p.cos_kh[l] - sn[l] * p.sin_kh[l], sn[l] * p.cos_kh[l] + co[l] * p.sin_kh[l]);
+                }
+            }
+        }
     }
 }
 
@@ -281,4 +556,42 @@ fn hermite5(p: [f64; 3], q: [f64; 3], h: f64, u: f64) -> [f64; 3] {
     let d1 = a1 + u * (2.0 * a2 + u * (3.0 * a3 + u * (4.0 * a4 + u * 5.0 * a5)));
     let d2 = 2.0 * a2 + u * (6.0 * a3 + u * (12.0 * a4 + u * 20.0 * a5));
     [f, d1 / h, d2 / (h * h)]
+}
+
+#[cfg(test)]
+impl SineTable {
+    /// Tile `index` of band `band` filled two lanes at a time (`fill`) and
+    /// one term at a time (`fill_scalar`).
+    pub(super) fn fill_both(&self, band: usize, index: i64) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+        let b = &self.store.bands[band];
+        let (mut lanes, mut scalar) = (vec![[0.0; 3]; TILE + 1], vec![[0.0; 3]; TILE + 1]);
+        Self::fill(b, index, &mut lanes);
+        Self::fill_scalar(b, index, &mut scalar);
+        (lanes, scalar)
+    }
+
+    /// Tile `index` of band `band` by the lane-by-lane arithmetic of the
+    /// targets without SSE2, two pairs of terms at a time as `fill` groups
+    /// them, then one pair, then the odd term one at a time.
+    pub(super) fn fill_portable(&self, band: usize, index: i64) -> Vec<[f64; 3]> {
+        let mut nodes = vec![[0.0; 3]; TILE + 1];
+        Self::fill_by(
+            &self.store.bands[band],
+            index,
+            &mut nodes,
+            lanes::accumulate_portable::<GROUP>,
+            lanes::accumulate_portable::<1>,
+        );
+        nodes
+    }
+
+    /// The number of bands.
+    pub(super) fn n_bands(&self) -> usize {
+        self.store.bands.len()
+    }
+
+    /// The number of terms of band `band`.
+    pub(super) fn band_terms(&self, band: usize) -> usize {
+        self.store.bands[band].terms.len()
+    }
 }

@@ -1012,3 +1012,154 @@ fn a_relative_table_file_is_read_from_the_resources_folder() {
         )
     );
 }
+
+fn table_of(p: &Profile) -> &SineTable {
+    match &p.shape {
+        Shape::Iso { table, .. } | Shape::BandRandom { table, .. } => table,
+        _ => panic!("{:?} has no table", p.kind),
+    }
+}
+
+/// The profile with tiles shared with no other: what a lone instance computes.
+fn lone(p: &Profile) -> Profile {
+    let mut q = p.clone();
+    match &mut q.shape {
+        Shape::Iso { table, .. } | Shape::BandRandom { table, .. } => *table = table.lone(),
+        _ => panic!("{:?} has no table", p.kind),
+    }
+    q
+}
+
+fn bits(s: &Sample) -> (u64, u64, u64) {
+    (s.y.to_bits(), s.y_dot.to_bits(), s.y_ddot.to_bits())
+}
+
+/// The tiled samples are bit for bit those of the road before the two-lane
+/// fill and the shared tiles (commit 41a5dcd): FNV-1a of the bits of y,
+/// y_dot, y_ddot at 20,000 times from −1 s, 7.3e-4 s apart, the hashes
+/// computed by that commit's road. A change of the arithmetic that moves
+/// one bit fails here; renew them only for a change meant to move them.
+#[test]
+fn tiled_samples_are_the_bits_of_before() {
+    let cases = [
+        (ProfileKind::Iso8608, 0.0, 0xb5be7713ffa06e7c_u64),
+        (ProfileKind::Iso8608, 0.2, 0xbfa25cdf440ca148),
+        (ProfileKind::BandRandom, 0.0, 0x61d2c20d1e32d061),
+    ];
+    for (kind, patch, expected) in cases {
+        let p = Profile::new(&RoadParams { kind, contact_length: patch, ..RoadParams::default() }).unwrap();
+        let mut h: u64 = 0xcbf29ce484222325;
+        for i in 0..20000 {
+            let s = p.sample(-1.0 + i as f64 * 7.3e-4);
+            for x in [s.y, s.y_dot, s.y_ddot] {
+                h = (h ^ x.to_bits()).wrapping_mul(0x100000001b3);
+            }
+        }
+        assert_eq!(h, expected, "{kind:?}, patch {patch} m: {h:#018x}");
+    }
+}
+
+/// The fill's two-lane arithmetic (SSE2 on x86-64, lane by lane elsewhere)
+/// gives the nodes of one term at a time, bit for bit, in every band, for tiles near and far from the origin and
+/// for every count of terms a band leaves over the groups of four (0-3).
+#[test]
+fn two_lane_fill_equals_one_term_at_a_time() {
+    let cases = [
+        params(ProfileKind::Iso8608),
+        RoadParams { n_max: 17.3, seed: 5, ..params(ProfileKind::Iso8608) },
+        params(ProfileKind::BandRandom),
+        RoadParams { band_f_high: 12.47, ..params(ProfileKind::BandRandom) },
+    ];
+    let mut parities = std::collections::BTreeSet::new();
+    for p in cases {
+        let prof = Profile::new(&p).unwrap();
+        let t = table_of(&prof);
+        for band in 0..t.n_bands() {
+            parities.insert(t.band_terms(band) % 4);
+            for index in [-(1i64 << 40), -3, -1, 0, 1, 7, 1 << 20] {
+                let (a, b) = t.fill_both(band, index);
+                let c = t.fill_portable(band, index);
+                assert!(a.iter().flatten().any(|x| *x != 0.0));
+                for (m, ((x, y), z)) in a.iter().zip(&b).zip(&c).enumerate() {
+                    let (x, y, z) = (x.map(f64::to_bits), y.map(f64::to_bits), z.map(f64::to_bits));
+                    assert_eq!(x, y, "{:?} band {band} tile {index} node {m}", p.kind);
+                    assert_eq!(z, y, "{:?} band {band} tile {index} node {m}, lane by lane", p.kind);
+                }
+            }
+        }
+    }
+    assert_eq!(parities.len(), 4, "every number of terms left over by the groups of four: {parities:?}");
+}
+
+/// Two instances of one track, the rear 0.5628 s (2.814 m) behind the front
+/// as in full_vehicle_stack: they share their tiles, the rear reads the
+/// tiles the front filled (about half the fills of two lone instances over
+/// 3 s), and every sample is bit for bit a lone instance's. Without the
+/// declared delay they still share and agree, and fill no more than two
+/// lone ones (each keeps its own current tiles). A seed no other test uses,
+/// so that only this test's instances share these tiles.
+#[test]
+fn a_delayed_reader_shares_the_front_tiles_and_their_values() {
+    let (dt, steps, delay, speed) = (2.5e-4, 12_000, 0.5628, 5.0);
+    for (seed, declared) in [(31_415, true), (27_182, false)] {
+        let p = RoadParams { speed, seed, ..params(ProfileKind::Iso8608) };
+        let (front, rear) = (Profile::new(&p).unwrap(), Profile::new(&p).unwrap());
+        if declared {
+            front.reach(0.0);
+            rear.reach(delay);
+        }
+        let (lone_front, lone_rear) = (lone(&front), lone(&rear));
+        assert!(table_of(&front).shares_with(table_of(&rear)));
+        assert!(!table_of(&lone_front).shares_with(table_of(&front)));
+        assert!(!table_of(&lone_front).shares_with(table_of(&lone_rear)));
+        let before = table_of(&front).fills();
+        let lone_before = table_of(&lone_front).fills() + table_of(&lone_rear).fills();
+        for i in 0..steps {
+            let t = i as f64 * dt;
+            let tr = if t < delay { 0.0 } else { t - delay };
+            assert_eq!(bits(&front.sample(t)), bits(&lone_front.sample(t)), "seed {seed}, front at {t} s");
+            assert_eq!(bits(&rear.sample(tr)), bits(&lone_rear.sample(tr)), "seed {seed}, rear at {t} s");
+        }
+        let shared = table_of(&front).fills() - before;
+        let alone = table_of(&lone_front).fills() + table_of(&lone_rear).fills() - lone_before;
+        println!("seed {seed}, delay declared {declared}: {shared} tiles filled shared, {alone} by two lone instances");
+        if declared {
+            assert!((shared as f64) < 0.65 * alone as f64, "{shared} fills shared against {alone} lone");
+        } else {
+            assert!(shared <= alone, "{shared} fills shared against {alone} lone");
+        }
+    }
+}
+
+/// Shared tiles read from several threads at once (the parallel master),
+/// each by its own instance and a clone of it (a saved FMU state), in
+/// different orders with rollbacks, give the lone instance's samples bit
+/// for bit.
+#[test]
+fn shared_tiles_read_from_threads_give_the_lone_values() {
+    let p = RoadParams { seed: 16_180, ..params(ProfileKind::Iso8608) };
+    let reference = lone(&Profile::new(&p).unwrap());
+    let times: Vec<f64> = (0..4000).map(|i| i as f64 * 3.1e-4).collect();
+    let expected: Vec<_> = times.iter().map(|&t| bits(&reference.sample(t))).collect();
+    std::thread::scope(|scope| {
+        for k in 0..4usize {
+            let (p, times, expected) = (&p, &times, &expected);
+            scope.spawn(move || {
+                let a = Profile::new(p).unwrap();
+                a.reach(0.1 * k as f64);
+                let b = a.clone();
+                for n in 0..times.len() {
+                    // Thread k walks forwards, backwards or by strides.
+                    let i = match k {
+                        0 => n,
+                        1 => times.len() - 1 - n,
+                        _ => (n * (2 * k + 1)) % times.len(),
+                    };
+                    let j = i.saturating_sub(7);
+                    assert_eq!(bits(&a.sample(times[i])), expected[i], "thread {k}, t = {}", times[i]);
+                    assert_eq!(bits(&b.sample(times[j])), expected[j], "thread {k}, clone, t = {}", times[j]);
+                }
+            });
+        }
+    });
+}
