@@ -97,6 +97,8 @@ struct Band {
     /// The terms two by two (the last one left out of an odd count).
     pairs: Vec<Pair>,
     h: f64,
+    /// h².
+    hh: f64,
 }
 
 impl Band {
@@ -111,19 +113,19 @@ impl Band {
                 sin_kh: [t[0].sin_kh, t[1].sin_kh],
             })
             .collect();
-        Band { terms, pairs, h }
+        Band { terms, pairs, h, hh: h * h }
     }
 }
 
 struct Tile {
     /// Index of the tile (its first node is index·TILE), i64::MIN when empty.
     index: i64,
-    /// f, f', f'' at the TILE + 1 nodes.
-    nodes: Vec<[f64; 3]>,
+    /// The quintic of each of its TILE intervals ([`quintic`]).
+    quintics: Vec<Quintic>,
 }
 
 fn empty_tiles(n: usize) -> Vec<Tile> {
-    (0..n).map(|_| Tile { index: i64::MIN, nodes: vec![[0.0; 3]; TILE + 1] }).collect()
+    (0..n).map(|_| Tile { index: i64::MIN, quintics: vec![[0.0; 11]; TILE] }).collect()
 }
 
 /// One band's shared tiles, direct-mapped: tile `index` is kept in slot
@@ -143,6 +145,8 @@ struct Own {
 /// The tiles of every band, and the offsets its readers declared.
 struct Cache {
     tiles: Vec<Tiles>,
+    /// f, f', f'' at the TILE + 1 nodes of the tile being filled.
+    nodes: Vec<[f64; 3]>,
     /// The least and the greatest offset declared by [`SineTable::reach`].
     offsets: Option<(f64, f64)>,
     /// Tiles filled (the tests count them).
@@ -162,15 +166,15 @@ impl Store {
     fn new(bands: Vec<Band>) -> Store {
         let tiles = bands.iter().map(|_| Tiles { slots: empty_tiles(SLOTS) }).collect();
         #[cfg(test)]
-        let cache = Cache { tiles, offsets: None, fills: 0 };
+        let cache = Cache { tiles, nodes: vec![[0.0; 3]; TILE + 1], offsets: None, fills: 0 };
         #[cfg(not(test))]
-        let cache = Cache { tiles, offsets: None };
+        let cache = Cache { tiles, nodes: vec![[0.0; 3]; TILE + 1], offsets: None };
         Store { bands, cache: Mutex::new(cache) }
     }
 
-    /// The nodes of tile `index` of band `j` into `nodes`: from the shared
+    /// The quintics of tile `index` of band `j` into `out`: from the shared
     /// slot if a reader filled it, else filled there.
-    fn fetch(&self, j: usize, index: i64, nodes: &mut [[f64; 3]]) {
+    fn fetch(&self, j: usize, index: i64, out: &mut [Quintic]) {
         let mut cache = self.cache.lock().unwrap_or_else(|e| e.into_inner());
         let cache = &mut *cache;
         let slots = &mut cache.tiles[j].slots;
@@ -178,14 +182,18 @@ impl Store {
         let tile = &mut slots[k];
         if tile.index != index {
             tile.index = i64::MIN;
-            SineTable::fill(&self.bands[j], index, &mut tile.nodes);
+            let band = &self.bands[j];
+            SineTable::fill(band, index, &mut cache.nodes);
+            for (q, n) in tile.quintics.iter_mut().zip(cache.nodes.windows(2)) {
+                *q = quintic(n[0], n[1], band.h);
+            }
             tile.index = index;
             #[cfg(test)]
             {
                 cache.fills += 1;
             }
         }
-        nodes.copy_from_slice(&tile.nodes);
+        out.copy_from_slice(&tile.quintics);
     }
 }
 
@@ -442,13 +450,12 @@ impl SineTable {
                     mine.next = (k + 1) % SLOTS;
                     let tile = &mut mine.slots[k];
                     tile.index = i64::MIN;
-                    store.fetch(j, index, &mut tile.nodes);
+                    store.fetch(j, index, &mut tile.quintics);
                     tile.index = index;
                     k
                 }
             };
-            let nodes = &mine.slots[slot].nodes;
-            let v = hermite5(nodes[m], nodes[m + 1], band.h, u);
+            let v = hermite5(&mine.slots[slot].quintics[m], u, band.h, band.hh);
             for (a, b) in sum.iter_mut().zip(v) {
                 *a += b;
             }
@@ -542,9 +549,14 @@ mod lanes {
     }
 }
 
-/// The quintic through (f, f', f'') at u = 0 (p) and u = 1 (q), nodes h apart:
-/// f, f', f'' at u ∈ [0, 1).
-fn hermite5(p: [f64; 3], q: [f64; 3], h: f64, u: f64) -> [f64; 3] {
+/// The quintic of one interval as `hermite5` reads it: its coefficients
+/// a0..a5 in u (u = 0 at one node, 1 at the next) and the products
+/// 2a2, 3a3, 4a4, 6a3, 12a4 of its derivatives, computed once per tile.
+type Quintic = [f64; 11];
+
+/// The quintic through (f, f', f'') at u = 0 (p) and u = 1 (q), nodes h
+/// apart (its coefficients in u).
+fn quintic(p: [f64; 3], q: [f64; 3], h: f64) -> Quintic {
     let (a0, a1, a2) = (p[0], p[1] * h, 0.5 * p[2] * h * h);
     let r0 = q[0] - (a0 + a1 + a2);
     let r1 = q[1] * h - (a1 + 2.0 * a2);
@@ -552,10 +564,18 @@ fn hermite5(p: [f64; 3], q: [f64; 3], h: f64, u: f64) -> [f64; 3] {
     let a3 = 10.0 * r0 - 4.0 * r1 + 0.5 * r2;
     let a4 = -15.0 * r0 + 7.0 * r1 - r2;
     let a5 = 6.0 * r0 - 3.0 * r1 + 0.5 * r2;
+    [a0, a1, a2, a3, a4, a5, 2.0 * a2, 3.0 * a3, 4.0 * a4, 6.0 * a3, 12.0 * a4]
+}
+
+/// f, f', f'' at u ∈ [0, 1) of the quintic `c` (nodes h apart, hh = h²).
+/// The same operations as when the coefficients were computed here (each
+/// product of coefficients is the same number, computed once).
+fn hermite5(c: &Quintic, u: f64, h: f64, hh: f64) -> [f64; 3] {
+    let [a0, a1, a2, a3, a4, a5, a2x2, a3x3, a4x4, a3x6, a4x12] = *c;
     let f = a0 + u * (a1 + u * (a2 + u * (a3 + u * (a4 + u * a5))));
-    let d1 = a1 + u * (2.0 * a2 + u * (3.0 * a3 + u * (4.0 * a4 + u * 5.0 * a5)));
-    let d2 = 2.0 * a2 + u * (6.0 * a3 + u * (12.0 * a4 + u * 20.0 * a5));
-    [f, d1 / h, d2 / (h * h)]
+    let d1 = a1 + u * (a2x2 + u * (a3x3 + u * (a4x4 + u * 5.0 * a5)));
+    let d2 = a2x2 + u * (a3x6 + u * (a4x12 + u * 20.0 * a5));
+    [f, d1 / h, d2 / hh]
 }
 
 #[cfg(test)]
