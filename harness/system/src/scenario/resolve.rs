@@ -172,6 +172,7 @@ fn start(
 fn instances(path: &Path, file: &ScenarioFile) -> Result<Vec<Instance>, ScenarioError> {
     let dir = path.parent().unwrap_or(Path::new("."));
     let mut instances = Vec::new();
+    let mut loaded: std::collections::HashMap<(std::path::PathBuf, Interface), Described> = Default::default();
     for (name, spec) in &file.instances {
         let entry = format!("instances.{name}.fmu");
         let fmu_path = dir.join(&spec.fmu);
@@ -221,6 +222,17 @@ fn instances(path: &Path, file: &ScenarioFile) -> Result<Vec<Instance>, Scenario
         if let Some(t) = spec.tolerance.filter(|t| !(*t > 0.0 && *t < 1.0)) {
             return Err(err(path, format!("instances.{name}.tolerance"), format!("{t} is not in (0, 1)")));
         }
+        // One library per FMU file and interface: the instances of one FMU
+        // share its extraction, its dlopen and so its statics (as fmpy's
+        // instances of one extracted FMU do; the road unit shares the tiles
+        // of one track so), unless the FMU can be instantiated only once
+        // per process: then each instance loads a copy of its own.
+        let key = (std::fs::canonicalize(&fmu_path).unwrap_or_else(|_| fmu_path.clone()), fmu.interface);
+        let fmu = if fmu.capabilities().can_be_instantiated_only_once_per_process == Some(true) {
+            fmu
+        } else {
+            loaded.entry(key).or_insert(fmu).clone()
+        };
         warn_rule_errors(&fmu_path, &fmu.warnings);
         let starts = spec
             .parameters
