@@ -41,15 +41,49 @@
 //! banded table at 40 nodes cost 15 % more in seat_regenerative's road than
 //! the single one, which it keeps (32 nodes, the errors as before the bands).
 //!
-//! The nodes are filled on demand, TILE nodes at a time, into SLOTS tiles per
-//! band allocated when the profile is built (nothing is allocated afterwards); a
-//! tile's nodes start from one direct sin/cos per component at its first node,
-//! then rotate by (cos k h, sin k h) from node to node (a few flops per
-//! component and node, rounding ≤ TILE·eps of the amplitude). A node's value is
-//! a function of its index only, so the profile stays a pure function of time:
-//! a rollback, a state restored or a clone (which shares the tiles) sees the
-//! same signal. Far outside the tiles' index range (|s/h| > 2⁵²) or for a
-//! non-finite s, the direct sum is evaluated instead.
+//! The nodes are filled on demand, TILE nodes at a time; a tile's nodes
+//! start from one direct sin/cos per component at its first node, then
+//! rotate by (cos k h, sin k h) from node to node (a few flops per component
+//! and node, rounding ≤ TILE·eps of the amplitude). A tile keeps, for each of
+//! its TILE intervals, the coefficients of the interval's quintic (and the
+//! products of coefficients its derivatives use), computed once when it is
+//! filled: an evaluation is then three Horner sums per band. A node's value
+//! is a function of its index only, so the profile stays a pure function of
+//! time: a rollback, a state restored or a clone (which shares the reader's
+//! tiles) sees the same signal. Far outside the tiles' index range
+//! (|s/h| > 2⁵²) or for a non-finite s, the direct sum is evaluated instead.
+//!
+//! The fill's inner loop (`lanes`) keeps each term's (cos, sin) in one SSE2
+//! register (x86-64's baseline: no target-cpu needed), subtracts
+//! (Bk², Bk)·(cos, sin) from (f'', f') at once and rotates both lanes with
+//! the same products and sums as one term at a time: the nodes are the same
+//! bit for bit as the scalar loop's (and, lane by lane, on aarch64). About
+//! 13 instructions per term and node, against 18 for the scalar loop. Adding
+//! each node's terms two lanes at a time would take fewer, but it changes the
+//! order of the sums, and so the last bits of every iso8608 and band_random
+//! output; kept as it is.
+//!
+//! Tiles are shared. A [`SineTable`] built with the terms of one already
+//! alive in the process (the same profile, parameters and seed: two wheels
+//! on one track) uses its store of tiles, so the tiles one reader filled
+//! serve the other: full_vehicle_stack's rear wheels read, 2.8 m behind the
+//! front ones, the tiles the front filled. "In the process" is in one loaded
+//! library: a host that loads an FMU's library once for all its instances
+//! (the harness, fmpy) shares; a host that loads a copy per instance does
+//! not, and each copy fills its own, as before. Two levels: each reader
+//! keeps SLOTS tiles per band of its own (round robin: the current one, its
+//! neighbours, one more for a rollback), where an evaluation looks first,
+//! under its own lock; on a miss it takes the tile from the store (under the
+//! store's lock; copying the tile's coefficients), which fills it if no
+//! reader has. The store is direct-mapped (tile i in slot i mod n), n per
+//! band a power of two sized by [`SineTable::reach`] from the spread of the
+//! readers' declared offsets (the road declares its `delay`): enough that the
+//! front's tiles are still there when the rear comes by (128 slots in the
+//! finest band for 2.8 m). Readers that declared nothing, or further apart
+//! than MAX_SLOTS tiles, still read the same values: their own tiles spare
+//! them from refilling at each evaluation, and they fill at most what lone
+//! readers would. Memory is allocated when the profile is built and by
+//! `reach`, at initialization; nothing after.
 
 use std::sync::{Arc, Mutex, Weak};
 
