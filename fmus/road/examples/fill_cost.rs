@@ -1,5 +1,16 @@
 //! The road's share of full_vehicle_stack and road_30kmh outside the harness:
-//! the four roads sampled on the scenario's grid. For callgrind.
+//! full_vehicle_stack's four roads (5 m/s, seeds 1 and 2, the rear ones
+//! 0.5628 s late) sampled once per 2.5e-4 s step for 1 s, or road_30kmh's
+//! road once per 1e-4 s step for 1 s. For instruction counts
+//! (docs/performance.md, "Speed, round 4"):
+//!
+//! ```text
+//! cargo build --release -p road --example fill_cost
+//! valgrind --tool=callgrind --toggle-collect='*run_roads*' target/release/examples/fill_cost stack
+//! ```
+//!
+//! `stack` or `r30`; a second argument `noreach` leaves the delays
+//! undeclared (`Profile::reach`).
 use road::profile::{Profile, ProfileKind, RoadParams};
 
 #[inline(never)]
