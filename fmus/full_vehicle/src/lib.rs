@@ -76,10 +76,17 @@ pub struct FullVehicle {
     theta_ddot: Real,
     phi_ddot: Real,
     e_balance: Real,
+    /// The model's parameters, built from the values in `initialize`: every
+    /// parameter is fixed after initialization (FMI 2.0 forbids setting it
+    /// then, and the framework refuses it), so the rates and outputs read
+    /// this instead of building it again at each evaluation. NaN until
+    /// `initialize`.
+    params: Params,
 }
 
 impl FullVehicle {
-    fn params(&self, v: &Values) -> Params {
+    /// The parameter struct from the values (`initialize`).
+    fn params_of(&self, v: &Values) -> Params {
         let (x, y) = Params::geometry(v[self.a], v[self.b], v[self.t_f], v[self.t_r]);
         let axle = |front: Real, rear: Real| -> [f64; 4] {
             std::array::from_fn(|i| if is_front(i) { v[front] } else { v[rear] })
@@ -90,8 +97,7 @@ impl FullVehicle {
             i_roll: v[self.i_roll],
             x,
             y,
-            // m_wheel is calculated in `initialize`; recomputed here so the
-            // dynamics never depend on a stale calculated value.
+            // Written into the calculated m_wheel by `initialize`.
             m_w: std::array::from_fn(
                 |i| if is_front(i) { v[self.m_u_front] } else { v[self.m_u_rear] } + v[self.corners[i].m_attached],
             ),
@@ -128,14 +134,14 @@ impl FullVehicle {
         (std::array::from_fn(|i| x[c[i].z_u.index]), std::array::from_fn(|i| x[c[i].v_u.index]))
     }
 
-    /// Parameters, inputs, body, wheel velocities and the response at (t, x).
-    fn evaluate(&self, x: &[f64], v: &Values) -> (Params, Inputs, Body, [f64; 4], Response) {
-        let p = self.params(v);
+    /// Inputs, body, wheel velocities and the response at (t, x).
+    #[inline(always)]
+    fn evaluate(&self, x: &[f64], v: &Values) -> (Inputs, Body, [f64; 4], Response) {
         let u = self.inputs(v);
         let body = self.body(x);
         let (z_u, v_u) = self.wheels(x);
-        let r = Response::new(&p, &body, &z_u, &v_u, &u);
-        (p, u, body, v_u, r)
+        let r = Response::new(&self.params, &body, &z_u, &v_u, &u);
+        (u, body, v_u, r)
     }
 }
 
@@ -463,6 +469,7 @@ impl Model for FullVehicle {
             theta_ddot,
             phi_ddot,
             e_balance,
+            params: Params::unset(),
         }
     }
 
@@ -505,7 +512,8 @@ impl Model for FullVehicle {
                 return Err(ModelError::out_of_range(name, v[c.m_attached], "", "must be finite and not negative"));
             }
         }
-        let p = self.params(v);
+        let p = self.params_of(v);
+        self.params = p;
         for (c, m_w) in self.corners.iter().zip(p.m_w) {
             v[c.m_wheel] = m_w;
         }
@@ -517,7 +525,8 @@ impl Model for FullVehicle {
     }
 
     fn derivatives(&self, _t: f64, x: &[f64], v: &Values, dx: &mut [f64]) {
-        let (p, u, body, v_u, r) = self.evaluate(x, v);
+        let p = &self.params;
+        let (u, body, v_u, r) = self.evaluate(x, v);
         dx[self.z.index] = body.v;
         dx[self.v.index] = r.z_ddot;
         dx[self.theta.index] = body.theta_dot;
@@ -530,11 +539,12 @@ impl Model for FullVehicle {
         }
         dx[self.e_road.index] = r.p_road(&u);
         dx[self.e_ext.index] = r.p_ext(&u, &v_u);
-        dx[self.e_dissipated.index] = r.p_dissipated(&p);
+        dx[self.e_dissipated.index] = r.p_dissipated(p);
     }
 
     fn outputs(&self, _t: f64, x: &[f64], v: &mut Values) {
-        let (p, _u, body, v_u, r) = self.evaluate(x, v);
+        let p = &self.params;
+        let (_u, body, v_u, r) = self.evaluate(x, v);
         v[self.a_s] = r.z_ddot;
         v[self.theta_ddot] = r.theta_ddot;
         v[self.phi_ddot] = r.phi_ddot;
@@ -548,15 +558,16 @@ impl Model for FullVehicle {
             v[c.v_s] = r.v_s[i];
             v[c.a_s] = r.a_s[i];
         }
-        let e_kin = ride::kinetic(&p, &body, &v_u);
-        let e_pot = r.potential(&p);
+        let e_kin = ride::kinetic(p, &body, &v_u);
+        let e_pot = r.potential(p);
         v[self.e_kinetic] = e_kin;
         v[self.e_potential] = e_pot;
         v[self.e_balance] = x[self.e_road.index] + x[self.e_ext.index] - (e_kin + e_pot + x[self.e_dissipated.index]);
     }
 
     fn output_derivative(&self, _t: f64, x: &[f64], v: &Values, output: Real) -> Option<f64> {
-        let (p, _u, body, v_u, r) = self.evaluate(x, v);
+        let p = &self.params;
+        let (_u, body, v_u, r) = self.evaluate(x, v);
         let body_rates = [
             (self.z.var, body.v),
             (self.v.var, r.z_ddot),
@@ -570,7 +581,7 @@ impl Model for FullVehicle {
         }
         for (i, c) in self.corners.iter().enumerate() {
             let rate = if output == c.f_spring_damper {
-                r.f_sd_rate(&p, i)
+                r.f_sd_rate(p, i)
             } else if output == c.z_u.var {
                 v_u[i]
             } else if output == c.v_u.var {

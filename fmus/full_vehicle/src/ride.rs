@@ -38,6 +38,24 @@ pub struct Params {
 }
 
 impl Params {
+    /// Every field NaN: the parameters of a model not yet initialized, so
+    /// that an evaluation before `initialize` shows as NaN.
+    pub const fn unset() -> Self {
+        const N: f64 = f64::NAN;
+        Params {
+            m_b: N,
+            i_pitch: N,
+            i_roll: N,
+            x: [N; 4],
+            y: [N; 4],
+            m_w: [N; 4],
+            k_s: [N; 4],
+            c_s: [N; 4],
+            k_t: N,
+            c_t: N,
+        }
+    }
+
     /// Corner positions from the CG-to-axle distances and the track widths.
     pub fn geometry(a: f64, b: f64, t_f: f64, t_r: f64) -> ([f64; 4], [f64; 4]) {
         ([a, a, -b, -b], [0.5 * t_f, -0.5 * t_f, 0.5 * t_r, -0.5 * t_r])
@@ -89,6 +107,7 @@ pub struct Response {
 }
 
 impl Response {
+    #[inline(always)]
     pub fn new(p: &Params, b: &Body, z_u: &[f64; 4], v_u: &[f64; 4], u: &Inputs) -> Self {
         let mut r = Response::default();
         let (mut f_z, mut m_pitch, mut m_roll) = (0.0, 0.0, 0.0);
