@@ -212,8 +212,12 @@ fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
 }
 
 /// Runs `body` on the instance behind `c` if it is live and in an allowed phase.
+/// Inlined into each exported function, with its refusals out of line: what
+/// a call that goes through costs is the live check, one test of the phase
+/// against the allowed set's mask, the log filter and `body`.
 /// # Safety
 /// `c` must be null or a pointer returned by this library's `fmi2Instantiate`.
+#[inline(always)]
 pub unsafe fn call<M: Model>(
     c: fmi2Component,
     function: &'static str,
@@ -225,6 +229,23 @@ pub unsafe fn call<M: Model>(
     }
     // SAFETY: live pointers are Box<UnitInstance<M>> leaked by `instantiate`.
     let inst = unsafe { &mut *(c as *mut UnitInstance<M>) };
+    // No set allows the fatal phase (`Allowed::new` refuses one that does).
+    if !allowed.contains(inst.phase()) {
+        return refused(inst, function, allowed);
+    }
+    inst.log(Category::Calls, function);
+    match catch_unwind(AssertUnwindSafe(|| body(&mut *inst))) {
+        Ok(Ok(status)) => status,
+        Ok(Err(e)) => failed(&inst.logger, function, e),
+        Err(p) => panicked(inst, function, p),
+    }
+}
+
+/// A call in a phase that does not allow it: fmi2Fatal after a fatal
+/// error, fmi2Error otherwise, with the reason logged.
+#[cold]
+#[inline(never)]
+fn refused<M: Model>(inst: &UnitInstance<M>, function: &'static str, allowed: Allowed) -> fmi2Status {
     if inst.phase() == Phase::Fatal {
         inst.log(
             Category::Fatal,
@@ -234,21 +255,29 @@ pub unsafe fn call<M: Model>(
     }
     if let Err(e) = inst.check_phase(function, allowed) {
         inst.log(Category::Error, &e.to_string());
-        return ERROR;
     }
-    inst.log(Category::Calls, function);
-    match catch_unwind(AssertUnwindSafe(|| body(&mut *inst))) {
-        Ok(Ok(status)) => status,
-        Ok(Err(e)) => {
-            inst.log(Category::Error, &format!("{function}: {e}"));
-            ERROR
-        }
-        Err(p) => {
-            inst.sim.phase = Phase::Fatal;
-            inst.log(Category::Fatal, &format!("{function}: internal error (panic): {}", panic_message(&*p)));
-            FATAL
-        }
-    }
+    ERROR
+}
+
+/// A call that failed: its reason logged.
+#[cold]
+#[inline(never)]
+fn failed(logger: &Logger, function: &'static str, e: CallError) -> fmi2Status {
+    logger.log(Category::Error, &format!("{function}: {e}"));
+    ERROR
+}
+
+/// A call that panicked: the instance is fatal from now on.
+#[cold]
+#[inline(never)]
+fn panicked<M: Model>(
+    inst: &mut UnitInstance<M>,
+    function: &'static str,
+    p: Box<dyn std::any::Any + Send>,
+) -> fmi2Status {
+    inst.sim.phase = Phase::Fatal;
+    inst.log(Category::Fatal, &format!("{function}: internal error (panic): {}", panic_message(&*p)));
+    FATAL
 }
 
 /// A C string argument, or an error naming it.
@@ -479,13 +508,7 @@ pub unsafe fn get_real<M: Model>(
 ) -> fmi2Status {
     unsafe {
         call::<M>(c, "fmi2GetReal", instance::GET, |inst| {
-            let vrs = slice(vr, n, "vr")?;
-            let out = slice_mut(out, n, "value")?;
-            inst.refresh_reals(vrs)?;
-            for (&r, o) in vrs.iter().zip(out.iter_mut()) {
-                inst.decl(model_description::BaseType::Real, r)?;
-                *o = inst.sim.values.reals[r as usize];
-            }
+            inst.get_reals(slice(vr, n, "vr")?, slice_mut(out, n, "value")?)?;
             Ok(OK)
         })
     }

@@ -75,14 +75,45 @@ impl Phase {
     }
 }
 
-/// Phases in which an FMI function may be called.
+/// Phases in which an FMI function may be called: the list, in the order
+/// messages name them, and the same set as a bit mask (bit `phase as u16`),
+/// which the check every FMI call makes tests in one instruction.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Allowed(pub &'static [Phase]);
+pub struct Allowed {
+    phases: &'static [Phase],
+    mask: u16,
+}
+
+impl Allowed {
+    pub const fn new(phases: &'static [Phase]) -> Self {
+        let mut mask = 0u16;
+        let mut k = 0;
+        while k < phases.len() {
+            assert!(
+                !matches!(phases[k], Phase::Fatal),
+                "no FMI function but fmi2FreeInstance is allowed after a fatal error"
+            );
+            mask |= 1 << phases[k] as u16;
+            k += 1;
+        }
+        Allowed { phases, mask }
+    }
+
+    /// The phases, in the order messages name them.
+    pub fn phases(&self) -> &'static [Phase] {
+        self.phases
+    }
+
+    #[inline(always)]
+    pub fn contains(&self, phase: Phase) -> bool {
+        self.mask & (1 << phase as u16) != 0
+    }
+}
 
 /// The phases' names, joined by commas.
 impl std::fmt::Display for Allowed {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        for (k, p) in self.0.iter().enumerate() {
+        for (k, p) in self.phases.iter().enumerate() {
             if k > 0 {
                 f.write_str(", ")?;
             }
@@ -94,9 +125,8 @@ impl std::fmt::Display for Allowed {
 
 // A Co-Simulation instance is never in EventMode or ContinuousTimeMode and a
 // Model Exchange one never in StepComplete or StepFailed, so one list serves
-// both interfaces; the Co-Simulation phases come first (the check stops at
-// the first match).
-pub const ANY: Allowed = Allowed(&[
+// both interfaces.
+pub const ANY: Allowed = Allowed::new(&[
     Phase::Instantiated,
     Phase::InitializationMode,
     Phase::StepComplete,
@@ -106,7 +136,7 @@ pub const ANY: Allowed = Allowed(&[
     Phase::EventMode,
     Phase::ContinuousTimeMode,
 ]);
-pub const GET: Allowed = Allowed(&[
+pub const GET: Allowed = Allowed::new(&[
     Phase::InitializationMode,
     Phase::StepComplete,
     Phase::StepFailed,
@@ -115,29 +145,34 @@ pub const GET: Allowed = Allowed(&[
     Phase::EventMode,
     Phase::ContinuousTimeMode,
 ]);
-pub const SET: Allowed = Allowed(&[
+pub const SET: Allowed = Allowed::new(&[
     Phase::Instantiated,
     Phase::InitializationMode,
     Phase::StepComplete,
     Phase::EventMode,
     Phase::ContinuousTimeMode,
 ]);
-pub const INSTANTIATED: Allowed = Allowed(&[Phase::Instantiated]);
-pub const INIT_MODE: Allowed = Allowed(&[Phase::InitializationMode]);
-pub const STEPPING: Allowed = Allowed(&[Phase::StepComplete]);
-pub const RUNNING: Allowed = Allowed(&[Phase::InitializationMode, Phase::StepComplete]);
+pub const INSTANTIATED: Allowed = Allowed::new(&[Phase::Instantiated]);
+pub const INIT_MODE: Allowed = Allowed::new(&[Phase::InitializationMode]);
+pub const STEPPING: Allowed = Allowed::new(&[Phase::StepComplete]);
+pub const RUNNING: Allowed = Allowed::new(&[Phase::InitializationMode, Phase::StepComplete]);
 pub const TERMINATE: Allowed =
-    Allowed(&[Phase::StepComplete, Phase::StepFailed, Phase::Error, Phase::EventMode, Phase::ContinuousTimeMode]);
+    Allowed::new(&[Phase::StepComplete, Phase::StepFailed, Phase::Error, Phase::EventMode, Phase::ContinuousTimeMode]);
 /// Model Exchange (FMI 2.0, table of section 3.2.3).
-pub const EVENT_MODE: Allowed = Allowed(&[Phase::EventMode]);
-pub const CONTINUOUS_TIME_MODE: Allowed = Allowed(&[Phase::ContinuousTimeMode]);
-pub const EVENT_OR_CONTINUOUS: Allowed = Allowed(&[Phase::EventMode, Phase::ContinuousTimeMode]);
+pub const EVENT_MODE: Allowed = Allowed::new(&[Phase::EventMode]);
+pub const CONTINUOUS_TIME_MODE: Allowed = Allowed::new(&[Phase::ContinuousTimeMode]);
+pub const EVENT_OR_CONTINUOUS: Allowed = Allowed::new(&[Phase::EventMode, Phase::ContinuousTimeMode]);
 /// fmi2GetDerivatives, fmi2GetEventIndicators, fmi2GetContinuousStates.
-pub const ME_GET: Allowed =
-    Allowed(&[Phase::InitializationMode, Phase::EventMode, Phase::ContinuousTimeMode, Phase::Terminated, Phase::Error]);
+pub const ME_GET: Allowed = Allowed::new(&[
+    Phase::InitializationMode,
+    Phase::EventMode,
+    Phase::ContinuousTimeMode,
+    Phase::Terminated,
+    Phase::Error,
+]);
 /// fmi2GetNominalsOfContinuousStates.
 pub const ME_NOMINALS: Allowed =
-    Allowed(&[Phase::Instantiated, Phase::EventMode, Phase::ContinuousTimeMode, Phase::Terminated, Phase::Error]);
+    Allowed::new(&[Phase::Instantiated, Phase::EventMode, Phase::ContinuousTimeMode, Phase::Terminated, Phase::Error]);
 
 /// Why an instance refused a call: the variable, the value and the bound, the
 /// phase, or the unit's own reason ([`ModelError`]) or the integrator's
@@ -389,6 +424,13 @@ impl<M: Model> DefinitionCell<M> {
             }
             by_vr[t][vr] = i;
         }
+        // Value references are dense per base type (`Declarations` counts
+        // them out), which `get_reals` relies on: a Real's is known when it
+        // indexes the values.
+        assert!(
+            by_vr[0].len() == decls.counts[0] as usize && by_vr[0].iter().all(|&i| i != usize::MAX),
+            "Real value references are 0 .. the number of Reals"
+        );
         let real_inputs: Vec<Real> = decls
             .variables
             .iter()
@@ -817,9 +859,9 @@ impl<M: Model> UnitInstance<M> {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     pub fn check_phase(&self, function: &'static str, allowed: Allowed) -> Result<(), InstanceError> {
-        if allowed.0.contains(&self.sim.phase) {
+        if allowed.contains(self.sim.phase) {
             Ok(())
         } else {
             Err(InstanceError::NotAllowed { function, phase: self.sim.phase, allowed })
@@ -984,10 +1026,17 @@ impl<M: Model> UnitInstance<M> {
     }
 
     /// Brings outputs up to date before a get.
+    #[inline]
     pub fn refresh(&mut self) -> Result<(), InstanceError> {
         if !self.sim.dirty {
             return Ok(());
         }
+        self.refresh_dirty()
+    }
+
+    /// `refresh` when something changed since the outputs were computed.
+    #[inline(never)]
+    fn refresh_dirty(&mut self) -> Result<(), InstanceError> {
         match self.sim.phase {
             Phase::InitializationMode => self.initialize()?,
             Phase::StepComplete | Phase::EventMode | Phase::ContinuousTimeMode => self.compute_outputs(),
@@ -1028,6 +1077,28 @@ impl<M: Model> UnitInstance<M> {
                 i.inputs_changed();
             }
         }
+    }
+
+    /// fmi2GetReal: the values of `vrs` into `out`, outputs brought up to
+    /// date first, and the `der(x)` values when one of `vrs` is one (what
+    /// `refresh_reals` does, in the same pass as the copy). Real value
+    /// references are dense (0 .. the number of Reals), so a value
+    /// reference is known when it indexes the values.
+    #[inline]
+    pub fn get_reals(&mut self, vrs: &[u32], out: &mut [f64]) -> Result<(), InstanceError> {
+        self.refresh()?;
+        let definition = self.definition;
+        for (&vr, o) in vrs.iter().zip(out.iter_mut()) {
+            let r = vr as usize;
+            let Some(&is_derivative) = definition.is_derivative.get(r) else {
+                return Err(InstanceError::NoVariable { ty: BaseType::Real, vr });
+            };
+            if is_derivative && self.sim.derivatives_stale {
+                self.sim.refresh_derivatives(definition);
+            }
+            *o = self.sim.values.reals[r];
+        }
+        Ok(())
     }
 
     /// Brings outputs up to date, and the `der(x)` values too when one of
