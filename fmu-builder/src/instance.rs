@@ -490,6 +490,14 @@ pub struct Inputs {
 
 crate::clone_reusing!(Inputs { value, slope, t_set });
 
+impl Inputs {
+    /// The three vectors as slices, for loops that write them.
+    #[inline(always)]
+    fn slices(&mut self) -> (&mut [f64], &mut [f64], &mut [f64]) {
+        (&mut self.value[..], &mut self.slope[..], &mut self.t_set[..])
+    }
+}
+
 /// Everything that evolves: what an FMU state saves. The model (tables
 /// derived from the parameters, not changed during a simulation) is shared
 /// by the states through an `Arc`; the rest is copied, into the vectors of
@@ -583,19 +591,51 @@ pub struct UnitInstance<M: Model> {
     /// asked before the integrator; always true in an FMU, false only where a
     /// test compares it with the integrator (`Runner::set_exact_steps`).
     pub exact_steps: bool,
+    /// Scratch for the inputs with a slope over a step (`Ramp`), made with
+    /// the capacity of every input.
+    pub(crate) ramps: Vec<Ramp>,
 }
 
 /// The unit's ODE with its inputs interpolated at the solver's times.
 struct Ode<'a, M: Model> {
     model: &'a M,
     values: &'a mut Values,
-    inputs: &'a Inputs,
-    real_inputs: &'a [Real],
+    /// The inputs with a slope over this step: the others are held, as the
+    /// values already have them.
+    ramps: &'a [Ramp],
+}
+
+/// A Real input on its line over a step (fmi2SetRealInputDerivatives): the
+/// value at `t` is `value + slope (t - t_set)`, as `apply_inputs` computes
+/// it. `integrate` lists these once per step, so that each evaluation of
+/// the rates moves only the inputs that move, without the test of every
+/// slope.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Ramp {
+    vr: usize,
+    value: f64,
+    slope: f64,
+    t_set: f64,
 }
 
 impl<M: Model> Ode<'_, M> {
+    #[inline]
     fn apply_inputs(&mut self, t: f64) {
-        apply_inputs(self.inputs, self.real_inputs, self.values, t);
+        for r in self.ramps {
+            self.values.reals[r.vr] = r.value + r.slope * (t - r.t_set);
+        }
+    }
+}
+
+/// The inputs of `inputs` with a slope, into `ramps` (cleared first; its
+/// capacity is the number of inputs, so nothing is allocated).
+fn ramps_into(inputs: &Inputs, real_inputs: &[Real], ramps: &mut Vec<Ramp>) {
+    ramps.clear();
+    let slots = real_inputs.iter().zip(&inputs.value).zip(&inputs.slope).zip(&inputs.t_set);
+    for (((r, &value), &slope), &t_set) in slots {
+        if slope != 0.0 {
+            ramps.push(Ramp { vr: r.0 as usize, value, slope, t_set });
+        }
     }
 }
 
@@ -838,6 +878,7 @@ impl<M: Model> UnitInstance<M> {
             string_buffer: Vec::new(),
             calibration: Vec::new(),
             exact_steps: true,
+            ramps: Vec::with_capacity(definition.real_inputs.len()),
         }
     }
 
@@ -1065,8 +1106,9 @@ impl<M: Model> UnitInstance<M> {
         let sim = &mut self.sim;
         apply_inputs(&sim.inputs, &self.definition.real_inputs, &mut sim.values, sim.t);
         sim.model.outputs(sim.t, &sim.x, &mut sim.values);
+        let reals = &mut sim.values.reals[..];
         for (&(x_vr, _), x) in self.definition.state_vrs.iter().zip(&sim.x) {
-            sim.values.reals[x_vr] = *x;
+            reals[x_vr] = *x;
         }
         sim.derivatives_stale = !sim.x.is_empty();
         // Held values (`Declarations::held`) may have changed with the
@@ -1225,6 +1267,8 @@ impl<M: Model> UnitInstance<M> {
         let definition = self.definition;
         let exact_steps = self.exact_steps;
         let sim = &mut self.sim;
+        let ramps = &mut self.ramps;
+        let mut ramps_listed = false;
         let mut events = 0usize;
         while sim.t < t_end {
             // A time event on the communication point itself is handled in
@@ -1273,12 +1317,13 @@ impl<M: Model> UnitInstance<M> {
                     Advance::Event { indicator }
                 }
                 (ExactStep::Declined, Some(integrator)) => {
-                    let mut ode = Ode {
-                        model: &*sim.model,
-                        values: &mut sim.values,
-                        inputs: &sim.inputs,
-                        real_inputs: &definition.real_inputs,
-                    };
+                    // The inputs do not change within the step (events change
+                    // discrete values and states only).
+                    if !ramps_listed {
+                        ramps_into(&sim.inputs, &definition.real_inputs, ramps);
+                        ramps_listed = true;
+                    }
+                    let mut ode = Ode { model: &*sim.model, values: &mut sim.values, ramps };
                     integrator.advance(&mut ode, &mut sim.t, &mut sim.x, target).map_err(|e| match e {
                         SolverError::NotAQuadrature { state, .. } => {
                             let name = definition.decls.variables[definition.decls.states[state].0].name.clone();
@@ -1341,12 +1386,18 @@ impl<M: Model> UnitInstance<M> {
                 return Err(self.input_derivative_refusal(vr, order, value));
             }
         }
+        let sim = &mut self.sim;
+        let t = sim.t;
+        let reals = &sim.values.reals[..];
+        let (in_value, in_slope, in_t_set) = sim.inputs.slices();
+        let input_slot = &self.definition.input_slot[..];
         for (&vr, &value) in vrs.iter().zip(vals) {
-            let slot = self.definition.input_slot[vr as usize].expect("checked");
-            let r = self.definition.real_inputs[slot];
-            self.sim.inputs.value[slot] = self.sim.values[r];
-            self.sim.inputs.t_set[slot] = self.sim.t;
-            self.sim.inputs.slope[slot] = value;
+            let r = vr as usize;
+            let slot = input_slot[r].expect("checked");
+            // The line through the input's value now (`vr` is the input of `slot`).
+            in_value[slot] = reals[r];
+            in_t_set[slot] = t;
+            in_slope[slot] = value;
         }
         if !vrs.is_empty() {
             self.inputs_changed();
@@ -1938,6 +1989,7 @@ pub mod serial {
                 string_buffer: Vec::new(),
                 calibration: Vec::new(),
                 exact_steps: inst.exact_steps,
+                ramps: Vec::new(),
             };
             if tmp.sim.interface == Interface::CoSimulation {
                 tmp.sim.integrator = tmp.new_integrator();
