@@ -11,7 +11,17 @@ use std::marker::PhantomData;
 
 /// Handle of a Real variable (its value reference).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(transparent)]
 pub struct Real(pub(crate) u32);
+
+impl Real {
+    /// Value references as handles, without a copy (`Real` is a `u32`).
+    pub(crate) fn slice(vrs: &[u32]) -> &[Real] {
+        // SAFETY: `Real` is `repr(transparent)` over `u32`: same size,
+        // alignment and validity; the lifetime is the input's.
+        unsafe { std::slice::from_raw_parts(vrs.as_ptr().cast::<Real>(), vrs.len()) }
+    }
+}
 /// Handle of an Integer variable.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Int(pub(crate) u32);

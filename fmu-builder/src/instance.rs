@@ -1430,7 +1430,9 @@ impl<M: Model> UnitInstance<M> {
     ) -> Result<(), InstanceError> {
         self.refresh()?;
         let max = M::info().max_output_derivative_order as i32;
-        for ((&vr, &order), o) in vrs.iter().zip(orders).zip(out.iter_mut()) {
+        let n = vrs.len().min(orders.len()).min(out.len());
+        let (vrs, out) = (&vrs[..n], &mut out[..n]);
+        for (&vr, &order) in vrs.iter().zip(orders) {
             let d = self.decl(BaseType::Real, vr)?;
             if d.causality != Causality::Output {
                 return Err(InstanceError::NotAnOutput { name: d.name.clone() });
@@ -1438,13 +1440,14 @@ impl<M: Model> UnitInstance<M> {
             if order < 1 || order > max {
                 return Err(InstanceError::OutputDerivativeOrder { name: d.name.clone(), order, max });
             }
-            let sim = &self.sim;
-            *o = sim
-                .model
-                .output_derivative(sim.t, &sim.x, &sim.values, Real(vr))
-                .ok_or_else(|| InstanceError::OutputDerivativeUnavailable { name: d.name.clone() })?;
         }
-        Ok(())
+        // Every asked derivative from one call of the model (one evaluation,
+        // for a unit that implements `output_derivatives`).
+        let sim = &self.sim;
+        sim.model.output_derivatives(sim.t, &sim.x, &sim.values, Real::slice(vrs), out).map_err(|r| {
+            let name = self.decl(BaseType::Real, r.0).map_or_else(|_| r.0.to_string(), |d| d.name.clone());
+            InstanceError::OutputDerivativeUnavailable { name }
+        })
     }
 
     pub fn reset(&mut self) {

@@ -75,6 +75,21 @@ pub trait Model: Clone + Send + Sync + 'static {
         None
     }
 
+    /// First time derivatives of several outputs at once, for one
+    /// fmi2GetRealOutputDerivatives: `out[k]` that of `outputs[k]` (the
+    /// framework has checked that each is an output). `Err(output)`: the
+    /// derivative of `output` is not available, and the call fails naming
+    /// it. The default asks `output_derivative` for each; a unit whose
+    /// derivatives all come from one evaluation of its model (full_vehicle,
+    /// suspension) evaluates it once here, and answers `output_derivative`
+    /// from the same code, so that the two agree bit for bit.
+    fn output_derivatives(&self, t: f64, x: &[f64], v: &Values, outputs: &[Real], out: &mut [f64]) -> Result<(), Real> {
+        for (o, &r) in out.iter_mut().zip(outputs) {
+            *o = self.output_derivative(t, x, v, r).ok_or(r)?;
+        }
+        Ok(())
+    }
+
     /// True when, at these parameters and discrete values, the unit is
     /// linear: every state's rate is affine in the states and the Real
     /// inputs, except integrals (an energy ledger's states), whose rates may

@@ -180,6 +180,15 @@ impl<M: Model> Runner<M> {
         Ok(out[0])
     }
 
+    /// First time derivatives of several outputs, from one
+    /// fmi2GetRealOutputDerivatives (`Model::output_derivatives`).
+    pub fn get_output_derivatives(&mut self, names: &[&str]) -> Result<Vec<f64>, RunnerError> {
+        let vrs = names.iter().map(|n| self.vr(n, BaseType::Real)).collect::<Result<Vec<_>, _>>()?;
+        let mut out = vec![0.0; vrs.len()];
+        self.inst.get_output_derivatives(&vrs, &vec![1; vrs.len()], &mut out)?;
+        Ok(out)
+    }
+
     /// The instance, for what the helpers above do not cover.
     pub fn instance(&mut self) -> &mut UnitInstance<M> {
         &mut self.inst

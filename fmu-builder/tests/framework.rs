@@ -340,6 +340,20 @@ fn undamped_oscillator_matches_cos() {
     assert_eq!(dx, i.get("v"));
     assert_eq!(unsafe { fmi2GetRealOutputDerivatives(i.c, &vr("x"), 1, &2, &mut dx) }, fmi2Status_fmi2Error);
     assert_eq!(unsafe { fmi2GetRealOutputDerivatives(i.c, &vr("a"), 1, &1, &mut dx) }, fmi2Status_fmi2Error);
+    // Several in one call (the default `output_derivatives`: one
+    // `output_derivative` each); one not available fails the call.
+    let (mut two, vrs) = ([0.0; 2], [vr("x"), vr("x")]);
+    assert_eq!(
+        unsafe { fmi2GetRealOutputDerivatives(i.c, vrs.as_ptr(), 2, [1, 1].as_ptr(), two.as_mut_ptr()) },
+        fmi2Status_fmi2OK
+    );
+    assert_eq!(two, [i.get("v"); 2]);
+    let vrs = [vr("x"), vr("a")];
+    assert_eq!(
+        unsafe { fmi2GetRealOutputDerivatives(i.c, vrs.as_ptr(), 2, [1, 1].as_ptr(), two.as_mut_ptr()) },
+        fmi2Status_fmi2Error
+    );
+    assert!(logged("cos", "fmi2GetRealOutputDerivatives: the derivative of 'a' is not available"));
 }
 
 #[test]

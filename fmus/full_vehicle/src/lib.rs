@@ -566,8 +566,32 @@ impl Model for FullVehicle {
     }
 
     fn output_derivative(&self, _t: f64, x: &[f64], v: &Values, output: Real) -> Option<f64> {
+        self.rate(&self.evaluate(x, v), output)
+    }
+
+    /// The model evaluated once for every output asked.
+    fn output_derivatives(
+        &self,
+        _t: f64,
+        x: &[f64],
+        v: &Values,
+        outputs: &[Real],
+        out: &mut [f64],
+    ) -> Result<(), Real> {
+        let e = self.evaluate(x, v);
+        for (o, &output) in out.iter_mut().zip(outputs) {
+            *o = self.rate(&e, output).ok_or(output)?;
+        }
+        Ok(())
+    }
+}
+
+impl FullVehicle {
+    /// The time derivative of `output` from an evaluation (`evaluate`), if
+    /// the unit gives it (fmi2GetRealOutputDerivatives).
+    fn rate(&self, e: &(Inputs, Body, [f64; 4], Response), output: Real) -> Option<f64> {
         let p = &self.params;
-        let (_u, body, v_u, r) = self.evaluate(x, v);
+        let (_u, body, v_u, r) = e;
         let body_rates = [
             (self.z.var, body.v),
             (self.v.var, r.z_ddot),

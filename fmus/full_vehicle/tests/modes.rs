@@ -343,6 +343,48 @@ fn spring_damper_force_derivative_matches_finite_difference() {
     }
 }
 
+/// Every output with a derivative, asked in one fmi2GetRealOutputDerivatives
+/// (one evaluation of the model: `output_derivatives`), equals each asked
+/// alone, bit for bit, and each is the slope of its output: the trapezoid of
+/// the derivatives at both ends of a step against the output's change.
+#[test]
+fn all_output_derivatives_in_one_call_match_each_alone_and_the_finite_differences() {
+    let h = 1e-4;
+    let mut names: Vec<String> = ["z_s", "v_s", "theta", "theta_dot", "phi", "phi_dot"].map(String::from).to_vec();
+    for c in CORNERS {
+        for q in ["z_u", "v_u", "defl", "defl_dot", "z_s", "v_s", "f_spring_damper"] {
+            names.push(format!("{q}_{c}"));
+        }
+    }
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
+    let mut r: Runner<FullVehicle> = Runner::new();
+    r.init(0.0).unwrap();
+    r.set("f_strut_rl", 300.0).unwrap();
+    r.set("f_unsprung_fr", 200.0).unwrap();
+    r.set("y_road_fl", 0.01).unwrap();
+    for _ in 0..300 {
+        r.step(h).unwrap();
+    }
+    let values = |r: &mut Runner<FullVehicle>| -> Vec<f64> { names.iter().map(|n| r.get(n).unwrap()).collect() };
+    let (f0, d0) = (values(&mut r), r.get_output_derivatives(&names).unwrap());
+    for (name, d) in names.iter().zip(&d0) {
+        assert_eq!(r.get_output_derivative(name).unwrap().to_bits(), d.to_bits(), "{name}");
+    }
+    r.step(h).unwrap();
+    let (f1, d1) = (values(&mut r), r.get_output_derivatives(&names).unwrap());
+    for (k, name) in names.iter().enumerate() {
+        let (fd, mean) = ((f1[k] - f0[k]) / h, 0.5 * (d0[k] + d1[k]));
+        assert!(mean != 0.0, "{name}: the forcing moves it");
+        assert!(
+            (fd - mean).abs() < 1e-4 * (d0[k].abs() + d1[k].abs()),
+            "{name}: finite difference {fd}, derivative {mean}"
+        );
+    }
+    // One output without a derivative fails the call, naming it.
+    let err = r.get_output_derivatives(&["z_s", "a_s", "v_s"]).unwrap_err().to_string();
+    assert_eq!(err, "the derivative of 'a_s' is not available");
+}
+
 #[test]
 fn direct_dependencies_are_declared_exactly() {
     let mut d = Declarations::default();

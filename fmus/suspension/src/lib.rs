@@ -459,7 +459,49 @@ impl Model for Suspension {
     }
 
     fn output_derivative(&self, _t: f64, x: &[f64], v: &Values, output: Real) -> Option<f64> {
+        self.rate(x, v, &self.forces(x, v), output)
+    }
+
+    /// The forces evaluated once for every output asked.
+    fn output_derivatives(
+        &self,
+        _t: f64,
+        x: &[f64],
+        v: &Values,
+        outputs: &[Real],
+        out: &mut [f64],
+    ) -> Result<(), Real> {
         let f = self.forces(x, v);
+        for (o, &output) in out.iter_mut().zip(outputs) {
+            *o = self.rate(x, v, &f, output).ok_or(output)?;
+        }
+        Ok(())
+    }
+
+    /// Without friction, bump stop, damper asymmetry and lift-off (the
+    /// defaults) the quarter car is linear and its ledger quadratic: the
+    /// framework steps it exactly.
+    fn linear(&self, v: &Values) -> bool {
+        v[self.f_coulomb] == 0.0 && v[self.k_bump] == 0.0 && v[self.damper_asymmetry] == 1.0 && !v[self.tire_liftoff]
+    }
+
+    fn warnings(&self, v: &Values) -> Vec<String> {
+        let mut w = Vec::new();
+        if v[self.f_coulomb] > 0.0 {
+            let c_eq = v[self.f_coulomb] / v[self.v_coulomb];
+            w.push(format!(
+                "strut friction on: f_coulomb = {} N regularised over v_coulomb = {} m/s (slope {:.3e} N.s/m at rest)",
+                v[self.f_coulomb], v[self.v_coulomb], c_eq
+            ));
+        }
+        w
+    }
+}
+
+impl Suspension {
+    /// The time derivative of `output` from the forces at (x, v), if the
+    /// unit gives it (fmi2GetRealOutputDerivatives).
+    fn rate(&self, x: &[f64], v: &Values, f: &Forces, output: Real) -> Option<f64> {
         let defl = x[self.z_s.index] - x[self.z_u.index];
         let defl_dot = x[self.v_s.index] - x[self.v_u.index];
         let defl_ddot = f.a_s - f.a_u;
@@ -480,25 +522,6 @@ impl Model for Suspension {
         } else {
             None
         }
-    }
-
-    /// Without friction, bump stop, damper asymmetry and lift-off (the
-    /// defaults) the quarter car is linear and its ledger quadratic: the
-    /// framework steps it exactly.
-    fn linear(&self, v: &Values) -> bool {
-        v[self.f_coulomb] == 0.0 && v[self.k_bump] == 0.0 && v[self.damper_asymmetry] == 1.0 && !v[self.tire_liftoff]
-    }
-
-    fn warnings(&self, v: &Values) -> Vec<String> {
-        let mut w = Vec::new();
-        if v[self.f_coulomb] > 0.0 {
-            let c_eq = v[self.f_coulomb] / v[self.v_coulomb];
-            w.push(format!(
-                "strut friction on: f_coulomb = {} N regularised over v_coulomb = {} m/s (slope {:.3e} N.s/m at rest)",
-                v[self.f_coulomb], v[self.v_coulomb], c_eq
-            ));
-        }
-        w
     }
 }
 

@@ -329,6 +329,39 @@ fn strut_force_derivative_matches_finite_difference() {
     assert!((0.5 * (d0 + d1) - fd).abs() < 1e-4 * fd.abs().max(1.0));
 }
 
+/// Every output with a derivative, asked in one fmi2GetRealOutputDerivatives
+/// (the forces evaluated once: `output_derivatives`), equals each asked
+/// alone, bit for bit, and is the slope of its output over a short step.
+#[test]
+fn all_output_derivatives_in_one_call_match_each_alone_and_the_finite_differences() {
+    let names = ["z_s", "z_u", "v_s", "v_u", "defl", "defl_dot", "f_spring_damper"];
+    let mut r: Runner<Suspension> = Runner::new();
+    r.set("f_coulomb", 30.0).unwrap();
+    r.init(0.0).unwrap();
+    r.set("f_unsprung", 1000.0).unwrap();
+    for _ in 0..20 {
+        r.step(1e-3).unwrap();
+    }
+    let values = |r: &mut Runner<Suspension>| -> Vec<f64> { names.iter().map(|n| r.get(n).unwrap()).collect() };
+    let (f0, d0) = (values(&mut r), r.get_output_derivatives(&names).unwrap());
+    for (name, d) in names.iter().zip(&d0) {
+        assert_eq!(r.get_output_derivative(name).unwrap().to_bits(), d.to_bits(), "{name}");
+    }
+    let dt = 1e-6;
+    r.step(dt).unwrap();
+    let (f1, d1) = (values(&mut r), r.get_output_derivatives(&names).unwrap());
+    for (k, name) in names.iter().enumerate() {
+        let (fd, mean) = ((f1[k] - f0[k]) / dt, 0.5 * (d0[k] + d1[k]));
+        assert!(mean != 0.0, "{name}: the forcing moves it");
+        assert!(
+            (fd - mean).abs() < 1e-4 * (d0[k].abs() + d1[k].abs()),
+            "{name}: finite difference {fd}, derivative {mean}"
+        );
+    }
+    let err = r.get_output_derivatives(&["z_s", "a_s"]).unwrap_err().to_string();
+    assert_eq!(err, "the derivative of 'a_s' is not available");
+}
+
 #[test]
 fn bad_parameters_are_refused_naming_the_variable() {
     for (name, value) in [
