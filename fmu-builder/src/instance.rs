@@ -939,6 +939,7 @@ impl<M: Model> UnitInstance<M> {
         }
     }
 
+    #[inline]
     pub fn set_reals(&mut self, vrs: &[u32], vals: &[f64]) -> Result<(), InstanceError> {
         // Validate everything first, so that a refused call changes nothing.
         let before_init = self.before_init();
@@ -1379,6 +1380,7 @@ impl<M: Model> UnitInstance<M> {
         Ok(())
     }
 
+    #[inline]
     pub fn set_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], vals: &[f64]) -> Result<(), InstanceError> {
         for ((&vr, &order), &value) in vrs.iter().zip(orders).zip(vals) {
             let is_input = self.definition.input_slot.get(vr as usize).is_some_and(Option::is_some);
