@@ -108,6 +108,7 @@ impl FullVehicle {
         }
     }
 
+    #[inline(always)]
     fn inputs(&self, v: &Values) -> Inputs {
         let c = &self.corners;
         Inputs {
@@ -118,6 +119,7 @@ impl FullVehicle {
         }
     }
 
+    #[inline(always)]
     fn body(&self, x: &[f64]) -> Body {
         Body {
             z: x[self.z.index],
