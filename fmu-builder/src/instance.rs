@@ -75,14 +75,45 @@ impl Phase {
     }
 }
 
-/// Phases in which an FMI function may be called.
+/// Phases in which an FMI function may be called: the list, in the order
+/// messages name them, and the same set as a bit mask (bit `phase as u16`),
+/// which the check every FMI call makes tests in one instruction.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Allowed(pub &'static [Phase]);
+pub struct Allowed {
+    phases: &'static [Phase],
+    mask: u16,
+}
+
+impl Allowed {
+    pub const fn new(phases: &'static [Phase]) -> Self {
+        let mut mask = 0u16;
+        let mut k = 0;
+        while k < phases.len() {
+            assert!(
+                !matches!(phases[k], Phase::Fatal),
+                "no FMI function but fmi2FreeInstance is allowed after a fatal error"
+            );
+            mask |= 1 << phases[k] as u16;
+            k += 1;
+        }
+        Allowed { phases, mask }
+    }
+
+    /// The phases, in the order messages name them.
+    pub fn phases(&self) -> &'static [Phase] {
+        self.phases
+    }
+
+    #[inline(always)]
+    pub fn contains(&self, phase: Phase) -> bool {
+        self.mask & (1 << phase as u16) != 0
+    }
+}
 
 /// The phases' names, joined by commas.
 impl std::fmt::Display for Allowed {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        for (k, p) in self.0.iter().enumerate() {
+        for (k, p) in self.phases.iter().enumerate() {
             if k > 0 {
                 f.write_str(", ")?;
             }
@@ -94,9 +125,8 @@ impl std::fmt::Display for Allowed {
 
 // A Co-Simulation instance is never in EventMode or ContinuousTimeMode and a
 // Model Exchange one never in StepComplete or StepFailed, so one list serves
-// both interfaces; the Co-Simulation phases come first (the check stops at
-// the first match).
-pub const ANY: Allowed = Allowed(&[
+// both interfaces.
+pub const ANY: Allowed = Allowed::new(&[
     Phase::Instantiated,
     Phase::InitializationMode,
     Phase::StepComplete,
@@ -106,7 +136,7 @@ pub const ANY: Allowed = Allowed(&[
     Phase::EventMode,
     Phase::ContinuousTimeMode,
 ]);
-pub const GET: Allowed = Allowed(&[
+pub const GET: Allowed = Allowed::new(&[
     Phase::InitializationMode,
     Phase::StepComplete,
     Phase::StepFailed,
@@ -115,29 +145,34 @@ pub const GET: Allowed = Allowed(&[
     Phase::EventMode,
     Phase::ContinuousTimeMode,
 ]);
-pub const SET: Allowed = Allowed(&[
+pub const SET: Allowed = Allowed::new(&[
     Phase::Instantiated,
     Phase::InitializationMode,
     Phase::StepComplete,
     Phase::EventMode,
     Phase::ContinuousTimeMode,
 ]);
-pub const INSTANTIATED: Allowed = Allowed(&[Phase::Instantiated]);
-pub const INIT_MODE: Allowed = Allowed(&[Phase::InitializationMode]);
-pub const STEPPING: Allowed = Allowed(&[Phase::StepComplete]);
-pub const RUNNING: Allowed = Allowed(&[Phase::InitializationMode, Phase::StepComplete]);
+pub const INSTANTIATED: Allowed = Allowed::new(&[Phase::Instantiated]);
+pub const INIT_MODE: Allowed = Allowed::new(&[Phase::InitializationMode]);
+pub const STEPPING: Allowed = Allowed::new(&[Phase::StepComplete]);
+pub const RUNNING: Allowed = Allowed::new(&[Phase::InitializationMode, Phase::StepComplete]);
 pub const TERMINATE: Allowed =
-    Allowed(&[Phase::StepComplete, Phase::StepFailed, Phase::Error, Phase::EventMode, Phase::ContinuousTimeMode]);
+    Allowed::new(&[Phase::StepComplete, Phase::StepFailed, Phase::Error, Phase::EventMode, Phase::ContinuousTimeMode]);
 /// Model Exchange (FMI 2.0, table of section 3.2.3).
-pub const EVENT_MODE: Allowed = Allowed(&[Phase::EventMode]);
-pub const CONTINUOUS_TIME_MODE: Allowed = Allowed(&[Phase::ContinuousTimeMode]);
-pub const EVENT_OR_CONTINUOUS: Allowed = Allowed(&[Phase::EventMode, Phase::ContinuousTimeMode]);
+pub const EVENT_MODE: Allowed = Allowed::new(&[Phase::EventMode]);
+pub const CONTINUOUS_TIME_MODE: Allowed = Allowed::new(&[Phase::ContinuousTimeMode]);
+pub const EVENT_OR_CONTINUOUS: Allowed = Allowed::new(&[Phase::EventMode, Phase::ContinuousTimeMode]);
 /// fmi2GetDerivatives, fmi2GetEventIndicators, fmi2GetContinuousStates.
-pub const ME_GET: Allowed =
-    Allowed(&[Phase::InitializationMode, Phase::EventMode, Phase::ContinuousTimeMode, Phase::Terminated, Phase::Error]);
+pub const ME_GET: Allowed = Allowed::new(&[
+    Phase::InitializationMode,
+    Phase::EventMode,
+    Phase::ContinuousTimeMode,
+    Phase::Terminated,
+    Phase::Error,
+]);
 /// fmi2GetNominalsOfContinuousStates.
 pub const ME_NOMINALS: Allowed =
-    Allowed(&[Phase::Instantiated, Phase::EventMode, Phase::ContinuousTimeMode, Phase::Terminated, Phase::Error]);
+    Allowed::new(&[Phase::Instantiated, Phase::EventMode, Phase::ContinuousTimeMode, Phase::Terminated, Phase::Error]);
 
 /// Why an instance refused a call: the variable, the value and the bound, the
 /// phase, or the unit's own reason ([`ModelError`]) or the integrator's
@@ -389,6 +424,13 @@ impl<M: Model> DefinitionCell<M> {
             }
             by_vr[t][vr] = i;
         }
+        // Value references are dense per base type (`Declarations` counts
+        // them out), which `get_reals` relies on: a Real's is known when it
+        // indexes the values.
+        assert!(
+            by_vr[0].len() == decls.counts[0] as usize && by_vr[0].iter().all(|&i| i != usize::MAX),
+            "Real value references are 0 .. the number of Reals"
+        );
         let real_inputs: Vec<Real> = decls
             .variables
             .iter()
@@ -447,6 +489,14 @@ pub struct Inputs {
 }
 
 crate::clone_reusing!(Inputs { value, slope, t_set });
+
+impl Inputs {
+    /// The three vectors as slices, for loops that write them.
+    #[inline(always)]
+    fn slices(&mut self) -> (&mut [f64], &mut [f64], &mut [f64]) {
+        (&mut self.value[..], &mut self.slope[..], &mut self.t_set[..])
+    }
+}
 
 /// Everything that evolves: what an FMU state saves. The model (tables
 /// derived from the parameters, not changed during a simulation) is shared
@@ -541,19 +591,51 @@ pub struct UnitInstance<M: Model> {
     /// asked before the integrator; always true in an FMU, false only where a
     /// test compares it with the integrator (`Runner::set_exact_steps`).
     pub exact_steps: bool,
+    /// Scratch for the inputs with a slope over a step (`Ramp`), made with
+    /// the capacity of every input.
+    pub(crate) ramps: Vec<Ramp>,
 }
 
 /// The unit's ODE with its inputs interpolated at the solver's times.
 struct Ode<'a, M: Model> {
     model: &'a M,
     values: &'a mut Values,
-    inputs: &'a Inputs,
-    real_inputs: &'a [Real],
+    /// The inputs with a slope over this step: the others are held, as the
+    /// values already have them.
+    ramps: &'a [Ramp],
+}
+
+/// A Real input on its line over a step (fmi2SetRealInputDerivatives): the
+/// value at `t` is `value + slope (t - t_set)`, as `apply_inputs` computes
+/// it. `integrate` lists these once per step, so that each evaluation of
+/// the rates moves only the inputs that move, without the test of every
+/// slope.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Ramp {
+    vr: usize,
+    value: f64,
+    slope: f64,
+    t_set: f64,
 }
 
 impl<M: Model> Ode<'_, M> {
+    #[inline]
     fn apply_inputs(&mut self, t: f64) {
-        apply_inputs(self.inputs, self.real_inputs, self.values, t);
+        for r in self.ramps {
+            self.values.reals[r.vr] = r.value + r.slope * (t - r.t_set);
+        }
+    }
+}
+
+/// The inputs of `inputs` with a slope, into `ramps` (cleared first; its
+/// capacity is the number of inputs, so nothing is allocated).
+fn ramps_into(inputs: &Inputs, real_inputs: &[Real], ramps: &mut Vec<Ramp>) {
+    ramps.clear();
+    let slots = real_inputs.iter().zip(&inputs.value).zip(&inputs.slope).zip(&inputs.t_set);
+    for (((r, &value), &slope), &t_set) in slots {
+        if slope != 0.0 {
+            ramps.push(Ramp { vr: r.0 as usize, value, slope, t_set });
+        }
     }
 }
 
@@ -796,6 +878,7 @@ impl<M: Model> UnitInstance<M> {
             string_buffer: Vec::new(),
             calibration: Vec::new(),
             exact_steps: true,
+            ramps: Vec::with_capacity(definition.real_inputs.len()),
         }
     }
 
@@ -817,9 +900,9 @@ impl<M: Model> UnitInstance<M> {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     pub fn check_phase(&self, function: &'static str, allowed: Allowed) -> Result<(), InstanceError> {
-        if allowed.0.contains(&self.sim.phase) {
+        if allowed.contains(self.sim.phase) {
             Ok(())
         } else {
             Err(InstanceError::NotAllowed { function, phase: self.sim.phase, allowed })
@@ -856,6 +939,7 @@ impl<M: Model> UnitInstance<M> {
         }
     }
 
+    #[inline]
     pub fn set_reals(&mut self, vrs: &[u32], vals: &[f64]) -> Result<(), InstanceError> {
         // Validate everything first, so that a refused call changes nothing.
         let before_init = self.before_init();
@@ -984,10 +1068,17 @@ impl<M: Model> UnitInstance<M> {
     }
 
     /// Brings outputs up to date before a get.
+    #[inline]
     pub fn refresh(&mut self) -> Result<(), InstanceError> {
         if !self.sim.dirty {
             return Ok(());
         }
+        self.refresh_dirty()
+    }
+
+    /// `refresh` when something changed since the outputs were computed.
+    #[inline(never)]
+    fn refresh_dirty(&mut self) -> Result<(), InstanceError> {
         match self.sim.phase {
             Phase::InitializationMode => self.initialize()?,
             Phase::StepComplete | Phase::EventMode | Phase::ContinuousTimeMode => self.compute_outputs(),
@@ -1016,8 +1107,9 @@ impl<M: Model> UnitInstance<M> {
         let sim = &mut self.sim;
         apply_inputs(&sim.inputs, &self.definition.real_inputs, &mut sim.values, sim.t);
         sim.model.outputs(sim.t, &sim.x, &mut sim.values);
+        let reals = &mut sim.values.reals[..];
         for (&(x_vr, _), x) in self.definition.state_vrs.iter().zip(&sim.x) {
-            sim.values.reals[x_vr] = *x;
+            reals[x_vr] = *x;
         }
         sim.derivatives_stale = !sim.x.is_empty();
         // Held values (`Declarations::held`) may have changed with the
@@ -1028,6 +1120,28 @@ impl<M: Model> UnitInstance<M> {
                 i.inputs_changed();
             }
         }
+    }
+
+    /// fmi2GetReal: the values of `vrs` into `out`, outputs brought up to
+    /// date first, and the `der(x)` values when one of `vrs` is one (what
+    /// `refresh_reals` does, in the same pass as the copy). Real value
+    /// references are dense (0 .. the number of Reals), so a value
+    /// reference is known when it indexes the values.
+    #[inline]
+    pub fn get_reals(&mut self, vrs: &[u32], out: &mut [f64]) -> Result<(), InstanceError> {
+        self.refresh()?;
+        let definition = self.definition;
+        for (&vr, o) in vrs.iter().zip(out.iter_mut()) {
+            let r = vr as usize;
+            let Some(&is_derivative) = definition.is_derivative.get(r) else {
+                return Err(InstanceError::NoVariable { ty: BaseType::Real, vr });
+            };
+            if is_derivative && self.sim.derivatives_stale {
+                self.sim.refresh_derivatives(definition);
+            }
+            *o = self.sim.values.reals[r];
+        }
+        Ok(())
     }
 
     /// Brings outputs up to date, and the `der(x)` values too when one of
@@ -1154,6 +1268,8 @@ impl<M: Model> UnitInstance<M> {
         let definition = self.definition;
         let exact_steps = self.exact_steps;
         let sim = &mut self.sim;
+        let ramps = &mut self.ramps;
+        let mut ramps_listed = false;
         let mut events = 0usize;
         while sim.t < t_end {
             // A time event on the communication point itself is handled in
@@ -1202,12 +1318,13 @@ impl<M: Model> UnitInstance<M> {
                     Advance::Event { indicator }
                 }
                 (ExactStep::Declined, Some(integrator)) => {
-                    let mut ode = Ode {
-                        model: &*sim.model,
-                        values: &mut sim.values,
-                        inputs: &sim.inputs,
-                        real_inputs: &definition.real_inputs,
-                    };
+                    // The inputs do not change within the step (events change
+                    // discrete values and states only).
+                    if !ramps_listed {
+                        ramps_into(&sim.inputs, &definition.real_inputs, ramps);
+                        ramps_listed = true;
+                    }
+                    let mut ode = Ode { model: &*sim.model, values: &mut sim.values, ramps };
                     integrator.advance(&mut ode, &mut sim.t, &mut sim.x, target).map_err(|e| match e {
                         SolverError::NotAQuadrature { state, .. } => {
                             let name = definition.decls.variables[definition.decls.states[state].0].name.clone();
@@ -1263,6 +1380,7 @@ impl<M: Model> UnitInstance<M> {
         Ok(())
     }
 
+    #[inline]
     pub fn set_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], vals: &[f64]) -> Result<(), InstanceError> {
         for ((&vr, &order), &value) in vrs.iter().zip(orders).zip(vals) {
             let is_input = self.definition.input_slot.get(vr as usize).is_some_and(Option::is_some);
@@ -1270,12 +1388,18 @@ impl<M: Model> UnitInstance<M> {
                 return Err(self.input_derivative_refusal(vr, order, value));
             }
         }
+        let sim = &mut self.sim;
+        let t = sim.t;
+        let reals = &sim.values.reals[..];
+        let (in_value, in_slope, in_t_set) = sim.inputs.slices();
+        let input_slot = &self.definition.input_slot[..];
         for (&vr, &value) in vrs.iter().zip(vals) {
-            let slot = self.definition.input_slot[vr as usize].expect("checked");
-            let r = self.definition.real_inputs[slot];
-            self.sim.inputs.value[slot] = self.sim.values[r];
-            self.sim.inputs.t_set[slot] = self.sim.t;
-            self.sim.inputs.slope[slot] = value;
+            let r = vr as usize;
+            let slot = input_slot[r].expect("checked");
+            // The line through the input's value now (`vr` is the input of `slot`).
+            in_value[slot] = reals[r];
+            in_t_set[slot] = t;
+            in_slope[slot] = value;
         }
         if !vrs.is_empty() {
             self.inputs_changed();
@@ -1308,7 +1432,9 @@ impl<M: Model> UnitInstance<M> {
     ) -> Result<(), InstanceError> {
         self.refresh()?;
         let max = M::info().max_output_derivative_order as i32;
-        for ((&vr, &order), o) in vrs.iter().zip(orders).zip(out.iter_mut()) {
+        let n = vrs.len().min(orders.len()).min(out.len());
+        let (vrs, out) = (&vrs[..n], &mut out[..n]);
+        for (&vr, &order) in vrs.iter().zip(orders) {
             let d = self.decl(BaseType::Real, vr)?;
             if d.causality != Causality::Output {
                 return Err(InstanceError::NotAnOutput { name: d.name.clone() });
@@ -1316,13 +1442,14 @@ impl<M: Model> UnitInstance<M> {
             if order < 1 || order > max {
                 return Err(InstanceError::OutputDerivativeOrder { name: d.name.clone(), order, max });
             }
-            let sim = &self.sim;
-            *o = sim
-                .model
-                .output_derivative(sim.t, &sim.x, &sim.values, Real(vr))
-                .ok_or_else(|| InstanceError::OutputDerivativeUnavailable { name: d.name.clone() })?;
         }
-        Ok(())
+        // Every asked derivative from one call of the model (one evaluation,
+        // for a unit that implements `output_derivatives`).
+        let sim = &self.sim;
+        sim.model.output_derivatives(sim.t, &sim.x, &sim.values, Real::slice(vrs), out).map_err(|r| {
+            let name = self.decl(BaseType::Real, r.0).map_or_else(|_| r.0.to_string(), |d| d.name.clone());
+            InstanceError::OutputDerivativeUnavailable { name }
+        })
     }
 
     pub fn reset(&mut self) {
@@ -1867,6 +1994,7 @@ pub mod serial {
                 string_buffer: Vec::new(),
                 calibration: Vec::new(),
                 exact_steps: inst.exact_steps,
+                ramps: Vec::new(),
             };
             if tmp.sim.interface == Interface::CoSimulation {
                 tmp.sim.integrator = tmp.new_integrator();
